@@ -1,0 +1,110 @@
+"""robust-myopic: robust myopic control of systems with unknown dynamics and imperfect observations.
+
+Implements Ge, Ornik & Topcu, *Robust Myopic Control for Systems with
+Imperfect Observations* (AAS 18-253): learn the local affine dynamics from
+m + 1 probe inputs, predict, judge with a goodness function with hard
+constraints, and decide — nominally or robustly against bounded observation
+errors — with an exact sampling solver or conic formulations chosen by name.
+"""
+
+from __future__ import annotations
+
+from .controller import MyopicController
+from .decision import Decision
+from .errors import (
+    DimensionError,
+    IllConditionedProbesError,
+    InvalidParameterError,
+    MeshError,
+    NonFiniteError,
+    RobustMyopicError,
+    SolverError,
+    UnknownFormulationError,
+    UnknownOptionError,
+)
+from .goodness import Goodness, ObstacleRepulsion, TargetDistance
+from .inputs import InputBox
+from .learning import LearnedModel, learn
+from .obstacles import Ball, ConvexObstacle, HalfBall, HalfSpace, Obstacle, Union
+from .prediction import (
+    AffinePoints,
+    FirstOrderPredictor,
+    MechanicalPredictor,
+    Predictor,
+    Schedule,
+    make_predictor,
+    predict_points,
+)
+from .probing import ProbeDesign
+from .problem import Problem, build_problem
+from .record import RunRecord, load_run
+from .sensing import (
+    Adversarial,
+    Bias,
+    Box,
+    ConstantBias,
+    Ellipsoid,
+    ObservationModel,
+    PerfectObservation,
+    RandomWalk,
+    UncertaintySet,
+    UniformNoise,
+    make_error_model,
+)
+from .simulate import run_closed_loop
+from .solvers import available_formulations, make_solver
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Adversarial",
+    "AffinePoints",
+    "Ball",
+    "Bias",
+    "Box",
+    "ConstantBias",
+    "ConvexObstacle",
+    "Decision",
+    "DimensionError",
+    "Ellipsoid",
+    "FirstOrderPredictor",
+    "Goodness",
+    "HalfBall",
+    "HalfSpace",
+    "IllConditionedProbesError",
+    "InputBox",
+    "InvalidParameterError",
+    "LearnedModel",
+    "MechanicalPredictor",
+    "MeshError",
+    "MyopicController",
+    "NonFiniteError",
+    "ObservationModel",
+    "Obstacle",
+    "ObstacleRepulsion",
+    "PerfectObservation",
+    "Predictor",
+    "ProbeDesign",
+    "Problem",
+    "RandomWalk",
+    "RobustMyopicError",
+    "RunRecord",
+    "Schedule",
+    "SolverError",
+    "TargetDistance",
+    "UncertaintySet",
+    "UniformNoise",
+    "Union",
+    "UnknownFormulationError",
+    "UnknownOptionError",
+    "__version__",
+    "available_formulations",
+    "build_problem",
+    "learn",
+    "load_run",
+    "make_error_model",
+    "make_predictor",
+    "make_solver",
+    "predict_points",
+    "run_closed_loop",
+]

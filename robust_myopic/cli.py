@@ -1,0 +1,72 @@
+"""The ``robust-myopic`` command line (argument parsing only; the work is in ``jobs``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import RobustMyopicError
+from .sensing.observation import ERROR_MODELS
+from .solvers import available_formulations
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``robust-myopic``."""
+    parser = argparse.ArgumentParser(
+        prog="robust-myopic",
+        description="Robust myopic control with exact and conic solvers "
+        "(Ge, Ornik & Topcu, AAS 18-253).",
+    )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"robust-myopic {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    demo = sub.add_parser("demo", help="run the main job (Example 1: perfect and imperfect "
+                          "observations, nominal vs robust)")
+    demo.add_argument("--out", type=Path, default=Path("results"),
+                      help="output folder (default ./results)")
+
+    ex1 = sub.add_parser("example1", help="the paper's Example 1 (Figs. s1, s2)")
+    ex1.add_argument("--out", type=Path, default=Path("results"),
+                     help="output folder (default ./results)")
+    ex1.add_argument("--errors", type=float, nargs="*", default=[], metavar="E",
+                     help="observation errors e on x2 (m); each runs nominal and robust")
+    ex1.add_argument("--delta-ratio", type=float, default=1.5,
+                     help="robust bound Δ = ratio × e (default 1.5, as in the paper)")
+    ex1.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
+                     help="observation-error model (default constant, as in the paper)")
+    ex1.add_argument("--formulation", default="sampling",
+                     help=f"formulation, one of {available_formulations()} (default sampling)")
+    ex1.add_argument("--solver", default=None, help="numerical solver of a conic formulation")
+    ex1.add_argument("--seed", type=int, default=0, help="seed of random error models")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point. Returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from . import jobs
+
+    try:
+        if args.command == "demo":
+            jobs.demo_job(args.out)
+        elif args.command == "example1":
+            jobs.example1_job(
+                args.out, errors=args.errors, delta_ratio=args.delta_ratio,
+                error_model=args.error_model, formulation=args.formulation,
+                solver=args.solver, seed=args.seed,
+            )
+    except RobustMyopicError as exc:
+        print(f"robust-myopic {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,202 @@
+"""MyopicController: probe → learn → decide → apply, one cycle at a time.
+
+The controller sees only observations. Each cycle it applies the probe
+inputs ``u* + Δu^j`` (:meth:`MyopicController.probe_inputs`), receives the
+``m + 2`` observations of the cycle (:meth:`MyopicController.update`), learns
+the affine local model, builds the :class:`~robust_myopic.problem.Problem`,
+asks the chosen formulation for a :class:`~robust_myopic.decision.Decision`
+and makes the decision the next base input ``u*``.
+
+The "nominal" controller treats observations as truth (no uncertainty set);
+the "robust" controller maximises the worst case over an uncertainty set.
+Both run the same code path.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validate import FloatArray, as_vector, positive_float
+from .decision import Decision
+from .errors import DimensionError, InvalidParameterError, RobustMyopicError
+from .goodness import Goodness
+from .inputs import InputBox
+from .learning import LearnedModel, learn
+from .prediction import Predictor
+from .probing import ProbeDesign
+from .problem import Problem, build_problem
+from .sensing.uncertainty import UncertaintySet
+from .solvers import Solver, make_solver
+
+__all__ = ["MyopicController"]
+
+
+class MyopicController:
+    """A (robust) myopic controller.
+
+    Parameters
+    ----------
+    goodness : Goodness
+        Goodness terms and hard constraints.
+    input_set : InputBox
+        Admissible inputs U (every probe stays inside it).
+    probes : ProbeDesign
+        The m + 1 probe offsets.
+    eps : float
+        Duration of each probe (seconds, > 0).
+    predictor : Predictor
+        Mechanical or first-order position predictor.
+    formulation : str, optional
+        Registered formulation name (default ``"sampling"``).
+    uncertainty : UncertaintySet, optional
+        If given, the controller is robust: it maximises the worst case over
+        this set of probe-state perturbations. None: nominal.
+    solver : str, optional
+        Numerical solver of a conic formulation (e.g. ``"CLARABEL"``).
+    solver_options : dict, optional
+        Formulation options (see the formulation's documentation).
+    initial_u : array_like, optional
+        Base input of the first cycle (default: centre of the decision set).
+
+    Examples
+    --------
+    >>> from robust_myopic import (Goodness, InputBox, MyopicController, ProbeDesign,
+    ...                            TargetDistance, MechanicalPredictor)
+    >>> ctrl = MyopicController(
+    ...     Goodness([TargetDistance([0.0, 0.0])], horizon=4.0),
+    ...     InputBox.symmetric(1.0, 2), ProbeDesign.simplex(2, 0.1), eps=0.5,
+    ...     predictor=MechanicalPredictor([0, 1], [2, 3]), formulation="sampling")
+    >>> ctrl.probe_inputs().shape
+    (3, 2)
+    """
+
+    def __init__(
+        self,
+        goodness: Goodness,
+        input_set: InputBox,
+        probes: ProbeDesign,
+        eps: float,
+        predictor: Predictor,
+        *,
+        formulation: str = "sampling",
+        uncertainty: UncertaintySet | None = None,
+        solver: str | None = None,
+        solver_options: dict[str, Any] | None = None,
+        initial_u: ArrayLike | None = None,
+    ) -> None:
+        if not isinstance(goodness, Goodness):
+            raise InvalidParameterError(f"goodness must be a Goodness, got {type(goodness)}")
+        if not isinstance(input_set, InputBox):
+            raise InvalidParameterError(f"input_set must be an InputBox, got {type(input_set)}")
+        if not isinstance(probes, ProbeDesign):
+            raise InvalidParameterError(f"probes must be a ProbeDesign, got {type(probes)}")
+        if not isinstance(predictor, Predictor):
+            raise InvalidParameterError(f"predictor must be a Predictor, got {type(predictor)}")
+        if uncertainty is not None and not isinstance(uncertainty, UncertaintySet):
+            raise InvalidParameterError(
+                f"uncertainty must be an UncertaintySet (Box, Ellipsoid, Bias) or None, "
+                f"got {type(uncertainty).__name__}"
+            )
+        if probes.n_inputs != input_set.dim:
+            raise DimensionError(
+                f"probes have {probes.n_inputs} inputs but input_set has {input_set.dim}"
+            )
+        if predictor.dim != goodness.dim:
+            raise DimensionError(
+                f"predictor gives {predictor.dim}-D positions but goodness is {goodness.dim}-D"
+            )
+        self.goodness = goodness
+        self.input_set = input_set
+        self.probes = probes
+        self.eps = positive_float(eps, "eps")
+        self.predictor = predictor
+        self.uncertainty = uncertainty
+        self.formulation = formulation
+        self.solver: Solver = make_solver(formulation, solver_options, solver)
+        self.decision_set = probes.decision_set(input_set)
+        if initial_u is None:
+            base = self.decision_set.center
+        else:
+            base = as_vector(initial_u, "initial_u", input_set.dim)
+            probes.check_inside(base, input_set)
+        self.base: FloatArray = base.copy()
+        self.last_model: LearnedModel | None = None
+        self.last_problem: Problem | None = None
+        self.last_decision: Decision | None = None
+
+    @property
+    def mode(self) -> str:
+        """``"robust"`` with an uncertainty set, else ``"nominal"``."""
+        return "nominal" if self.uncertainty is None else "robust"
+
+    @property
+    def n_inputs(self) -> int:
+        """Number m of inputs."""
+        return self.input_set.dim
+
+    @property
+    def cycle_duration(self) -> float:
+        """Length ``(m + 1) eps`` of one probing cycle."""
+        return self.probes.n_probes * self.eps
+
+    def probe_inputs(self) -> FloatArray:
+        """Inputs to apply this cycle: ``u* + Δu^j`` for ``j = 0..m``, shape ``(m + 1, m)``."""
+        return self.probes.inputs(self.base)
+
+    def build(self, observations: ArrayLike) -> Problem:
+        """Learn from this cycle's observations and build the decision problem."""
+        model = learn(observations, self.probe_inputs(), self.eps, self.probes)
+        self.last_model = model
+        problem = build_problem(
+            model, self.predictor, self.goodness, self.probes, self.input_set,
+            self.uncertainty, reference_u=self.base,
+        )
+        self.last_problem = problem
+        return problem
+
+    def update(self, observations: ArrayLike) -> Decision:
+        """Run one decision from the cycle's ``m + 2`` observations and apply it.
+
+        Parameters
+        ----------
+        observations : array_like, shape (m + 2, n)
+            ``y_0 … y_{m+1}`` observed while :meth:`probe_inputs` were applied.
+
+        Returns
+        -------
+        Decision
+            The decision; its ``u`` becomes the next base input. If the
+            formulation fails with a package error, the previous input is kept
+            and the decision says ``status="solver_error"``,
+            ``fallback="previous"``.
+
+        Raises
+        ------
+        NonFiniteError, DimensionError
+            On NaN/inf or wrongly shaped observations.
+        """
+        start = time.perf_counter()
+        problem = self.build(observations)
+        try:
+            decision = self.solver.solve(problem)
+        except (RobustMyopicError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            decision = Decision(
+                u=self.base.copy(), value=-np.inf, lower_bound=-np.inf, status="solver_error",
+                formulation=self.formulation, fallback="previous",
+                wall_time_s=time.perf_counter() - start, details={"error": str(exc)},
+            )
+        u = np.asarray(decision.u, dtype=float)
+        if u.shape != (self.n_inputs,) or not np.all(np.isfinite(u)):
+            decision = Decision(
+                u=self.base.copy(), value=-np.inf, lower_bound=-np.inf, status="solver_error",
+                formulation=self.formulation, fallback="previous",
+                wall_time_s=decision.wall_time_s, details={"error": "non-finite input"},
+            )
+            u = self.base.copy()
+        self.base = self.decision_set.clip(u)
+        self.last_decision = decision
+        return decision

@@ -1,0 +1,58 @@
+"""Exceptions raised by robust-myopic.
+
+Every exception the package raises on bad input derives from
+:class:`RobustMyopicError`, and also from the matching built-in class
+(:class:`ValueError` or :class:`TypeError`) so that generic ``except
+ValueError`` code keeps working. Messages name the offending parameter and say
+how to fix it.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DimensionError",
+    "IllConditionedProbesError",
+    "InvalidParameterError",
+    "MeshError",
+    "NonFiniteError",
+    "RobustMyopicError",
+    "SolverError",
+    "UnknownFormulationError",
+    "UnknownOptionError",
+]
+
+
+class RobustMyopicError(Exception):
+    """Base class of every exception raised by robust-myopic."""
+
+
+class InvalidParameterError(RobustMyopicError, ValueError):
+    """A parameter has a value outside its valid range (e.g. ``eps <= 0``)."""
+
+
+class DimensionError(RobustMyopicError, ValueError):
+    """An array has the wrong shape or a dimension does not match another."""
+
+
+class NonFiniteError(RobustMyopicError, ValueError):
+    """An array that must be finite contains NaN or infinity."""
+
+
+class IllConditionedProbesError(RobustMyopicError, ValueError):
+    """The probe inputs are not affinely independent (or nearly not)."""
+
+
+class UnknownFormulationError(RobustMyopicError, ValueError):
+    """A formulation or solver name is not registered."""
+
+
+class UnknownOptionError(RobustMyopicError, TypeError):
+    """An option (keyword) is not understood by the receiving component."""
+
+
+class MeshError(RobustMyopicError, ValueError):
+    """A shape mesh is malformed (not triangles, open, inverted, ...)."""
+
+
+class SolverError(RobustMyopicError, RuntimeError):
+    """A numerical solver failed in a way that cannot be recovered locally."""

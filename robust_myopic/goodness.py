@@ -1,0 +1,310 @@
+"""The goodness function G: composable real-valued terms plus hard constraints.
+
+``G(u) = Σ_terms term(p_term(u))`` if no hard constraint is violated, else
+``-inf``. Terms:
+
+* :class:`TargetDistance` ``-w ‖p - r_f‖²``,
+* :class:`ObstacleRepulsion` ``-τ / ‖p - r_B‖²``,
+
+each evaluated at the point predicted at its own look-ahead time (default the
+goodness horizon) with the base input held constant.
+
+Hard constraints (``G = -inf``) are checked at *check points*:
+
+* ``constraint="point"`` — option (i) of the paper: the predicted point at the
+  horizon must be outside the obstacle;
+* ``constraint="tube"`` — option (ii): the constant-input predicted path on
+  ``[0, horizon]`` (sampled) must stay outside the obstacle inflated by a
+  radius growing with a user bound on the derivative error
+  (``½ bound τ²`` for the mechanical predictor, ``bound τ`` for first-order);
+* ``path_check=True`` (default, not in the paper) — the path that will really
+  be flown next cycle, the probe sequence ``u + Δu^j`` each for ``eps``, sampled
+  ``path_samples`` times per probe interval. The paper checks only the point.
+* ``continuation=T`` (default 0, not in the paper) — extend the flown-path
+  check by ``T`` seconds with the base input held constant, at the same
+  sampling. This is a viability heuristic: a decision whose path ends the
+  cycle heading into the obstacle faster than the inputs can turn it is
+  rejected one cycle early, so the next cycle still has an admissible input.
+
+Every check uses the obstacle inflated by ``margin`` (plus the tube radius).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validate import FloatArray, as_vector, check_options, positive_float, positive_int
+from .errors import DimensionError, InvalidParameterError
+from .obstacles import Obstacle
+from .prediction import Predictor, Schedule
+from .probing import ProbeDesign
+
+__all__ = [
+    "CheckSpec",
+    "Goodness",
+    "ObstacleRepulsion",
+    "TargetDistance",
+    "Term",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class TargetDistance:
+    """The term ``-weight ‖p - target‖²`` (concave in p).
+
+    Parameters
+    ----------
+    target : array_like
+        Target position ``r_f``.
+    weight : float, optional
+        Positive weight (default 1).
+    time : float, optional
+        Look-ahead time of the predicted point (default: the goodness horizon).
+    """
+
+    target: FloatArray
+    weight: float = 1.0
+    time: float | None = None
+
+    def __init__(
+        self, target: ArrayLike, weight: float = 1.0, time: float | None = None
+    ) -> None:
+        object.__setattr__(self, "target", as_vector(target, "target"))
+        object.__setattr__(self, "weight", positive_float(weight, "weight"))
+        object.__setattr__(self, "time", None if time is None else positive_float(time, "time"))
+
+    #: Concave in the point (its worst case over a box is at a vertex).
+    concave = True
+
+    def value(self, points: FloatArray) -> FloatArray:
+        """Term value at ``points`` (last axis = position)."""
+        diff = points - self.target
+        return -self.weight * np.einsum("...i,...i->...", diff, diff)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {"type": "target", "target": self.target.tolist(), "weight": self.weight,
+                "time": self.time}
+
+
+@dataclass(frozen=True, eq=False)
+class ObstacleRepulsion:
+    """The term ``-tau / ‖p - center‖²`` (``-inf`` at the centre).
+
+    Parameters
+    ----------
+    center : array_like
+        Repulsion centre ``r_B``.
+    tau : float
+        Non-negative weight τ (the paper uses 150 in Example 1, 15000 at Bennu).
+    time : float, optional
+        Look-ahead time (default: the goodness horizon).
+    """
+
+    center: FloatArray
+    tau: float
+    time: float | None = None
+
+    def __init__(self, center: ArrayLike, tau: float, time: float | None = None) -> None:
+        object.__setattr__(self, "center", as_vector(center, "center"))
+        object.__setattr__(self, "tau", positive_float(tau, "tau", allow_zero=True))
+        object.__setattr__(self, "time", None if time is None else positive_float(time, "time"))
+
+    #: Neither concave nor convex in the point.
+    concave = False
+
+    def value(self, points: FloatArray) -> FloatArray:
+        """Term value at ``points``."""
+        diff = points - self.center
+        sq = np.einsum("...i,...i->...", diff, diff)
+        out = np.full(sq.shape, -np.inf)
+        np.divide(-self.tau, sq, out=out, where=sq > 0)
+        if self.tau == 0.0:
+            out[...] = 0.0
+        return out
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {"type": "repulsion", "center": self.center.tolist(), "tau": self.tau,
+                "time": self.time}
+
+
+Term = TargetDistance | ObstacleRepulsion
+
+
+@dataclass(frozen=True, eq=False)
+class CheckSpec:
+    """A group of hard-constraint check points.
+
+    Attributes
+    ----------
+    label : str
+        ``"path"`` (flown probe sequence), ``"point"`` or ``"tube"``.
+    schedule : Schedule
+        Input offsets relative to the decision and their durations.
+    times : ndarray
+        Check times after the decision.
+    radius : ndarray
+        Inflation of the obstacle at each check time (margin + tube radius).
+    """
+
+    label: str
+    schedule: Schedule
+    times: FloatArray
+    radius: FloatArray
+
+
+_GOODNESS_OPTIONS = (
+    "constraint", "path_check", "path_samples", "continuation", "margin", "tube_bound",
+    "tube_samples",
+)
+
+
+class Goodness:
+    """Goodness function: terms, obstacle and the hard-constraint policy.
+
+    Parameters
+    ----------
+    terms : sequence of Term
+        Real-valued terms (at least one).
+    horizon : float
+        Look-ahead time ``s`` (seconds) of the terms and of the option-(i) point.
+    obstacle : Obstacle, optional
+        Hard-constraint set B (``G = -inf`` if a check point may be inside).
+    constraint : {"point", "tube", "none"}, optional
+        Paper option (i) (default), option (ii), or no look-ahead check.
+    path_check : bool, optional
+        Also check the flown probe path of the next cycle (default True).
+    path_samples : int, optional
+        Samples per probe interval of the flown path (default 8).
+    continuation : float, optional
+        Seconds (>= 0) the flown-path check continues with the base input held
+        constant after the probe sequence (default 0).
+    margin : float, optional
+        Inflation (>= 0) of the obstacle in every check (default 0).
+    tube_bound : float, optional
+        Bound on the derivative error for ``constraint="tube"``.
+    tube_samples : int, optional
+        Samples of the tube on ``(0, horizon]`` (default 16).
+    """
+
+    def __init__(
+        self,
+        terms: list[Term] | tuple[Term, ...],
+        horizon: float,
+        obstacle: Obstacle | None = None,
+        *,
+        constraint: Literal["point", "tube", "none"] = "point",
+        path_check: bool = True,
+        path_samples: int = 8,
+        continuation: float = 0.0,
+        margin: float = 0.0,
+        tube_bound: float | None = None,
+        tube_samples: int = 16,
+    ) -> None:
+        if not terms:
+            raise InvalidParameterError("Goodness needs at least one term")
+        for term in terms:
+            if not isinstance(term, (TargetDistance, ObstacleRepulsion)):
+                raise InvalidParameterError(
+                    f"terms must be TargetDistance or ObstacleRepulsion, got {type(term).__name__}"
+                )
+        dims = {t.target.size if isinstance(t, TargetDistance) else t.center.size for t in terms}
+        if obstacle is not None:
+            if not isinstance(obstacle, Obstacle):
+                raise InvalidParameterError(
+                    f"obstacle must be an Obstacle, got {type(obstacle).__name__}"
+                )
+            dims.add(obstacle.dim)
+        if len(dims) != 1:
+            raise DimensionError(f"terms and obstacle have different dimensions {sorted(dims)}")
+        if constraint not in ("point", "tube", "none"):
+            raise InvalidParameterError(
+                f"constraint must be 'point', 'tube' or 'none', got {constraint!r}"
+            )
+        if constraint == "tube":
+            if tube_bound is None:
+                raise InvalidParameterError("constraint='tube' needs tube_bound (>= 0)")
+            tube_bound = positive_float(tube_bound, "tube_bound", allow_zero=True)
+        elif tube_bound is not None:
+            raise InvalidParameterError("tube_bound is only used with constraint='tube'")
+        self.terms: tuple[Term, ...] = tuple(terms)
+        self.horizon = positive_float(horizon, "horizon")
+        self.obstacle = obstacle
+        self.constraint = constraint
+        self.path_check = bool(path_check)
+        self.path_samples = positive_int(path_samples, "path_samples")
+        self.continuation = positive_float(continuation, "continuation", allow_zero=True)
+        self.margin = positive_float(margin, "margin", allow_zero=True)
+        self.tube_bound = tube_bound
+        self.tube_samples = positive_int(tube_samples, "tube_samples")
+        self.dim = dims.pop()
+
+    @classmethod
+    def from_options(
+        cls, terms: list[Term], horizon: float, obstacle: Obstacle | None,
+        options: dict[str, object] | None,
+    ) -> Goodness:
+        """Build from an options mapping, rejecting unknown keys."""
+        check_options(options, _GOODNESS_OPTIONS, "Goodness")
+        return cls(terms, horizon, obstacle, **(options or {}))  # type: ignore[arg-type]
+
+    def term_times(self) -> FloatArray:
+        """Look-ahead time of each term."""
+        return np.array([self.horizon if t.time is None else t.time for t in self.terms])
+
+    def check_specs(self, predictor: Predictor, probes: ProbeDesign, eps: float) -> list[CheckSpec]:
+        """The hard-constraint check points for one decision (empty without obstacle)."""
+        if self.obstacle is None:
+            return []
+        m = probes.n_inputs
+        specs: list[CheckSpec] = []
+        if self.path_check:
+            offsets = probes.offsets.copy()
+            durations = np.full(probes.n_probes, float(eps))
+            dt = float(eps) / self.path_samples
+            total = probes.n_probes * float(eps) + self.continuation
+            if self.continuation > 0:
+                offsets = np.vstack([offsets, np.zeros(m)])
+                durations = np.append(durations, self.continuation)
+            k = int(np.ceil(total / dt - 1e-9))
+            times = np.minimum(np.arange(1, k + 1) * dt, total)
+            specs.append(
+                CheckSpec("path", Schedule(offsets, durations), times, np.full(k, self.margin))
+            )
+        if self.constraint == "point":
+            specs.append(
+                CheckSpec("point", Schedule.constant(m, self.horizon), np.array([self.horizon]),
+                          np.array([self.margin]))
+            )
+        elif self.constraint == "tube":
+            times = np.linspace(0.0, self.horizon, self.tube_samples + 1)[1:]
+            radius = self.margin + predictor.error_radius(times, float(self.tube_bound or 0.0))
+            specs.append(CheckSpec("tube", Schedule.constant(m, self.horizon), times, radius))
+        return specs
+
+    def value(self, term_points: FloatArray) -> FloatArray:
+        """Sum of the terms; ``term_points`` has the term index on axis -2."""
+        total = np.zeros(term_points.shape[:-2])
+        for k, term in enumerate(self.terms):
+            total = total + term.value(term_points[..., k, :])
+        return total
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {
+            "terms": [t.to_dict() for t in self.terms],
+            "horizon": self.horizon,
+            "obstacle": None if self.obstacle is None else self.obstacle.to_dict(),
+            "constraint": self.constraint,
+            "path_check": self.path_check,
+            "path_samples": self.path_samples,
+            "continuation": self.continuation,
+            "margin": self.margin,
+            "tube_bound": self.tube_bound,
+            "tube_samples": self.tube_samples,
+        }

@@ -1,0 +1,6 @@
+"""Jobs behind the CLI subcommands (the CLI only parses arguments and calls these)."""
+
+from .demo import demo_job
+from .example1 import example1_job
+
+__all__ = ["demo_job", "example1_job"]

@@ -1,0 +1,81 @@
+"""Job ``robust-myopic example1``: the paper's Example 1 (Figs. s1 and s2)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .._validate import positive_float
+from ..errors import InvalidParameterError
+from ..plotting import plot_comparison, plot_plane
+from ..record import RunRecord
+from ..scenarios.example1 import Example1Config, run_example1
+from ..sensing.observation import ERROR_MODELS
+from .common import format_table, write_summary
+
+__all__ = ["TABLE_COLUMNS", "example1_job"]
+
+#: Columns of the printed table.
+TABLE_COLUMNS = (
+    "controller", "formulation", "error", "delta", "collided", "min_clearance",
+    "final_distance", "cycles", "fallback_cycles", "solve_time_median_s",
+)
+
+
+def example1_job(
+    out: Path,
+    *,
+    errors: Sequence[float] = (),
+    delta_ratio: float = 1.5,
+    error_model: str = "constant",
+    formulation: str = "sampling",
+    solver: str | None = None,
+    seed: int = 0,
+    config: Example1Config | None = None,
+    command: str = "example1",
+    echo: bool = True,
+) -> dict[str, Any]:
+    """Run Example 1 with perfect observations and, for each error ``e``, nominal vs robust.
+
+    Writes ``out/summary.json``, ``out/example1_s1.png`` (perfect observations),
+    ``out/example1_s2.png`` (when errors are given) and per-run records in
+    ``out/runs/``. Returns the summary dictionary.
+    """
+    errs = [positive_float(e, "errors") for e in errors]
+    ratio = positive_float(delta_ratio, "delta_ratio")
+    if error_model not in ERROR_MODELS:
+        raise InvalidParameterError(
+            f"unknown error model {error_model!r}; valid error models are {list(ERROR_MODELS)}"
+        )
+    cfg = config or Example1Config()
+    out = Path(out)
+    runs: list[RunRecord] = [
+        run_example1(cfg, controller="nominal", formulation=formulation, solver=solver)
+    ]
+    nominal: list[RunRecord] = []
+    robust: list[RunRecord] = []
+    for e in errs:
+        nominal.append(run_example1(cfg, controller="nominal", error=e, error_model=error_model,
+                                    formulation=formulation, solver=solver, seed=seed))
+        robust.append(run_example1(cfg, controller="robust", error=e, delta=ratio * e,
+                                   error_model=error_model, formulation=formulation,
+                                   solver=solver, seed=seed))
+    runs += [r for pair in zip(nominal, robust, strict=True) for r in pair]
+    for i, rec in enumerate(runs):
+        rec.save(out / "runs", f"{i:02d}_{rec.controller}_e{rec.error or 0:g}")
+    figures = [plot_plane(runs[:1], out / "example1_s1.png",
+                          "Example 1, perfect observations")]
+    if errs:
+        figures.append(plot_comparison(nominal, robust, out / "example1_s2.png"))
+    rows = [r.summary() for r in runs]
+    parameters = {
+        **cfg.to_dict(), "errors": errs, "delta_ratio": ratio, "error_model": error_model,
+        "formulation": formulation, "solver": solver, "seed": seed,
+    }
+    summary = {"runs": rows, "figures": [f.name for f in figures]}
+    write_summary(out, "summary.json", command, parameters, summary)
+    if echo:
+        print(format_table(rows, TABLE_COLUMNS))
+        print(f"wrote {out / 'summary.json'} and {', '.join(f.name for f in figures)}")
+    return {"command": command, "parameters": parameters, **summary}

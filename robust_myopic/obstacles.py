@@ -1,0 +1,392 @@
+"""Obstacle sets B: balls, half-spaces, half-balls (half-disks) and unions.
+
+Every obstacle is a union of convex *pieces*; each piece is an intersection of
+balls ``‖p - c‖ <= R`` and half-spaces ``n·p >= b`` (``n`` a unit vector). That
+one representation serves the simulator (exact signed distance, segment tests),
+the exact robust solver (a convex feasibility problem per piece) and the conic
+formulations (a separating half-space per piece).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validate import FloatArray, as_vector, positive_float
+from .errors import DimensionError, InvalidParameterError
+
+__all__ = [
+    "Ball",
+    "ConvexObstacle",
+    "HalfBall",
+    "HalfSpace",
+    "Obstacle",
+    "Union",
+    "obstacle_from_dict",
+]
+
+
+def _unit(vector: ArrayLike, name: str) -> FloatArray:
+    v = as_vector(vector, name)
+    norm = float(np.linalg.norm(v))
+    if norm == 0.0:
+        raise InvalidParameterError(f"{name} must be a non-zero vector")
+    return v / norm
+
+
+class Obstacle(ABC):
+    """A closed obstacle set in position space (abstract)."""
+
+    @property
+    @abstractmethod
+    def pieces(self) -> tuple[ConvexObstacle, ...]:
+        """The convex pieces whose union is the obstacle."""
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the position space."""
+        return self.pieces[0].dim
+
+    def signed_distance(self, points: ArrayLike) -> FloatArray:
+        """Signed Euclidean distance to the set: positive outside, negative inside."""
+        p = np.asarray(points, dtype=float)
+        return np.min(np.stack([piece.signed_distance(p) for piece in self.pieces]), axis=0)
+
+    def contains(self, points: ArrayLike, inflate: float = 0.0) -> FloatArray:
+        """Boolean array: is each point in the obstacle inflated by ``inflate``.
+
+        Inflation is applied to every constituent ball and half-space of a piece
+        (an outer approximation of the true Minkowski inflation).
+        """
+        p = np.asarray(points, dtype=float)
+        return np.any(np.stack([piece.contains(p, inflate) for piece in self.pieces]), axis=0)
+
+    def segment_distance(self, start: ArrayLike, end: ArrayLike) -> FloatArray:
+        """Minimum signed distance over each segment ``start[i] -> end[i]`` (exact)."""
+        a = np.asarray(start, dtype=float)
+        b = np.asarray(end, dtype=float)
+        return np.min(np.stack([piece.segment_distance(a, b) for piece in self.pieces]), axis=0)
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description (round-trips through :func:`obstacle_from_dict`)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ConvexObstacle(Obstacle):
+    """Intersection of balls and half-spaces ``{p : n·p >= b}``.
+
+    Parameters
+    ----------
+    balls : sequence of (center, radius)
+    halfspaces : sequence of (normal, offset)
+        ``normal`` is normalised on construction (offset rescaled with it).
+    """
+
+    balls: tuple[tuple[FloatArray, float], ...]
+    halfspaces: tuple[tuple[FloatArray, float], ...]
+
+    def __init__(
+        self,
+        balls: Sequence[tuple[ArrayLike, float]] = (),
+        halfspaces: Sequence[tuple[ArrayLike, float]] = (),
+    ) -> None:
+        b_list: list[tuple[FloatArray, float]] = []
+        for center, radius in balls:
+            b_list.append((as_vector(center, "center"), positive_float(radius, "radius")))
+        h_list: list[tuple[FloatArray, float]] = []
+        for normal, offset in halfspaces:
+            raw = as_vector(normal, "normal")
+            norm = float(np.linalg.norm(raw))
+            if norm == 0.0:
+                raise InvalidParameterError("half-space normal must be a non-zero vector")
+            off = float(as_vector([offset], "offset")[0])
+            h_list.append((raw / norm, off / norm))
+        if not b_list and not h_list:
+            raise InvalidParameterError("a convex obstacle needs at least one ball or half-space")
+        dims = {c.size for c, _ in b_list} | {n.size for n, _ in h_list}
+        if len(dims) != 1:
+            raise DimensionError(f"obstacle constituents have different dimensions {sorted(dims)}")
+        object.__setattr__(self, "balls", tuple(b_list))
+        object.__setattr__(self, "halfspaces", tuple(h_list))
+
+    @property
+    def pieces(self) -> tuple[ConvexObstacle, ...]:
+        """Itself."""
+        return (self,)
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the position space."""
+        if self.balls:
+            return int(self.balls[0][0].size)
+        return int(self.halfspaces[0][0].size)
+
+    def _check_points(self, p: FloatArray) -> None:
+        if p.shape[-1] != self.dim:
+            raise DimensionError(
+                f"points have dimension {p.shape[-1]} but the obstacle lives in {self.dim}-D"
+            )
+
+    def contains(self, points: ArrayLike, inflate: float = 0.0) -> FloatArray:
+        """Is each point inside every (inflated) ball and half-space."""
+        p = np.asarray(points, dtype=float)
+        self._check_points(p)
+        inside = np.ones(p.shape[:-1], dtype=bool)
+        for c, r in self.balls:
+            inside &= np.linalg.norm(p - c, axis=-1) <= r + inflate
+        for n, b in self.halfspaces:
+            inside &= p @ n >= b - inflate
+        return inside
+
+    def signed_distance(self, points: ArrayLike) -> FloatArray:
+        """Exact signed distance (closed form for at most one ball and one half-space)."""
+        p = np.asarray(points, dtype=float)
+        self._check_points(p)
+        parts = [np.linalg.norm(p - c, axis=-1) - r for c, r in self.balls]
+        parts += [b - p @ n for n, b in self.halfspaces]
+        lower = np.max(np.stack(parts), axis=0)
+        if len(parts) == 1:
+            return lower
+        outside = np.linalg.norm(p - self.project(p), axis=-1)
+        return np.where(lower <= 0.0, lower, outside)
+
+    def project(self, points: ArrayLike) -> FloatArray:
+        """Closest point of the obstacle to each point (the point itself if inside).
+
+        Closed form for a ball, a half-space, and one ball cut by one
+        half-space (the projection is the ball's or the plane's projection if
+        that lies in the other set, else the closest point of the rim).
+        """
+        p = np.asarray(points, dtype=float)
+        self._check_points(p)
+        if len(self.balls) > 1 or len(self.halfspaces) > 1:
+            raise NotImplementedError(
+                "exact projection is implemented for pieces with one ball and/or one half-space"
+            )
+        cands: list[FloatArray] = []
+        if self.balls:
+            c, r = self.balls[0]
+            rel = p - c
+            d = np.linalg.norm(rel, axis=-1, keepdims=True)
+            cands.append(np.where(d > r, c + r * rel / np.where(d > 0, d, 1.0), p))
+        if self.halfspaces:
+            n, b = self.halfspaces[0]
+            cands.append(p + np.maximum(b - p @ n, 0.0)[..., None] * n)
+        if len(cands) == 1:
+            return cands[0]
+        (c, r), (n, b) = self.balls[0], self.halfspaces[0]
+        h = b - float(c @ n)
+        rim_c = c + h * n
+        rim_r = np.sqrt(max(r * r - h * h, 0.0))
+        inplane = p - rim_c - ((p - rim_c) @ n)[..., None] * n
+        norm_in = np.linalg.norm(inplane, axis=-1, keepdims=True)
+        spare = np.zeros_like(n)
+        spare[np.argmin(np.abs(n))] = 1.0
+        spare -= (spare @ n) * n
+        spare /= np.linalg.norm(spare)
+        direction = np.where(norm_in > 1e-15, inplane / np.where(norm_in > 0, norm_in, 1.0), spare)
+        cands.append(rim_c + rim_r * direction)
+        stack = np.stack(cands)
+        valid = np.stack([self.contains(q, 1e-9) for q in stack])
+        dist = np.where(valid, np.linalg.norm(stack - p, axis=-1), np.inf)
+        choice = np.argmin(dist, axis=0)
+        return np.take_along_axis(stack, choice[None, ..., None], axis=0)[0]
+
+    def separating_halfspace(self, reference: ArrayLike) -> tuple[FloatArray, float]:
+        """A half-space ``{p : a·p >= b}`` disjoint from the obstacle, near ``reference``.
+
+        If ``reference`` is outside, ``a`` is the unit normal from its projection
+        ``q`` on the obstacle toward it and ``b = a·q`` (for a ball:
+        ``a·(p - c) >= R``). If it is inside, the constituent half-space with
+        the least violation is returned. The result is an inner approximation
+        of the free space: ``a·p >= b`` implies ``p`` outside the obstacle.
+        """
+        ref = as_vector(reference, "reference", self.dim)
+        candidates: list[tuple[FloatArray, float]] = []
+        if self.signed_distance(ref) > 1e-12:
+            q = self.project(ref)
+            a = ref - q
+            a /= np.linalg.norm(a)
+            candidates.append((a, float(a @ q)))
+        for c, r in self.balls:
+            rel = ref - c
+            norm = float(np.linalg.norm(rel))
+            a = rel / norm if norm > 0 else np.eye(self.dim)[0]
+            candidates.append((a, float(a @ c) + r))
+        for n, b in self.halfspaces:
+            candidates.append((-n, -b))
+        slack = [float(a @ ref - b) for a, b in candidates]
+        return candidates[int(np.argmax(slack))]
+
+    def segment_distance(self, start: ArrayLike, end: ArrayLike) -> FloatArray:
+        """Minimum signed distance along segments (golden section on the convex distance)."""
+        a = np.asarray(start, dtype=float)
+        b = np.asarray(end, dtype=float)
+        if len(self.balls) == 1 and not self.halfspaces:
+            c, r = self.balls[0]
+            d = b - a
+            dd = np.einsum("...i,...i->...", d, d)
+            t = np.clip(np.einsum("...i,...i->...", c - a, d) / np.where(dd > 0, dd, 1.0), 0, 1)
+            return np.linalg.norm(a + t[..., None] * d - c, axis=-1) - r
+        if len(self.halfspaces) == 1 and not self.balls:
+            return np.minimum(self.signed_distance(a), self.signed_distance(b))
+        ratio = (np.sqrt(5.0) - 1.0) / 2.0
+        lo = np.zeros(a.shape[:-1])
+        hi = np.ones(a.shape[:-1])
+        d = b - a
+
+        def f(t: FloatArray) -> FloatArray:
+            return self.signed_distance(a + t[..., None] * d)
+
+        x1 = hi - ratio * (hi - lo)
+        x2 = lo + ratio * (hi - lo)
+        f1, f2 = f(x1), f(x2)
+        for _ in range(60):
+            left = f1 <= f2
+            hi = np.where(left, x2, hi)
+            lo = np.where(left, lo, x1)
+            x2n = np.where(left, x1, lo + ratio * (hi - lo))
+            x1n = np.where(left, hi - ratio * (hi - lo), x2)
+            x1, x2 = x1n, x2n
+            f1, f2 = f(x1), f(x2)
+        return np.minimum.reduce([f1, f2, self.signed_distance(a), self.signed_distance(b)])
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {
+            "type": "convex",
+            "balls": [{"center": c.tolist(), "radius": r} for c, r in self.balls],
+            "halfspaces": [{"normal": n.tolist(), "offset": b} for n, b in self.halfspaces],
+        }
+
+
+class Ball(ConvexObstacle):
+    """The ball ``‖p - center‖ <= radius``."""
+
+    def __init__(self, center: ArrayLike, radius: float) -> None:
+        super().__init__(balls=[(center, radius)])
+
+    @property
+    def center(self) -> FloatArray:
+        """Centre of the ball."""
+        return self.balls[0][0]
+
+    @property
+    def radius(self) -> float:
+        """Radius of the ball."""
+        return self.balls[0][1]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {"type": "ball", "center": self.center.tolist(), "radius": self.radius}
+
+
+class HalfSpace(ConvexObstacle):
+    """The half-space ``normal·p >= offset``."""
+
+    def __init__(self, normal: ArrayLike, offset: float) -> None:
+        super().__init__(halfspaces=[(normal, offset)])
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        n, b = self.halfspaces[0]
+        return {"type": "halfspace", "normal": n.tolist(), "offset": b}
+
+
+class HalfBall(ConvexObstacle):
+    """Half of a ball: ``‖p - center‖ <= radius`` and ``normal·(p - center) >= 0``.
+
+    In 2-D this is a half-disk; Example 1's obstacle is
+    ``HalfBall([50, 0], 15, normal=[0, 1])``.
+    """
+
+    def __init__(self, center: ArrayLike, radius: float, normal: ArrayLike) -> None:
+        c = as_vector(center, "center")
+        n = _unit(normal, "normal")
+        if n.size != c.size:
+            raise DimensionError(
+                f"normal has dimension {n.size} but center has dimension {c.size}"
+            )
+        super().__init__(balls=[(c, radius)], halfspaces=[(n, float(n @ c))])
+
+    @property
+    def center(self) -> FloatArray:
+        """Centre of the full ball."""
+        return self.balls[0][0]
+
+    @property
+    def radius(self) -> float:
+        """Radius of the ball."""
+        return self.balls[0][1]
+
+    @property
+    def normal(self) -> FloatArray:
+        """Unit normal pointing into the kept half."""
+        return self.halfspaces[0][0]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {
+            "type": "halfball",
+            "center": self.center.tolist(),
+            "radius": self.radius,
+            "normal": self.normal.tolist(),
+        }
+
+
+class Union(Obstacle):
+    """Union of obstacles (flattened into convex pieces)."""
+
+    def __init__(self, members: Sequence[Obstacle]) -> None:
+        if not members:
+            raise InvalidParameterError("a Union of obstacles needs at least one member")
+        pieces: list[ConvexObstacle] = []
+        for member in members:
+            if not isinstance(member, Obstacle):
+                raise InvalidParameterError(
+                    f"Union members must be obstacles, got {type(member).__name__}"
+                )
+            pieces.extend(member.pieces)
+        if len({p.dim for p in pieces}) != 1:
+            raise DimensionError("all members of a Union must have the same dimension")
+        self._members = tuple(members)
+        self._pieces = tuple(pieces)
+
+    @property
+    def pieces(self) -> tuple[ConvexObstacle, ...]:
+        """The convex pieces of all members."""
+        return self._pieces
+
+    @property
+    def members(self) -> tuple[Obstacle, ...]:
+        """The members as given."""
+        return self._members
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {"type": "union", "members": [m.to_dict() for m in self._members]}
+
+
+def obstacle_from_dict(data: dict[str, object]) -> Obstacle:
+    """Rebuild an obstacle from :meth:`Obstacle.to_dict` output."""
+    kind = data.get("type")
+    if kind == "ball":
+        return Ball(data["center"], data["radius"])  # type: ignore[arg-type]
+    if kind == "halfball":
+        return HalfBall(data["center"], data["radius"], data["normal"])  # type: ignore[arg-type]
+    if kind == "halfspace":
+        return HalfSpace(data["normal"], data["offset"])  # type: ignore[arg-type]
+    if kind == "union":
+        return Union([obstacle_from_dict(m) for m in data["members"]])  # type: ignore[attr-defined]
+    if kind == "convex":
+        balls = [(b["center"], b["radius"]) for b in data["balls"]]  # type: ignore[attr-defined]
+        hs = [(h["normal"], h["offset"]) for h in data["halfspaces"]]  # type: ignore[attr-defined]
+        return ConvexObstacle(balls, hs)
+    raise InvalidParameterError(
+        f"unknown obstacle type {kind!r}; valid types are ball, halfball, halfspace, union, convex"
+    )

@@ -1,0 +1,96 @@
+"""Figures drawn from run records (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ._io import atomic_write_bytes
+from .record import RunRecord
+
+__all__ = ["obstacle_outline", "plot_comparison", "plot_plane", "save_figure"]
+
+
+def obstacle_outline(obstacle: dict[str, Any] | None, samples: int = 200) -> list[np.ndarray]:
+    """Polylines outlining a 2-D obstacle description (for plotting)."""
+    if obstacle is None:
+        return []
+    kind = obstacle.get("type")
+    if kind == "union":
+        return [line for m in obstacle["members"] for line in obstacle_outline(m, samples)]
+    if kind in ("ball", "halfball"):
+        c = np.asarray(obstacle["center"], dtype=float)
+        r = float(obstacle["radius"])
+        if c.size != 2:
+            return []
+        if kind == "ball":
+            th = np.linspace(0, 2 * np.pi, samples)
+            return [c + r * np.c_[np.cos(th), np.sin(th)]]
+        n = np.asarray(obstacle["normal"], dtype=float)
+        base = np.arctan2(n[1], n[0])
+        th = np.linspace(base - np.pi / 2, base + np.pi / 2, samples)
+        arc = c + r * np.c_[np.cos(th), np.sin(th)]
+        return [np.vstack([arc, arc[:1]])]
+    return []
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
+    """Save a figure as PNG atomically and close it."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _draw_plane(ax: Any, records: Sequence[RunRecord], title: str) -> None:
+    drawn = False
+    for rec in records:
+        if not drawn:
+            for line in obstacle_outline(rec.obstacle):
+                ax.plot(line[:, 0], line[:, 1], "k--", lw=1.2)
+            ax.plot(*rec.target[:2], "k*", ms=10)
+            drawn = True
+        p = rec.positions
+        ax.plot(p[:, 0], p[:, 1], "b-", lw=1.4)
+        if np.any(rec.obs_errors):
+            o = rec.observed_positions
+            ax.plot(o[:, 0], o[:, 1], "r--", lw=0.9)
+        if rec.collided and rec.first_collision_time is not None:
+            k = int(np.searchsorted(rec.times, rec.first_collision_time))
+            ax.plot(p[k, 0], p[k, 1], "rx", ms=7)
+    ax.set_xlabel("$x_1$ (m)")
+    ax.set_ylabel("$x_2$ (m)")
+    ax.set_title(title)
+    ax.set_aspect("equal", adjustable="box")
+    ax.grid(alpha=0.3)
+
+
+def plot_plane(records: Sequence[RunRecord], path: str | Path, title: str = "") -> Path:
+    """Paper Fig. s1: paths in the x1–x2 plane with the dashed obstacle."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    _draw_plane(ax, records, title)
+    return save_figure(fig, path)
+
+
+def plot_comparison(
+    left: Sequence[RunRecord], right: Sequence[RunRecord], path: str | Path,
+    titles: tuple[str, str] = ("nominal myopic control", "robust myopic control"),
+) -> Path:
+    """Paper Fig. s2: true paths solid blue, observed dashed red; left vs right."""
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.2))
+    _draw_plane(axes[0], left, titles[0])
+    _draw_plane(axes[1], right, titles[1])
+    xlim = (min(a.get_xlim()[0] for a in axes), max(a.get_xlim()[1] for a in axes))
+    ylim = (min(a.get_ylim()[0] for a in axes), max(a.get_ylim()[1] for a in axes))
+    for a in axes:
+        a.set_xlim(*xlim)
+        a.set_ylim(*ylim)
+    return save_figure(fig, path)

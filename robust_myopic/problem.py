@@ -1,0 +1,200 @@
+"""Problem: everything one decision needs, shared by every formulation.
+
+A :class:`Problem` is built each cycle from the learned model, the predictor,
+the goodness function, the probe design, the input set and (for the robust
+controller) an uncertainty set. It holds the affine predictions
+
+``p_k(u, z) = c0_k + C_k u + (E0_k + Σ_i u_i E1_k,i) z``
+
+of every goodness-term point and every hard-constraint check point, with
+``z`` in a product of unit balls (``blocks``). The exact solver and the conic
+formulations read only this object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validate import FloatArray, as_vector
+from .errors import DimensionError
+from .goodness import Goodness
+from .inputs import InputBox
+from .learning import LearnedModel
+from .prediction import AffinePoints, Predictor, Schedule, predict_points
+from .probing import ProbeDesign
+from .sensing.uncertainty import Generator, UncertaintySet
+
+__all__ = ["Problem", "build_problem"]
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """The data of one robust myopic decision.
+
+    Attributes
+    ----------
+    decision_set : InputBox
+        Admissible base inputs (U shrunk by the probe offsets).
+    goodness : Goodness
+        Terms, obstacle and hard-constraint policy.
+    term_points : AffinePoints
+        One predicted point per goodness term (same order as ``goodness.terms``).
+    check_points : AffinePoints
+        Hard-constraint check points (empty without obstacle).
+    check_radius : ndarray
+        Obstacle inflation at each check point.
+    check_labels : tuple of str
+        ``"path"``, ``"point"`` or ``"tube"`` for each check point.
+    blocks : tuple of int
+        Sizes of the unit-ball blocks of ``z`` (empty for a nominal problem).
+    reference_u : ndarray
+        Previous decision (linearisation point of conic formulations, fallback).
+    n_uncertain_total : int
+        Number of uncertain scalars before dropping those that do not affect
+        any prediction.
+    uncertainty : dict or None
+        Description of the uncertainty set (None: nominal).
+    """
+
+    decision_set: InputBox
+    goodness: Goodness
+    term_points: AffinePoints
+    check_points: AffinePoints
+    check_radius: FloatArray
+    check_labels: tuple[str, ...]
+    blocks: tuple[int, ...]
+    reference_u: FloatArray
+    n_uncertain_total: int = 0
+    uncertainty: dict[str, object] | None = None
+    metadata: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def n_inputs(self) -> int:
+        """Number m of inputs."""
+        return self.decision_set.dim
+
+    @property
+    def n_uncertain(self) -> int:
+        """Effective number K of uncertain scalars."""
+        return int(sum(self.blocks))
+
+    @property
+    def is_box(self) -> bool:
+        """True if every uncertainty block is an interval."""
+        return all(b == 1 for b in self.blocks)
+
+    @property
+    def is_nominal(self) -> bool:
+        """True if no uncertainty affects the predictions (K = 0)."""
+        return self.n_uncertain == 0
+
+    def block_slices(self) -> list[slice]:
+        """Slices of ``z`` for each block."""
+        return Generator(np.zeros((0, self.n_uncertain)), self.blocks).block_slices()
+
+    def nominal_value(self, u: ArrayLike) -> FloatArray:
+        """Goodness terms at ``z = 0`` (no hard constraints), for ``u`` ``(N, m)``."""
+        uu = np.atleast_2d(np.asarray(u, dtype=float))
+        return self.goodness.value(self.term_points.center(uu))
+
+
+def _drop_unused(
+    terms: AffinePoints, checks: AffinePoints, gen: Generator
+) -> tuple[AffinePoints, AffinePoints, tuple[int, ...]]:
+    """Drop blocks of ``z`` that affect no predicted point."""
+    keep_cols: list[int] = []
+    blocks: list[int] = []
+    for sl, size in zip(gen.block_slices(), gen.blocks, strict=True):
+        used = any(
+            np.any(pts.E0[:, :, sl]) or np.any(pts.E1[:, :, sl, :]) for pts in (terms, checks)
+        )
+        if used:
+            keep_cols.extend(range(sl.start, sl.stop))
+            blocks.append(size)
+    idx = np.asarray(keep_cols, dtype=int)
+    eye = np.eye(gen.n_uncertain)[:, idx]
+    return terms.with_generator(eye), checks.with_generator(eye), tuple(blocks)
+
+
+def build_problem(
+    model: LearnedModel,
+    predictor: Predictor,
+    goodness: Goodness,
+    probes: ProbeDesign,
+    input_set: InputBox,
+    uncertainty: UncertaintySet | None = None,
+    reference_u: ArrayLike | None = None,
+) -> Problem:
+    """Assemble the :class:`Problem` of one decision.
+
+    Parameters
+    ----------
+    model : LearnedModel
+        Learned affine model of this cycle.
+    predictor : Predictor
+        Maps the model to predicted positions.
+    goodness : Goodness
+        Terms and hard constraints.
+    probes : ProbeDesign
+        Probe offsets (the flown path of the next cycle, and the decision set).
+    input_set : InputBox
+        Admissible inputs U.
+    uncertainty : UncertaintySet, optional
+        Perturbations of the probe states (None: nominal, observations are truth).
+    reference_u : array_like, optional
+        Previous decision (default: centre of the decision set).
+    """
+    if predictor.dim != goodness.dim:
+        raise DimensionError(
+            f"predictor gives {predictor.dim}-D positions but the goodness is {goodness.dim}-D"
+        )
+    m = model.n_inputs
+    if probes.n_inputs != m:
+        raise DimensionError(f"probes have {probes.n_inputs} inputs, the model has {m}")
+    decision_set = probes.decision_set(input_set)
+    ref = decision_set.center if reference_u is None else as_vector(reference_u, "reference_u", m)
+    ref = decision_set.clip(ref)
+    times = goodness.term_times()
+    term_parts = [
+        predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)]) for t in times
+    ]
+    terms = AffinePoints.concatenate(term_parts)
+    specs = goodness.check_specs(predictor, probes, model.eps)
+    if specs:
+        checks = AffinePoints.concatenate(
+            [predict_points(model, predictor, s.schedule, s.times) for s in specs]
+        )
+        radius = np.concatenate([s.radius for s in specs])
+        labels = tuple(label for s in specs for label in [s.label] * s.times.size)
+    else:
+        empty = np.zeros(0)
+        n_d = model.n_states * (m + 2)
+        checks = AffinePoints(
+            empty, np.zeros((0, goodness.dim)), np.zeros((0, goodness.dim, m)),
+            np.zeros((0, goodness.dim, n_d)), np.zeros((0, goodness.dim, n_d, m)),
+        )
+        radius = empty
+        labels = ()
+    n_samples = m + 2
+    if uncertainty is None:
+        gen = Generator(np.zeros((model.n_states * n_samples, 0)), ())
+    else:
+        gen = uncertainty.generator(model.n_states, n_samples)
+    terms = terms.with_generator(gen.T)
+    checks = checks.with_generator(gen.T)
+    terms, checks, blocks = _drop_unused(terms, checks, gen)
+    return Problem(
+        decision_set=decision_set,
+        goodness=goodness,
+        term_points=terms,
+        check_points=checks,
+        check_radius=radius,
+        check_labels=labels,
+        blocks=blocks,
+        reference_u=ref,
+        n_uncertain_total=gen.n_uncertain,
+        uncertainty=None if uncertainty is None else uncertainty.to_dict(),
+    )

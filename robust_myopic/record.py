@@ -1,0 +1,243 @@
+"""Run records: the interface between simulation and everything that reads results.
+
+A :class:`RunRecord` holds one closed-loop run: the fine-resolution true path,
+the observations, each cycle's decision, and the safety/accuracy metrics.
+Plotting, summary files and campaigns read only records. Records save to JSON
+(metadata, metrics, per-cycle decisions) and NPZ (arrays), both atomically.
+
+Summary fields (the ``runs`` rows of ``summary.json``; a public contract):
+
+============================  ===============================================
+``scenario``                  scenario name
+``controller``                ``"nominal"`` or ``"robust"``
+``formulation``               registry name of the formulation
+``error_model``               observation-error model name
+``error``                     size ``e`` of the observation error (m) or null
+``delta``                     bound Δ given to the robust controller (m) or null
+``collided``                  true path entered the obstacle (bool)
+``first_collision_time_s``    time of first entry (s) or null
+``min_clearance``             min signed distance of the true path to B (m)
+``final_distance``            distance of the final true position to target (m)
+``landing_error``             landing error (m) or null when not a landing
+``cycles``                    number of decisions
+``fallback_cycles``           decisions where a fallback input was applied
+``infeasible_cycles``         decisions with no input satisfying the constraints
+``solve_time_median_s``       median wall time of a decision (s)
+``solve_time_p95_s``          95th percentile of that time (s)
+``wall_time_s``               wall time of the whole run (s)
+``status``                    ``"completed"``, ``"collided"`` or a fault status
+============================  ===============================================
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._io import atomic_write_json, atomic_write_npz, json_ready
+from ._validate import FloatArray
+
+__all__ = ["CycleRecord", "RunRecord", "load_run"]
+
+
+@dataclass
+class CycleRecord:
+    """One decision of a run."""
+
+    t: float
+    probe_inputs: FloatArray
+    u: FloatArray
+    value: float
+    lower_bound: float
+    status: str
+    fallback: str | None
+    wall_time_s: float
+    solve_time_s: float
+    compile_time_s: float
+    iterations: int
+    exhaustive: dict[str, bool] = field(default_factory=dict)
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return json_ready(
+            {
+                "t": self.t,
+                "probe_inputs": self.probe_inputs,
+                "u": self.u,
+                "value": self.value,
+                "lower_bound": self.lower_bound,
+                "status": self.status,
+                "fallback": self.fallback,
+                "wall_time_s": self.wall_time_s,
+                "solve_time_s": self.solve_time_s,
+                "compile_time_s": self.compile_time_s,
+                "iterations": self.iterations,
+                "exhaustive": self.exhaustive,
+                "details": self.details,
+            }
+        )
+
+
+@dataclass
+class RunRecord:
+    """One closed-loop run.
+
+    Attributes
+    ----------
+    scenario, controller, formulation : str
+    error_model : str
+    error, delta : float or None
+        Size of the observation error and the bound given to the controller.
+    times : ndarray, shape (F,)
+        Fine-resolution times of the true path.
+    states : ndarray, shape (F, n)
+        True states at ``times``.
+    obs_times : ndarray, shape (O,)
+    observations : ndarray, shape (O, n)
+        Observed states.
+    obs_errors : ndarray, shape (O, n)
+        Realised observation errors (``observations - true``).
+    position_index : list of int
+        State indices of the position.
+    target : ndarray
+    obstacle : dict or None
+        Obstacle description (:meth:`Obstacle.to_dict`).
+    cycles : list of CycleRecord
+    collided : bool
+    first_collision_time : float or None
+    min_clearance : float
+    final_distance : float
+    landing_error : float or None
+    status : str
+    wall_time_s : float
+    parameters : dict
+    """
+
+    scenario: str
+    controller: str
+    formulation: str
+    error_model: str
+    error: float | None
+    delta: float | None
+    times: FloatArray
+    states: FloatArray
+    obs_times: FloatArray
+    observations: FloatArray
+    obs_errors: FloatArray
+    position_index: list[int]
+    target: FloatArray
+    obstacle: dict[str, Any] | None
+    cycles: list[CycleRecord]
+    collided: bool
+    first_collision_time: float | None
+    min_clearance: float
+    final_distance: float
+    landing_error: float | None
+    status: str
+    wall_time_s: float
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def positions(self) -> FloatArray:
+        """True positions along the fine path, shape ``(F, dim)``."""
+        return self.states[:, self.position_index]
+
+    @property
+    def observed_positions(self) -> FloatArray:
+        """Observed positions, shape ``(O, dim)``."""
+        return self.observations[:, self.position_index]
+
+    def decision_times(self) -> FloatArray:
+        """Wall time of each decision (s)."""
+        return np.array([c.wall_time_s for c in self.cycles])
+
+    def summary(self) -> dict[str, Any]:
+        """The summary row (fields documented in this module)."""
+        wall = self.decision_times()
+        return json_ready(
+            {
+                "scenario": self.scenario,
+                "controller": self.controller,
+                "formulation": self.formulation,
+                "error_model": self.error_model,
+                "error": self.error,
+                "delta": self.delta,
+                "collided": bool(self.collided),
+                "first_collision_time_s": self.first_collision_time,
+                "min_clearance": float(self.min_clearance),
+                "final_distance": float(self.final_distance),
+                "landing_error": self.landing_error,
+                "cycles": len(self.cycles),
+                "fallback_cycles": int(sum(c.fallback is not None for c in self.cycles)),
+                "infeasible_cycles": int(sum(c.status == "infeasible" for c in self.cycles)),
+                "solve_time_median_s": float(np.median(wall)) if wall.size else None,
+                "solve_time_p95_s": float(np.percentile(wall, 95)) if wall.size else None,
+                "wall_time_s": float(self.wall_time_s),
+                "status": self.status,
+            }
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Everything but the arrays (those go to the NPZ)."""
+        return json_ready(
+            {
+                "summary": self.summary(),
+                "position_index": self.position_index,
+                "target": self.target,
+                "obstacle": self.obstacle,
+                "parameters": self.parameters,
+                "cycles": [c.to_dict() for c in self.cycles],
+            }
+        )
+
+    def save(self, directory: str | Path, stem: str) -> tuple[Path, Path]:
+        """Write ``stem.json`` and ``stem.npz`` atomically into ``directory``."""
+        folder = Path(directory)
+        js = atomic_write_json(folder / f"{stem}.json", self.to_dict())
+        npz = atomic_write_npz(
+            folder / f"{stem}.npz",
+            {
+                "times": self.times,
+                "states": self.states,
+                "obs_times": self.obs_times,
+                "observations": self.observations,
+                "obs_errors": self.obs_errors,
+                "decision_u": np.array([c.u for c in self.cycles]).reshape(len(self.cycles), -1),
+            },
+        )
+        return js, npz
+
+
+def load_run(directory: str | Path, stem: str) -> RunRecord:
+    """Load a run saved by :meth:`RunRecord.save`."""
+    folder = Path(directory)
+    meta = json.loads((folder / f"{stem}.json").read_text())
+    arrays = np.load(folder / f"{stem}.npz")
+    s = meta["summary"]
+    cycles = [
+        CycleRecord(
+            t=c["t"], probe_inputs=np.array(c["probe_inputs"]), u=np.array(c["u"]),
+            value=-np.inf if c["value"] is None else c["value"],
+            lower_bound=-np.inf if c["lower_bound"] is None else c["lower_bound"],
+            status=c["status"], fallback=c["fallback"], wall_time_s=c["wall_time_s"],
+            solve_time_s=c["solve_time_s"], compile_time_s=c["compile_time_s"],
+            iterations=c["iterations"], exhaustive=c["exhaustive"], details=c["details"],
+        )
+        for c in meta["cycles"]
+    ]
+    return RunRecord(
+        scenario=s["scenario"], controller=s["controller"], formulation=s["formulation"],
+        error_model=s["error_model"], error=s["error"], delta=s["delta"],
+        times=arrays["times"], states=arrays["states"], obs_times=arrays["obs_times"],
+        observations=arrays["observations"], obs_errors=arrays["obs_errors"],
+        position_index=list(meta["position_index"]), target=np.array(meta["target"]),
+        obstacle=meta["obstacle"], cycles=cycles, collided=s["collided"],
+        first_collision_time=s["first_collision_time_s"], min_clearance=s["min_clearance"],
+        final_distance=s["final_distance"], landing_error=s["landing_error"],
+        status=s["status"], wall_time_s=s["wall_time_s"], parameters=meta["parameters"],
+    )

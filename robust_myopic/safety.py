@@ -1,0 +1,302 @@
+"""Exact robust hard-constraint test: can any consistent trajectory enter B?
+
+For a check point ``p(u, z) = c(u) + E(u) z`` and a convex obstacle piece
+``O = ∩ balls ∩ half-spaces`` (inflated by the check radius ρ), the candidate
+``u`` is unsafe iff the affine image ``{p(u, z) : z ∈ Z}`` meets ``O``. That is
+decided exactly by the small convex program (an SOCP)::
+
+    s* = min s  s.t.  ‖c + E z - o_i‖ <= R_i + ρ + s,
+                      n_j·(c + E z) >= b_j - ρ - s,   z ∈ Z,
+
+unsafe iff ``s* <= 0``. Because it is solved with Clarabel per (candidate, point,
+piece), two certified shortcuts come first, vectorised over all candidates:
+
+* **safe certificate** — a separating half-space: for a ball the direction
+  ``a`` from the centre to the nominal point, ``a·(c - o) - h_Z(E^T a) > R + ρ``
+  (``h_Z`` the support function of ``Z``); for a half-space constituent
+  ``n·c + h_Z(E^T n) < b - ρ``. Either proves the piece is never entered;
+* **unsafe certificate** — the nominal point ``c`` (``z = 0``), or the point of
+  the image deepest along ``-a``, lies inside the inflated piece.
+
+Only candidates neither certificate decides go to the SOCP. With ``K = 0``
+(nominal) the certificates always decide.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from ._validate import FloatArray
+from .obstacles import ConvexObstacle
+from .problem import Problem
+
+__all__ = [
+    "AMBIGUOUS",
+    "SAFE",
+    "UNSAFE",
+    "SafetyScreen",
+    "constituent_slacks",
+    "exact_clearance",
+    "exact_piece_clearance",
+    "screen",
+    "socp_clearance",
+    "support",
+]
+
+SAFE = 1
+UNSAFE = -1
+AMBIGUOUS = 0
+
+#: An SOCP optimum ``s*`` at or below this counts as a collision (solver tolerance).
+UNSAFE_TOL = 1e-7
+
+
+def support(w: FloatArray, slices: list[slice]) -> FloatArray:
+    """Support function of the unit-ball product at ``w`` (last axis = z)."""
+    if not slices:
+        return np.zeros(w.shape[:-1])
+    return np.sum(np.stack([np.linalg.norm(w[..., s], axis=-1) for s in slices]), axis=0)
+
+
+def _worst_direction(w: FloatArray, slices: list[slice]) -> FloatArray:
+    """``argmax_z w·z`` over the unit-ball product (last axis = z)."""
+    z = np.zeros_like(w)
+    for s in slices:
+        norm = np.linalg.norm(w[..., s], axis=-1, keepdims=True)
+        z[..., s] = np.where(norm > 0, w[..., s] / np.where(norm > 0, norm, 1.0), 0.0)
+    return z
+
+
+@dataclass(frozen=True, eq=False)
+class SafetyScreen:
+    """Result of the vectorised screen of N candidates.
+
+    Attributes
+    ----------
+    status : ndarray of int, shape (N,)
+        :data:`SAFE`, :data:`UNSAFE` or :data:`AMBIGUOUS`.
+    pending : ndarray of bool, shape (N, P, Q)
+        (point, piece) pairs that still need the exact SOCP.
+    slack : ndarray, shape (N,)
+        Worst robust separating-half-space slack over points and pieces (a
+        lower bound of the robust clearance where positive; used to rank
+        fallbacks).
+    pair_slack : ndarray, shape (N, P, Q)
+        That slack per (point, piece).
+    constituent : ndarray of int, shape (N, P, Q)
+        Index of the constituent (balls first, then half-spaces) giving it.
+    """
+
+    status: FloatArray
+    pending: FloatArray
+    slack: FloatArray
+    pair_slack: FloatArray
+    constituent: FloatArray
+
+
+def constituent_slacks(
+    problem: Problem, U: FloatArray
+) -> tuple[FloatArray, list[list[FloatArray]]]:
+    """Robust separating slack of every constituent, and the deepest points.
+
+    Returns
+    -------
+    slack : ndarray, shape (N, P, Q, C)
+        For ball constituents ``a·(c - o) - h_Z(E^T a) - (R + ρ)`` with ``a``
+        the unit direction from the centre to the nominal point; for
+        half-space constituents ``(b - ρ) - (n·c + h_Z(E^T n))``. Positive means
+        that constituent alone proves the piece is never entered. Padded with
+        ``-inf`` where a piece has fewer than ``C`` constituents.
+    deepest : list (per piece) of lists of ndarray (N, P, d)
+        The nominal point and, per constituent, the image point deepest
+        inside it (candidates for the unsafe certificate).
+    """
+    obstacle = problem.goodness.obstacle
+    pts = problem.check_points
+    assert obstacle is not None
+    slices = problem.block_slices()
+    c = pts.center(U)  # (N, P, d)
+    E = pts.generators(U)  # (N, P, d, K)
+    rho = problem.check_radius[None, :]  # (1, P)
+    pieces = obstacle.pieces
+    width = max(len(p.balls) + len(p.halfspaces) for p in pieces)
+    slack = np.full((U.shape[0], pts.n_points, len(pieces), width), -np.inf)
+    deepest: list[list[FloatArray]] = []
+    for q, piece in enumerate(pieces):
+        points = [c]
+        index = 0
+        for center, radius in piece.balls:
+            rel = c - center
+            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), 0.0)
+            a[..., 0] = np.where(norm[..., 0] > 0, a[..., 0], 1.0)
+            w = np.einsum("npdk,npd->npk", E, a)
+            slack[:, :, q, index] = (
+                np.einsum("npd,npd->np", a, rel) - support(w, slices) - (radius + rho)
+            )
+            points.append(c - np.einsum("npdk,npk->npd", E, _worst_direction(w, slices)))
+            index += 1
+        for normal, offset in piece.halfspaces:
+            w = np.einsum("npdk,d->npk", E, normal)
+            slack[:, :, q, index] = (offset - rho) - (c @ normal + support(w, slices))
+            points.append(c + np.einsum("npdk,npk->npd", E, _worst_direction(w, slices)))
+            index += 1
+        deepest.append(points)
+    return slack, deepest
+
+
+def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
+    """Certified vectorised safety classification of candidates ``U`` ``(N, m)``."""
+    N = U.shape[0]
+    obstacle = problem.goodness.obstacle
+    pts = problem.check_points
+    if obstacle is None or pts.n_points == 0:
+        return SafetyScreen(
+            np.full(N, SAFE), np.zeros((N, 0, 0), dtype=bool), np.full(N, np.inf),
+            np.zeros((N, 0, 0)), np.zeros((N, 0, 0), dtype=int),
+        )
+    slack, deepest = constituent_slacks(problem, U)
+    rho = problem.check_radius[None, :]
+    best_slack = slack.max(axis=3)
+    which = slack.argmax(axis=3)
+    safe = best_slack > 0
+    unsafe = np.zeros_like(safe)
+    for q, piece in enumerate(obstacle.pieces):
+        for p in deepest[q]:
+            unsafe[:, :, q] |= _inside_inflated(piece, p, rho)
+    pending = ~safe & ~unsafe
+    status = np.where(
+        unsafe.any(axis=(1, 2)), UNSAFE, np.where(safe.all(axis=(1, 2)), SAFE, AMBIGUOUS)
+    )
+    return SafetyScreen(status, pending, best_slack.min(axis=(1, 2)), best_slack, which)
+
+
+def _inside_inflated(piece: ConvexObstacle, p: FloatArray, rho: FloatArray) -> FloatArray:
+    """Is ``p`` inside every constituent inflated by ``rho`` (broadcast)."""
+    inside = np.ones(p.shape[:-1], dtype=bool)
+    for center, radius in piece.balls:
+        inside &= np.linalg.norm(p - center, axis=-1) <= radius + rho
+    for normal, offset in piece.halfspaces:
+        inside &= p @ normal >= offset - rho
+    return inside
+
+
+def _settings() -> clarabel.DefaultSettings:
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = 1e-10
+    settings.tol_gap_rel = 1e-10
+    settings.tol_feas = 1e-10
+    settings.max_iter = 100
+    return settings
+
+
+def socp_clearance(
+    c: FloatArray,
+    E: FloatArray,
+    balls: tuple[tuple[FloatArray, float], ...],
+    halfspaces: tuple[tuple[FloatArray, float], ...],
+    rho: float,
+    blocks: tuple[int, ...],
+) -> tuple[float, FloatArray, bool]:
+    """Solve ``s* = min s`` s.t. the point is in every ball/half-space relaxed by ``ρ + s``.
+
+    Parameters
+    ----------
+    c : ndarray, shape (d,)
+    E : ndarray, shape (d, K)
+    balls : tuple of (center, radius)
+        Radius 0 is allowed (then ``s*`` is the minimum distance to the centre).
+    halfspaces : tuple of (unit normal, offset)
+        Constituents ``n·p >= b``.
+    rho : float
+        Inflation.
+    blocks : tuple of int
+        Unit-ball block sizes of ``z``.
+
+    Returns
+    -------
+    s_star : float
+        ``<= 0`` iff some ``z`` puts the point inside every inflated constituent.
+    z : ndarray, shape (K,)
+        A minimiser.
+    solved : bool
+        False if Clarabel did not report a solution (callers treat it as unsafe).
+    """
+    d, K = E.shape
+    nvar = K + 1
+    lin_A = [np.concatenate([-(normal @ E), [-1.0]]) for normal, _ in halfspaces]
+    lin_b = [float(normal @ c) - offset + rho for normal, offset in halfspaces]
+    scale = 1.0 + float(np.abs(c).max(initial=0.0)) + sum(r for _, r in balls)
+    lin_A.append(np.concatenate([np.zeros(K), [-1.0]]))
+    lin_b.append(1e3 * scale)
+    rows_A: list[FloatArray] = [np.array(lin_A)]
+    rows_b: list[FloatArray] = [np.array(lin_b)]
+    cones: list[object] = [clarabel.NonnegativeConeT(len(lin_b))]
+    for center, radius in balls:
+        block = np.zeros((d + 1, nvar))
+        block[0, -1] = -1.0
+        block[1:, :K] = -E
+        rows_A.append(block)
+        rows_b.append(np.concatenate([[radius + rho], c - center]))
+        cones.append(clarabel.SecondOrderConeT(d + 1))
+    start = 0
+    for size in blocks:
+        block = np.zeros((size + 1, nvar))
+        block[1:, start : start + size] = -np.eye(size)
+        rows_A.append(block)
+        rows_b.append(np.concatenate([[1.0], np.zeros(size)]))
+        cones.append(clarabel.SecondOrderConeT(size + 1))
+        start += size
+    A = sp.csc_matrix(np.vstack(rows_A))
+    b = np.concatenate(rows_b)
+    q = np.zeros(nvar)
+    q[-1] = 1.0
+    solver = clarabel.DefaultSolver(sp.csc_matrix((nvar, nvar)), q, A, b, cones, _settings())
+    sol = solver.solve()
+    x = np.asarray(sol.x, dtype=float)
+    ok = str(sol.status) in ("Solved", "AlmostSolved") and bool(np.all(np.isfinite(x)))
+    if not ok:
+        return -np.inf, np.zeros(K), False
+    return float(x[-1]), x[:K], True
+
+
+def exact_piece_clearance(
+    c: FloatArray, E: FloatArray, piece: ConvexObstacle, rho: float, blocks: tuple[int, ...]
+) -> tuple[float, FloatArray, bool]:
+    """:func:`socp_clearance` for one convex obstacle piece."""
+    return socp_clearance(c, E, piece.balls, piece.halfspaces, rho, blocks)
+
+
+def exact_clearance(problem: Problem, u: FloatArray, pending: FloatArray | None = None) -> float:
+    """Exact robust clearance of candidate ``u``: ``min`` of ``s*`` over points and pieces.
+
+    Only the (point, piece) pairs flagged in ``pending`` (shape ``(P, Q)``) are
+    solved; the others are taken as certified safe (``+inf``). Returns ``-inf``
+    if a solve fails (treated as unsafe).
+    """
+    obstacle = problem.goodness.obstacle
+    pts = problem.check_points
+    if obstacle is None or pts.n_points == 0:
+        return float("inf")
+    pieces = obstacle.pieces
+    mask = np.ones((pts.n_points, len(pieces)), dtype=bool) if pending is None else pending
+    if not np.any(mask):
+        return float("inf")
+    c = pts.center(u[None])[0]
+    E = pts.generators(u[None])[0]
+    worst = float("inf")
+    for k, q in zip(*np.nonzero(mask), strict=True):
+        s_star, _, ok = exact_piece_clearance(
+            c[k], E[k], pieces[q], float(problem.check_radius[k]), problem.blocks
+        )
+        if not ok:
+            return float("-inf")
+        worst = min(worst, s_star)
+        if worst <= UNSAFE_TOL:
+            return worst
+    return worst

@@ -1,0 +1,200 @@
+"""Example 1 of the paper: a planar double integrator avoiding a half-disk.
+
+Dynamics ``x1' = x3, x2' = x4, x3' = u1, x4' = u2`` (truth, never seen by the
+controller); obstacle ``B = {(x1 - 50)² + x2² <= 15², x2 >= 0}``; target the
+origin; goodness ``-‖r_p - r_f‖² - τ/‖r_p - r_B‖²`` with ``τ = 150`` and
+``r_B = (50, 0)``.
+
+The paper gives neither the initial state, the input set, ε, the probe size
+nor the look-ahead. The defaults here (:class:`Example1Config`) and why:
+
+* ``x0 = (100, 30, 0, 0)``: at rest, 100 m from the target; the straight line
+  to the target clips the top of the half-disk, so the path must bend *over*
+  it (errors on ``x2`` that make the agent believe it is higher than it is
+  then push the true path into B, as in the paper's Fig. s2).
+* ``U = [-1, 1]²`` m/s²; ``ε = 0.5`` s; probes a centred regular simplex of
+  radius 0.1 m/s² (3 probes, a 1.5 s cycle).
+* look-ahead ``horizon = 8`` s for the terms and the option-(i) point: the
+  myopic choice then behaves like a well-damped PD law (time constant ≈ the
+  horizon), so speeds stay below ≈ 8 m/s.
+* flown-path check with 8 samples per probe plus a 6.5 s continuation (so
+  the checked path spans the 8 s horizon), and a 0.3 m margin: the margin
+  covers chords between check samples at the obstacle's corners; the
+  continuation keeps the next cycle feasible (without it the agent can end a
+  cycle at the margin heading inward faster than 1 m/s² can turn it).
+* 40 cycles (60 s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..controller import MyopicController
+from ..errors import InvalidParameterError
+from ..goodness import Goodness, ObstacleRepulsion, TargetDistance
+from ..inputs import InputBox
+from ..obstacles import HalfBall
+from ..plant.systems import DoubleIntegrator
+from ..prediction import MechanicalPredictor
+from ..probing import ProbeDesign
+from ..record import RunRecord
+from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
+from ..sensing.uncertainty import Box
+from ..simulate import run_closed_loop
+
+__all__ = ["Example1Config", "example1_controller", "run_example1"]
+
+
+@dataclass(frozen=True)
+class Example1Config:
+    """Parameters of Example 1 (defaults documented in the module docstring)."""
+
+    x0: tuple[float, float, float, float] = (100.0, 30.0, 0.0, 0.0)
+    target: tuple[float, float] = (0.0, 0.0)
+    obstacle_center: tuple[float, float] = (50.0, 0.0)
+    obstacle_radius: float = 15.0
+    tau: float = 150.0
+    u_max: float = 1.0
+    eps: float = 0.5
+    probe_size: float = 0.1
+    horizon: float = 8.0
+    path_samples: int = 8
+    continuation: float = 6.5
+    margin: float = 0.3
+    cycles: int = 40
+    fine_steps: int = 16
+    error_component: int = 1
+    solver_options: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready parameters."""
+        return asdict(self)
+
+    def obstacle(self) -> HalfBall:
+        """The half-disk B."""
+        return HalfBall(self.obstacle_center, self.obstacle_radius, normal=[0.0, 1.0])
+
+    def goodness(self) -> Goodness:
+        """Target + repulsion terms with the hard constraint."""
+        return Goodness(
+            [TargetDistance(self.target), ObstacleRepulsion(self.obstacle_center, self.tau)],
+            horizon=self.horizon,
+            obstacle=self.obstacle(),
+            constraint="point",
+            path_check=True,
+            path_samples=self.path_samples,
+            continuation=self.continuation,
+            margin=self.margin,
+        )
+
+
+def example1_controller(
+    config: Example1Config,
+    controller: str = "nominal",
+    delta: float | None = None,
+    formulation: str = "sampling",
+    solver: str | None = None,
+) -> MyopicController:
+    """The nominal or robust controller of Example 1.
+
+    Parameters
+    ----------
+    config : Example1Config
+    controller : {"nominal", "robust"}
+    delta : float, optional
+        Bound Δ of the observation error on ``x2`` (robust only; required).
+    formulation, solver : str
+        Formulation name and numerical solver.
+    """
+    if controller not in ("nominal", "robust"):
+        raise InvalidParameterError(
+            f"controller must be 'nominal' or 'robust', got {controller!r}"
+        )
+    if controller == "nominal" and delta is not None:
+        raise InvalidParameterError(
+            "delta was given for a nominal controller, which treats observations as truth; "
+            "use controller='robust' or drop delta"
+        )
+    uncertainty = None
+    if controller == "robust":
+        if delta is None:
+            raise InvalidParameterError("a robust controller needs delta (the error bound, >= 0)")
+        radii = np.zeros(4)
+        radii[config.error_component] = float(delta)
+        uncertainty = Box(radii)
+    return MyopicController(
+        config.goodness(),
+        InputBox.symmetric(config.u_max, 2),
+        ProbeDesign.simplex(2, config.probe_size),
+        config.eps,
+        MechanicalPredictor([0, 1], [2, 3]),
+        formulation=formulation,
+        uncertainty=uncertainty,
+        solver=solver,
+        solver_options=dict(config.solver_options) or None,
+    )
+
+
+def run_example1(
+    config: Example1Config | None = None,
+    *,
+    controller: str = "nominal",
+    error: float = 0.0,
+    delta: float | None = None,
+    error_model: str = "constant",
+    formulation: str = "sampling",
+    solver: str | None = None,
+    seed: int = 0,
+) -> RunRecord:
+    """Run Example 1 once.
+
+    Parameters
+    ----------
+    config : Example1Config, optional
+    controller : {"nominal", "robust"}
+    error : float
+        Size ``e`` of the observation error on ``x2`` (0: perfect observations).
+    delta : float, optional
+        Bound Δ given to the robust controller.
+    error_model : str
+        ``"constant"`` (the paper), ``"uniform"``, ``"random-walk"`` or
+        ``"adversarial"``.
+    formulation, solver : str
+    seed : int
+        Seed of random error models.
+    """
+    cfg = config or Example1Config()
+    ctrl = example1_controller(cfg, controller, delta, formulation, solver)
+    obstacle = cfg.obstacle()
+    model: ObservationModel
+    if error == 0.0:
+        model = PerfectObservation(4)
+    else:
+        bound = np.zeros(4)
+        bound[cfg.error_component] = float(error)
+        model = make_error_model(
+            error_model, bound, seed=seed, center=cfg.obstacle_center, components=[0, 1]
+        )
+    return run_closed_loop(
+        DoubleIntegrator(2),
+        ctrl,
+        cfg.x0,
+        cfg.cycles,
+        position_index=[0, 1],
+        target=cfg.target,
+        obstacle=obstacle,
+        observation=model,
+        fine_steps=cfg.fine_steps,
+        labels={
+            "scenario": "example1",
+            "controller": controller,
+            "formulation": formulation,
+            "error_model": model.name,
+            "error": float(error),
+            "delta": None if delta is None else float(delta),
+            "parameters": cfg.to_dict(),
+        },
+    )

@@ -1,0 +1,247 @@
+"""Observation-error models used by the simulator: ``y = x_true + e``.
+
+Every model states a per-component bound ``|e_i| <= bound[i]`` and checks each
+realised error against it (exceeding it is a bug and raises). Random models are
+seeded with :func:`numpy.random.default_rng` and record their seed.
+
+* :class:`PerfectObservation` — ``e = 0``.
+* :class:`ConstantBias` — the paper's experiment: one constant offset.
+* :class:`UniformNoise` — iid uniform in the box ``[-bound, bound]``.
+* :class:`RandomWalk` — a bounded random walk (uniform steps, reflected at the
+  bound).
+* :class:`Adversarial` — each sample at a vertex of the bound box pointing
+  from the obstacle centre toward the true position, so the controller
+  believes it is farther from the obstacle than it is.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validate import FloatArray, as_vector, positive_float
+from ..errors import DimensionError, InvalidParameterError
+
+__all__ = [
+    "Adversarial",
+    "ConstantBias",
+    "ObservationModel",
+    "PerfectObservation",
+    "RandomWalk",
+    "UniformNoise",
+    "make_error_model",
+]
+
+
+def _bound(value: ArrayLike, name: str = "bound") -> FloatArray:
+    b = as_vector(value, name)
+    if np.any(b < 0):
+        raise InvalidParameterError(f"{name} must be >= 0 componentwise, got {b.tolist()}")
+    return b
+
+
+class ObservationModel(ABC):
+    """A bounded observation-error model (abstract)."""
+
+    #: Registry name.
+    name: str
+
+    def __init__(self, bound: ArrayLike) -> None:
+        self.bound = _bound(bound)
+
+    def reset(self) -> None:  # noqa: B027 - optional hook, a no-op for stateless models
+        """Restart the model (random models re-seed)."""
+
+    @abstractmethod
+    def _error(self, t: float, x_true: FloatArray) -> FloatArray:
+        """The raw error at time ``t``."""
+
+    def observe(self, t: float, x_true: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return ``(y, e)`` with ``y = x_true + e``.
+
+        Raises
+        ------
+        InvalidParameterError
+            If the realised error exceeds the stated bound (a bug in the model).
+        """
+        if x_true.shape != self.bound.shape:
+            raise DimensionError(
+                f"{self.name} error model has bound of length {self.bound.size} but the state "
+                f"has {x_true.size} components"
+            )
+        e = np.asarray(self._error(t, x_true), dtype=float)
+        if np.any(np.abs(e) > self.bound * (1 + 1e-12) + 1e-15):
+            raise InvalidParameterError(
+                f"{self.name} error model produced {e.tolist()} outside its bound "
+                f"{self.bound.tolist()}; this is a bug in the error model"
+            )
+        return x_true + e, e
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description (with seed where random)."""
+        return {"model": self.name, "bound": self.bound.tolist()}
+
+
+class PerfectObservation(ObservationModel):
+    """No observation error."""
+
+    name = "perfect"
+
+    def __init__(self, n_states: int) -> None:
+        super().__init__(np.zeros(int(n_states)))
+
+    def _error(self, t: float, x_true: FloatArray) -> FloatArray:
+        return np.zeros_like(x_true)
+
+
+class ConstantBias(ObservationModel):
+    """A constant offset ``e`` at every sample (bound ``|e|``)."""
+
+    name = "constant"
+
+    def __init__(self, offset: ArrayLike) -> None:
+        self.offset = as_vector(offset, "offset")
+        super().__init__(np.abs(self.offset))
+
+    def _error(self, t: float, x_true: FloatArray) -> FloatArray:
+        return self.offset.copy()
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {**super().to_dict(), "offset": self.offset.tolist()}
+
+
+class UniformNoise(ObservationModel):
+    """Independent uniform errors in ``[-bound, bound]``."""
+
+    name = "uniform"
+
+    def __init__(self, bound: ArrayLike, seed: int = 0) -> None:
+        super().__init__(bound)
+        self.seed = int(seed)
+        self._rng = np.random.default_rng(self.seed)
+
+    def reset(self) -> None:
+        """Re-seed."""
+        self._rng = np.random.default_rng(self.seed)
+
+    def _error(self, t: float, x_true: FloatArray) -> FloatArray:
+        return self._rng.uniform(-self.bound, self.bound)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {**super().to_dict(), "seed": self.seed}
+
+
+class RandomWalk(ObservationModel):
+    """Bounded random walk: ``e += U[-step, step]``, reflected into ``[-bound, bound]``.
+
+    Parameters
+    ----------
+    bound : array_like
+        Per-component bound.
+    step : float
+        Largest change per sample as a fraction of the bound (default 0.2).
+    seed : int
+    """
+
+    name = "random-walk"
+
+    def __init__(self, bound: ArrayLike, step: float = 0.2, seed: int = 0) -> None:
+        super().__init__(bound)
+        self.step = positive_float(step, "step")
+        self.seed = int(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        """Re-seed and start at a uniform point of the box."""
+        self._rng = np.random.default_rng(self.seed)
+        self._e = self._rng.uniform(-self.bound, self.bound)
+
+    def _error(self, t: float, x_true: FloatArray) -> FloatArray:
+        e = self._e + self.step * self.bound * self._rng.uniform(-1.0, 1.0, self.bound.size)
+        b = self.bound
+        # reflect into [-b, b]
+        e = np.where(e > b, 2 * b - e, e)
+        e = np.where(e < -b, -2 * b - e, e)
+        self._e = np.clip(e, -b, b)
+        return self._e.copy()
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {**super().to_dict(), "step": self.step, "seed": self.seed}
+
+
+class Adversarial(ObservationModel):
+    """Errors that make the obstacle look farther away than it is.
+
+    Each sample, on the components in ``components`` (positions), the error
+    is ``bound * sign(x_true - center)``: the observed position is pushed away
+    from the obstacle centre, so a nominal controller steers toward it.
+
+    Parameters
+    ----------
+    bound : array_like, shape (n,)
+    center : array_like
+        Obstacle centre (position space).
+    components : sequence of int
+        State indices of the position (same length as ``center``).
+    """
+
+    name = "adversarial"
+
+    def __init__(self, bound: ArrayLike, center: ArrayLike, components: Sequence[int]) -> None:
+        super().__init__(bound)
+        self.center = as_vector(center, "center")
+        self.components = [int(i) for i in components]
+        if len(self.components) != self.center.size:
+            raise DimensionError("components must have one state index per centre coordinate")
+        if any(i < 0 or i >= self.bound.size for i in self.components):
+            raise DimensionError(f"components must be state indices below {self.bound.size}")
+
+    def _error(self, t: float, x_true: FloatArray) -> FloatArray:
+        e = np.zeros_like(x_true)
+        rel = x_true[self.components] - self.center
+        sign = np.where(rel >= 0, 1.0, -1.0)
+        e[self.components] = sign * self.bound[self.components]
+        return e
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {**super().to_dict(), "center": self.center.tolist(),
+                "components": self.components}
+
+
+#: Names accepted by :func:`make_error_model`.
+ERROR_MODELS = ("adversarial", "constant", "random-walk", "uniform")
+
+
+def make_error_model(
+    name: str,
+    bound: ArrayLike,
+    *,
+    seed: int = 0,
+    center: ArrayLike | None = None,
+    components: Sequence[int] | None = None,
+) -> ObservationModel:
+    """Build an error model by name with per-component ``bound``.
+
+    ``"constant"`` uses ``+bound`` as the offset; ``"adversarial"`` needs
+    ``center`` and ``components``.
+    """
+    if name == "constant":
+        return ConstantBias(bound)
+    if name == "uniform":
+        return UniformNoise(bound, seed=seed)
+    if name == "random-walk":
+        return RandomWalk(bound, seed=seed)
+    if name == "adversarial":
+        if center is None or components is None:
+            raise InvalidParameterError("the adversarial error model needs center and components")
+        return Adversarial(bound, center, components)
+    raise InvalidParameterError(
+        f"unknown error model {name!r}; valid error models are {list(ERROR_MODELS)}"
+    )

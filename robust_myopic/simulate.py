@@ -1,0 +1,182 @@
+"""Closed-loop simulation: plant → observation errors → controller → plant.
+
+The simulator is the only place where the truth (the plant) and the
+controller meet. It records the true path at fine resolution, detects
+collisions on the true path *between* samples (exact minimum signed distance
+along each fine segment), and returns a :class:`~robust_myopic.record.RunRecord`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validate import FloatArray, as_vector, positive_int
+from .controller import MyopicController
+from .errors import DimensionError, NonFiniteError
+from .obstacles import Obstacle
+from .plant.systems import Plant
+from .record import CycleRecord, RunRecord
+from .sensing.observation import ObservationModel, PerfectObservation
+
+__all__ = ["path_clearance", "run_closed_loop"]
+
+
+def path_clearance(obstacle: Obstacle | None, positions: FloatArray) -> tuple[float, int | None]:
+    """Minimum signed distance of a polyline to the obstacle, and the first entering segment.
+
+    Returns ``(min_clearance, index)`` where ``index`` is the first segment
+    whose minimum distance is ``<= 0`` (None if the path stays outside).
+    """
+    if obstacle is None or positions.shape[0] == 0:
+        return float("inf"), None
+    if positions.shape[0] == 1:
+        d = obstacle.signed_distance(positions)
+        return float(d[0]), (0 if d[0] <= 0 else None)
+    seg = obstacle.segment_distance(positions[:-1], positions[1:])
+    hits = np.flatnonzero(seg <= 0.0)
+    return float(seg.min()), (int(hits[0]) if hits.size else None)
+
+
+def run_closed_loop(
+    plant: Plant,
+    controller: MyopicController,
+    x0: ArrayLike,
+    cycles: int,
+    *,
+    position_index: Sequence[int],
+    target: ArrayLike,
+    obstacle: Obstacle | None = None,
+    observation: ObservationModel | None = None,
+    fine_steps: int = 16,
+    stop_on_collision: bool = False,
+    labels: dict[str, Any] | None = None,
+) -> RunRecord:
+    """Simulate ``cycles`` probing cycles of ``controller`` on ``plant``.
+
+    Parameters
+    ----------
+    plant : Plant
+        True dynamics.
+    controller : MyopicController
+    x0 : array_like, shape (n,)
+        True initial state.
+    cycles : int
+        Number of probing cycles (each ``(m + 1) eps`` seconds).
+    position_index : sequence of int
+        State indices of the position (for metrics).
+    target : array_like
+        Target position (for ``final_distance``).
+    obstacle : Obstacle, optional
+        True obstacle (collision detection and ``min_clearance``).
+    observation : ObservationModel, optional
+        Observation-error model (default perfect observations).
+    fine_steps : int, optional
+        Recorded true states per probe interval (default 16).
+    stop_on_collision : bool, optional
+        End the run when the true path enters the obstacle.
+    labels : dict, optional
+        ``scenario``, ``controller``, ``formulation``, ``error``, ``delta``,
+        ``parameters`` for the record.
+
+    Returns
+    -------
+    RunRecord
+    """
+    start = time.perf_counter()
+    n_cycles = positive_int(cycles, "cycles")
+    steps = positive_int(fine_steps, "fine_steps")
+    x = as_vector(x0, "x0", plant.n_states)
+    if plant.n_inputs != controller.n_inputs:
+        raise DimensionError(
+            f"plant has {plant.n_inputs} inputs but the controller has {controller.n_inputs}"
+        )
+    pos = [int(i) for i in position_index]
+    goal = as_vector(target, "target", len(pos))
+    model = observation if observation is not None else PerfectObservation(plant.n_states)
+    model.reset()
+    labels = dict(labels or {})
+    eps = controller.eps
+
+    t = 0.0
+    times: list[float] = [0.0]
+    states: list[FloatArray] = [x.copy()]
+    y, e = model.observe(t, x)
+    obs_t: list[float] = [t]
+    obs_y: list[FloatArray] = [y]
+    obs_e: list[FloatArray] = [e]
+    records: list[CycleRecord] = []
+    status = "completed"
+    collided = False
+    for _ in range(n_cycles):
+        inputs = controller.probe_inputs()
+        cycle_obs = [obs_y[-1]]
+        for u in inputs:
+            try:
+                path = plant.propagate(x, u, eps, steps)
+            except NonFiniteError:
+                status = "simulator_nan"
+                break
+            times.extend((t + np.arange(1, steps + 1) * (eps / steps)).tolist())
+            states.extend(path[1:])
+            x = path[-1].copy()
+            t += eps
+            y, e = model.observe(t, x)
+            obs_t.append(t)
+            obs_y.append(y)
+            obs_e.append(e)
+            cycle_obs.append(y)
+        if status != "completed":
+            break
+        decision = controller.update(np.array(cycle_obs))
+        records.append(
+            CycleRecord(
+                t=t, probe_inputs=inputs, u=controller.base.copy(), value=decision.value,
+                lower_bound=decision.lower_bound, status=decision.status,
+                fallback=decision.fallback, wall_time_s=decision.wall_time_s,
+                solve_time_s=decision.solve_time_s, compile_time_s=decision.compile_time_s,
+                iterations=decision.iterations, exhaustive=decision.exhaustive,
+                details=decision.details,
+            )
+        )
+        if stop_on_collision and obstacle is not None:
+            recent = np.array(states[-(steps * inputs.shape[0] + 1):])[:, pos]
+            _, hit = path_clearance(obstacle, recent)
+            if hit is not None:
+                status = "collided"
+                break
+    T = np.array(times)
+    X = np.array(states)
+    clearance, hit = path_clearance(obstacle, X[:, pos])
+    collided = hit is not None
+    if collided and status == "completed":
+        status = "collided" if stop_on_collision else "completed"
+    return RunRecord(
+        scenario=str(labels.get("scenario", "custom")),
+        controller=str(labels.get("controller", controller.mode)),
+        formulation=str(labels.get("formulation", controller.formulation)),
+        error_model=str(labels.get("error_model", model.name)),
+        error=labels.get("error"),
+        delta=labels.get("delta"),
+        times=T,
+        states=X,
+        obs_times=np.array(obs_t),
+        observations=np.array(obs_y),
+        obs_errors=np.array(obs_e),
+        position_index=pos,
+        target=goal,
+        obstacle=None if obstacle is None else obstacle.to_dict(),
+        cycles=records,
+        collided=collided,
+        first_collision_time=None if hit is None else float(T[hit]),
+        min_clearance=clearance,
+        final_distance=float(np.linalg.norm(X[-1, pos] - goal)),
+        landing_error=labels.get("landing_error"),
+        status=status,
+        wall_time_s=time.perf_counter() - start,
+        parameters={**labels.get("parameters", {}), "observation": model.to_dict()},
+    )

@@ -1,0 +1,92 @@
+"""Solver registry: formulations are chosen by name.
+
+Every solver takes a :class:`~robust_myopic.problem.Problem` and returns a
+:class:`~robust_myopic.decision.Decision`.
+
+>>> from robust_myopic.solvers import available_formulations
+>>> "sampling" in available_formulations()
+True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from ..decision import Decision
+from ..errors import UnknownFormulationError
+from ..problem import Problem
+from .sampling import SamplingSolver
+
+__all__ = [
+    "Solver",
+    "available_formulations",
+    "make_solver",
+    "register_formulation",
+]
+
+
+class Solver(Protocol):
+    """What a formulation provides."""
+
+    name: str
+
+    def solve(self, problem: Problem) -> Decision:
+        """Decide for one problem."""
+        ...
+
+
+SolverFactory = Callable[[dict[str, Any] | None, str | None], Solver]
+
+_REGISTRY: dict[str, SolverFactory] = {}
+
+
+def register_formulation(name: str, factory: SolverFactory) -> None:
+    """Register a formulation under ``name`` (``factory(options, solver) -> Solver``)."""
+    _REGISTRY[name] = factory
+
+
+def available_formulations() -> list[str]:
+    """Names accepted by :func:`make_solver`, sorted."""
+    return sorted(_REGISTRY)
+
+
+def make_solver(
+    formulation: str, options: dict[str, Any] | None = None, solver: str | None = None
+) -> Solver:
+    """Instantiate a formulation by name.
+
+    Parameters
+    ----------
+    formulation : str
+        One of :func:`available_formulations`.
+    options : dict, optional
+        Formulation options (unknown keys raise
+        :class:`~robust_myopic.errors.UnknownOptionError`).
+    solver : str, optional
+        Numerical solver of a conic formulation (e.g. ``"CLARABEL"``); the
+        sampling solver accepts only None.
+
+    Raises
+    ------
+    UnknownFormulationError
+        If ``formulation`` is not registered (the message lists valid names).
+    """
+    if not isinstance(formulation, str) or formulation not in _REGISTRY:
+        raise UnknownFormulationError(
+            f"unknown formulation {formulation!r}; valid formulations are "
+            f"{available_formulations()}"
+        )
+    return _REGISTRY[formulation](options, solver)
+
+
+def _sampling(options: dict[str, Any] | None, solver: str | None) -> Solver:
+    if solver is not None:
+        raise UnknownFormulationError(
+            f"the sampling formulation uses no numerical solver; got solver={solver!r} "
+            "(pass solver=None, or choose a conic formulation)"
+        )
+    return SamplingSolver(options)
+
+
+register_formulation("sampling", _sampling)

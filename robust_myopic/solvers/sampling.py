@@ -1,0 +1,313 @@
+"""The exact sampling solver: the reference every formulation is judged against.
+
+Outer maximisation over the decision set by a dense tensor grid, then a local
+pattern search around the best point and a final scipy SLSQP polish on a smooth
+local model (re-verified exactly). At each
+candidate the worst case over the uncertainty set is exact where possible
+(:mod:`robust_myopic.worst_case`, :mod:`robust_myopic.safety`).
+
+Candidates are processed best-first by a cheap *upper bound* of their worst
+case (the minimum over box vertices, or the nominal value), and the exact
+evaluation stops as soon as the next upper bound cannot beat the best exact
+value found: a branch-and-bound that is exact, not a heuristic. See
+``formulations/sampling.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .._validate import FloatArray, check_options, positive_int
+from ..decision import Decision
+from ..problem import Problem
+from ..safety import (
+    AMBIGUOUS,
+    UNSAFE,
+    UNSAFE_TOL,
+    constituent_slacks,
+    exact_clearance,
+    exact_piece_clearance,
+    screen,
+)
+from ..worst_case import DEFAULT_VERTEX_CAP, InnerMinimizer
+
+__all__ = ["SamplingSolver"]
+
+
+@dataclass
+class _Stats:
+    evaluated: int = 0
+    exact_evaluations: int = 0
+    socp_solves: int = 0
+    inner_exhaustive: bool = True
+
+
+class SamplingSolver:
+    """Dense grid + local refinement over U with exact inner worst cases.
+
+    Parameters
+    ----------
+    options : dict, optional
+        ``grid_budget`` (int, default 2500): total points of the initial grid
+        (``round(budget ** (1/m))`` per axis, at least 5);
+        ``resolution`` (int): points per axis (overrides ``grid_budget``);
+        ``refine_levels`` (int, default 8): zoom levels of the pattern search (the zoom
+        grid moves to its best point while that improves and halves when it does not);
+        ``refine_points`` (int, default 7): points per axis of a zoom grid;
+        ``polish`` (bool, default True): final SLSQP polish (see :meth:`_polish`);
+        ``vertex_cap`` (int, default 4096): largest enumerated vertex set.
+    """
+
+    name = "sampling"
+    OPTIONS = (
+        "grid_budget", "resolution", "refine_levels", "refine_points", "polish", "vertex_cap"
+    )
+
+    def __init__(self, options: dict[str, Any] | None = None) -> None:
+        check_options(options, self.OPTIONS, "the sampling solver")
+        opts = dict(options or {})
+        self.grid_budget = positive_int(opts.get("grid_budget", 2500), "grid_budget")
+        res = opts.get("resolution")
+        self.resolution = None if res is None else positive_int(res, "resolution", minimum=2)
+        self.refine_levels = positive_int(opts.get("refine_levels", 8), "refine_levels", minimum=0)
+        self.refine_points = positive_int(opts.get("refine_points", 7), "refine_points", minimum=3)
+        self.polish = bool(opts.get("polish", True))
+        self.vertex_cap = positive_int(opts.get("vertex_cap", DEFAULT_VERTEX_CAP), "vertex_cap")
+
+    def options(self) -> dict[str, Any]:
+        """The effective options."""
+        return {
+            "grid_budget": self.grid_budget,
+            "resolution": self.resolution,
+            "refine_levels": self.refine_levels,
+            "refine_points": self.refine_points,
+            "polish": self.polish,
+            "vertex_cap": self.vertex_cap,
+        }
+
+    def points_per_axis(self, m: int) -> int:
+        """Points per axis of the initial grid."""
+        if self.resolution is not None:
+            return self.resolution
+        return max(5, round(self.grid_budget ** (1.0 / m)))
+
+    # -- evaluation ---------------------------------------------------------------------------
+    def _best_of(
+        self, problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: _Stats,
+        incumbent: float,
+    ) -> tuple[int | None, float, float, FloatArray]:
+        """Best exact candidate of ``U`` beating ``incumbent`` (branch and bound).
+
+        Returns (index or None, value, lower bound, screen slack of all candidates).
+        """
+        stats.evaluated += U.shape[0]
+        upper = inner.upper(U)
+        scr = screen(problem, U)
+        upper = np.where(scr.status == UNSAFE, -np.inf, upper)
+        order = np.argsort(-upper, kind="stable")
+        best_i: int | None = None
+        best_val = incumbent
+        best_low = -np.inf
+        for i in order:
+            if not np.isfinite(upper[i]) or upper[i] <= best_val:
+                break
+            if scr.status[i] == AMBIGUOUS:
+                stats.socp_solves += int(scr.pending[i].sum())
+                if exact_clearance(problem, U[i], scr.pending[i]) <= UNSAFE_TOL:
+                    continue
+            res = inner.exact(U[i])
+            stats.exact_evaluations += 1
+            if res.value > best_val:
+                best_i, best_val, best_low = int(i), res.value, res.lower
+                stats.inner_exhaustive = res.exhaustive
+        return best_i, best_val, best_low, scr.slack
+
+    def evaluate(self, problem: Problem, u: FloatArray) -> tuple[float, float, bool]:
+        """Exact worst-case goodness at one ``u``: (value, lower bound, exhaustive).
+
+        ``value`` is ``-inf`` if a consistent trajectory may violate a hard
+        constraint.
+        """
+        uu = np.asarray(u, dtype=float)[None]
+        scr = screen(problem, uu)
+        if scr.status[0] == UNSAFE:
+            return -np.inf, -np.inf, True
+        if scr.status[0] == AMBIGUOUS and (
+            exact_clearance(problem, uu[0], scr.pending[0]) <= UNSAFE_TOL
+        ):
+            return -np.inf, -np.inf, True
+        res = InnerMinimizer(problem, self.vertex_cap).exact(uu[0])
+        return res.value, res.lower, res.exhaustive
+
+    # -- search -------------------------------------------------------------------------------
+    def solve(self, problem: Problem) -> Decision:
+        """Maximise the exact worst-case goodness over the decision set."""
+        start = time.perf_counter()
+        box = problem.decision_set
+        m = box.dim
+        inner = InnerMinimizer(problem, self.vertex_cap)
+        stats = _Stats()
+        k = self.points_per_axis(m)
+        grid = np.vstack([box.grid(k), box.clip(problem.reference_u)[None]])
+        i, best_val, best_low, slack = self._best_of(problem, inner, grid, stats, -np.inf)
+        levels = 0
+        if i is None:
+            u = grid[int(np.argmax(slack))]
+            elapsed = time.perf_counter() - start
+            return Decision(
+                u=u.copy(), value=-np.inf, lower_bound=-np.inf, status="infeasible",
+                formulation=self.name, fallback="max_clearance", wall_time_s=elapsed,
+                solve_time_s=elapsed, iterations=stats.evaluated,
+                exhaustive={"outer": False, "inner": True, "vertices": inner.vertices_complete,
+                            "safety": True},
+                details={"grid_points": int(grid.shape[0]), "socp_solves": stats.socp_solves,
+                         "max_slack": float(np.max(slack))},
+            )
+        best_u = grid[i].copy()
+        span = box.upper - box.lower
+        radius = 1.0 / (k - 1)
+        # pattern search on the grid's best point: axis and random directions scaled to the
+        # box; move while it improves (and double the step), halve the step when it does not
+        rng = np.random.default_rng(0)
+        axes = np.vstack([np.eye(m), -np.eye(m)])
+        while levels < self.refine_levels:
+            dirs = rng.normal(size=(self.refine_points**m, m))
+            dirs = np.vstack([axes, dirs / np.linalg.norm(dirs, axis=1, keepdims=True)])
+            local = box.clip(best_u + radius * dirs * span)
+            j, val, low, _ = self._best_of(problem, inner, local, stats, best_val)
+            if j is not None and val > best_val + 1e-15 * (1.0 + abs(best_val)):
+                best_u, best_val, best_low = local[j].copy(), val, low
+                radius = min(2.0 * radius, 1.0 / (k - 1))
+            else:
+                radius *= 0.5
+                levels += 1
+        polished = False
+        if self.polish:
+            best_u, best_val, best_low, polished = self._polish(
+                problem, inner, best_u, best_val, best_low, radius * span, stats
+            )
+        elapsed = time.perf_counter() - start
+        return Decision(
+            u=best_u,
+            value=float(best_val),
+            lower_bound=float(best_low),
+            status="optimal",
+            formulation=self.name,
+            wall_time_s=elapsed,
+            solve_time_s=elapsed,
+            iterations=stats.evaluated,
+            exhaustive={
+                "outer": False,
+                "inner": stats.inner_exhaustive,
+                "vertices": inner.vertices_complete,
+                "safety": True,
+            },
+            details={
+                "grid_points": int(grid.shape[0]),
+                "points_per_axis": k,
+                "refine_levels": levels,
+                "exact_evaluations": stats.exact_evaluations,
+                "socp_solves": stats.socp_solves,
+                "polished": polished,
+                "n_uncertain": problem.n_uncertain,
+            },
+        )
+
+    def _polish(
+        self, problem: Problem, inner: InnerMinimizer, u0: FloatArray, val0: float,
+        low0: float, step: FloatArray, stats: _Stats,
+    ) -> tuple[FloatArray, float, float, bool]:
+        """SLSQP on a smooth local model of the problem, then exact re-verification.
+
+        The model: maximise ``t`` subject to ``t <= G(u, z_v)`` for the vertex
+        candidates ``z_v`` (and the worst ``z`` found at ``u0``), and the hard
+        constraints: for every (point, piece) pair the screen certified at
+        ``u0``, the robust slack of the constituent that separated it there
+        (the signed distance of that constituent when nominal), and for pairs
+        the screen left pending, the exact SOCP clearance. The result is
+        accepted only if its *exact* worst case (same evaluation as the grid)
+        beats ``val0``.
+        """
+        box = problem.decision_set
+        m = box.dim
+        span = box.upper - box.lower
+        Z = inner.candidates
+        if Z.shape[0] > 256:
+            order = np.argsort(inner.values(u0[None], Z)[0])
+            Z = Z[order[:256]]
+        if not problem.is_nominal:
+            Z = np.vstack([Z, inner.exact(u0).z[None]])
+        scr = screen(problem, u0[None])
+        pts = problem.check_points
+        obstacle = problem.goodness.obstacle
+        rho = problem.check_radius
+        pieces = () if obstacle is None else obstacle.pieces
+        # pairs modelled: pending ones by the exact SOCP clearance, the others by the robust
+        # slack of the constituent that separates them at u0 (a conservative certificate,
+        # equal to the signed distance of that constituent when nominal)
+        exact_pairs = np.argwhere(scr.pending[0]) if pieces else np.zeros((0, 2), dtype=int)
+        cert_pairs = (
+            np.argwhere(~scr.pending[0] & (scr.pair_slack[0] > 0)) if pieces
+            else np.zeros((0, 2), dtype=int)
+        )
+        chosen = scr.constituent[0] if pieces else np.zeros((0, 0), dtype=int)
+        n_safety = exact_pairs.shape[0] + cert_pairs.shape[0]
+
+        ck, cq = cert_pairs[:, 0], cert_pairs[:, 1]
+        cc = chosen[ck, cq] if cert_pairs.size else np.zeros(0, dtype=int)
+
+        def safety(u: FloatArray) -> FloatArray:
+            if n_safety == 0:
+                return np.zeros(0)
+            out = np.empty(n_safety)
+            if cert_pairs.size:
+                out[: ck.size] = constituent_slacks(problem, u[None])[0][0][ck, cq, cc]
+            if exact_pairs.size:
+                c = pts.center(u[None])[0]
+                E = pts.generators(u[None])[0]
+                for r, (k, q) in enumerate(exact_pairs):
+                    s_star, _, ok = exact_piece_clearance(
+                        c[k], E[k], pieces[q], float(rho[k]), problem.blocks
+                    )
+                    stats.socp_solves += 1
+                    out[ck.size + r] = s_star if ok else -1.0
+            return out
+
+        def constraints(x: FloatArray) -> FloatArray:
+            u, t = box.clip(x[:m]), x[m]
+            return np.concatenate([inner.values(u[None], Z)[0] - t, safety(u) - 1e-9])
+
+        h = 1e-7 * np.maximum(span, 1.0)
+
+        def jacobian(x: FloatArray) -> FloatArray:
+            base = constraints(x)
+            J = np.empty((base.size, m + 1))
+            for i in range(m):
+                xp = x.copy()
+                xp[i] += h[i]
+                J[:, i] = (constraints(xp) - base) / h[i]
+            J[:, m] = -1.0
+            J[base.size - n_safety:, m] = 0.0
+            return J
+
+        x0 = np.concatenate([u0, [val0]])
+        bounds = [*zip(box.lower, box.upper, strict=True), (None, None)]
+        with np.errstate(all="ignore"):
+            res = minimize(
+                lambda x: -x[m], x0, jac=lambda x: np.concatenate([np.zeros(m), [-1.0]]),
+                method="SLSQP", bounds=bounds,
+                constraints=[{"type": "ineq", "fun": constraints, "jac": jacobian}],
+                options={"maxiter": 60, "ftol": 1e-13},
+            )
+        cand = box.clip(np.asarray(res.x[:m], dtype=float))
+        if not np.all(np.isfinite(cand)):
+            return u0, val0, low0, False
+        j, v, lo, _ = self._best_of(problem, inner, cand[None], stats, -np.inf)
+        if j is not None and v > val0:
+            return cand, v, lo, True
+        return u0, val0, low0, False

@@ -1,0 +1,44 @@
+"""The CLI writes a valid summary.json (schema of the foundation issue)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from robust_myopic.cli import build_parser, main
+
+RUN_FIELDS = {
+    "scenario", "controller", "formulation", "error", "delta", "collided", "min_clearance",
+    "final_distance", "landing_error", "cycles", "fallback_cycles", "solve_time_median_s",
+    "solve_time_p95_s",
+}
+
+
+def test_example1_cli_writes_summary_and_meets_acceptance(tmp_path, capsys):
+    assert main(["example1", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["command"] == "example1"
+    assert {"command", "version", "parameters", "runs"} <= set(summary)
+    (run,) = summary["runs"]
+    assert RUN_FIELDS <= set(run)
+    assert run["scenario"] == "example1" and run["controller"] == "nominal"
+    assert run["collided"] is False
+    assert run["min_clearance"] > 0
+    assert run["final_distance"] <= 1.0
+    assert (tmp_path / "example1_s1.png").stat().st_size > 1000
+    assert "min_clearance" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["demo", "example1"])
+def test_every_subcommand_has_help(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args([command, "--help"])
+    assert exc.value.code == 0
+    assert "--out" in capsys.readouterr().out
+
+
+def test_cli_reports_bad_values_without_traceback(tmp_path, capsys):
+    code = main(["example1", "--out", str(tmp_path), "--errors", "-1"])
+    assert code == 2
+    assert "errors" in capsys.readouterr().err

@@ -1,0 +1,76 @@
+"""Obstacles: exact signed distance, segment tests, separating half-spaces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robust_myopic import Ball, HalfBall, HalfSpace, InvalidParameterError, Union
+from robust_myopic.simulate import path_clearance
+
+
+def brute_halfdisk_distance(points):
+    th = np.linspace(0, np.pi, 40001)
+    arc = np.c_[50 + 15 * np.cos(th), 15 * np.sin(th)]
+    flat = np.c_[np.linspace(35, 65, 40001), np.zeros(40001)]
+    boundary = np.vstack([arc, flat])
+    d = np.min(np.linalg.norm(points[:, None] - boundary[None], axis=-1), axis=1)
+    inside = ((points[:, 0] - 50) ** 2 + points[:, 1] ** 2 <= 225) & (points[:, 1] >= 0)
+    return np.where(inside, -d, d)
+
+
+def test_halfdisk_signed_distance_matches_brute_force(rng):
+    hb = HalfBall([50, 0], 15, [0, 1])
+    pts = rng.uniform([20, -20], [80, 30], size=(400, 2))
+    np.testing.assert_allclose(hb.signed_distance(pts), brute_halfdisk_distance(pts), atol=2e-5)
+
+
+def test_ball_and_halfspace_distance():
+    b = Ball([1.0, 2.0, 3.0], 2.0)
+    assert np.isclose(b.signed_distance([1.0, 2.0, 8.0]), 3.0)
+    assert np.isclose(b.signed_distance([1.0, 2.0, 3.5]), -1.5)
+    h = HalfSpace([0.0, 2.0], 4.0)  # y >= 2
+    assert np.isclose(h.signed_distance([5.0, -1.0]), 3.0)
+    assert np.isclose(h.signed_distance([5.0, 3.0]), -1.0)
+
+
+def test_segment_crossing_between_samples_is_detected():
+    ball = Ball([0.0, 0.0], 1.0)
+    # both samples are outside; the segment between them crosses the ball
+    path = np.array([[-3.0, 0.5], [3.0, 0.5]])
+    assert np.all(ball.signed_distance(path) > 0)
+    clearance, hit = path_clearance(ball, path)
+    assert hit == 0
+    assert np.isclose(clearance, np.sqrt(0.25) - 1.0)
+    hb = HalfBall([50, 0], 15, [0, 1])
+    corner_cut = np.array([[65.2, 0.5], [64.5, -0.5]])
+    assert np.all(hb.signed_distance(corner_cut) > 0)
+    clearance, hit = path_clearance(hb, corner_cut)
+    assert hit == 0 and clearance < 0
+
+
+def test_union_takes_the_closest_piece():
+    u = Union([Ball([0, 0], 1), Ball([10, 0], 2)])
+    assert np.isclose(u.signed_distance([7.0, 0.0]), 1.0)
+    assert u.contains(np.array([[0.5, 0.0], [5.0, 0.0]])).tolist() == [True, False]
+
+
+def test_separating_halfspace_excludes_the_obstacle(rng):
+    hb = HalfBall([50, 0], 15, [0, 1])
+    inside = rng.uniform([35, 0], [65, 15], size=(4000, 2))
+    inside = inside[hb.contains(inside)]
+    for ref in ([50, 20], [70, -3], [66, 1], [40, -2], [50, 5]):
+        a, b = hb.separating_halfspace(ref)
+        assert np.all(inside @ a < b + 1e-9)
+    a, b = Ball([0, 0], 2).separating_halfspace([3.0, 4.0])
+    np.testing.assert_allclose(a, [0.6, 0.8])
+    assert np.isclose(b, 2.0)
+
+
+def test_bad_obstacles():
+    with pytest.raises(InvalidParameterError, match="radius"):
+        Ball([0, 0], -1.0)
+    with pytest.raises(InvalidParameterError, match="radius"):
+        Ball([0, 0], 0.0)
+    with pytest.raises(InvalidParameterError, match="normal"):
+        HalfBall([0, 0], 1.0, [0, 0])

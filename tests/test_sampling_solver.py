@@ -1,0 +1,95 @@
+"""The sampling solver finds known maximisers (analytic and brute force)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robust_myopic import (
+    Ball,
+    FirstOrderPredictor,
+    Goodness,
+    HalfSpace,
+    InputBox,
+    ObstacleRepulsion,
+    ProbeDesign,
+    TargetDistance,
+    build_problem,
+    learn,
+    make_solver,
+)
+
+from .helpers import collect, constant_system
+
+F = np.array([0.3, -0.2])
+G = np.array([[1.0, 0.4], [-0.3, 0.8]])
+S = 2.0
+
+
+def make_problem(goodness, y0=(1.0, 2.0)):
+    plant = constant_system(F, G)
+    probes = ProbeDesign.simplex(2, 0.05)
+    W = probes.inputs(np.zeros(2))
+    Y = collect(plant, y0, W, 0.1)
+    model = learn(Y, W, 0.1, probes)
+    problem = build_problem(model, FirstOrderPredictor([0, 1]), goodness, probes,
+                            InputBox.symmetric(2.0, 2))
+    return problem, Y[-1]
+
+
+def test_unconstrained_maximiser_is_found_exactly():
+    target = np.array([2.0, 1.0])
+    problem, y = make_problem(Goodness([TargetDistance(target)], horizon=S))
+    decision = make_solver("sampling").solve(problem)
+    u_star = np.linalg.solve(G, (target - y) / S - F)
+    assert problem.decision_set.contains(u_star)
+    np.testing.assert_allclose(decision.u, u_star, atol=1e-6)
+    assert decision.value == pytest.approx(0.0, abs=1e-10)
+    assert decision.status == "optimal" and decision.exhaustive["inner"]
+
+
+def test_constrained_maximiser_is_the_projection_on_the_obstacle_boundary():
+    target = np.array([2.0, 1.0])
+    n = np.array([1.0, 1.0]) / np.sqrt(2)
+    b = float(n @ target) - 0.5  # the target is inside the obstacle n·p >= b
+    goodness = Goodness([TargetDistance(target)], horizon=S, obstacle=HalfSpace(n, b),
+                        path_check=False)
+    problem, y = make_problem(goodness)
+    decision = make_solver("sampling").solve(problem)
+    p_opt = target - 0.5 * n
+    u_opt = np.linalg.solve(G, (p_opt - y) / S - F)
+    np.testing.assert_allclose(decision.u, u_opt, atol=1e-5)
+    assert decision.value == pytest.approx(-0.25, abs=1e-5)
+    assert decision.value < -0.25 + 1e-12  # never inside the obstacle
+
+
+def test_nonconvex_goodness_beats_a_dense_brute_force_grid():
+    target = np.array([6.0, 3.0])
+    ball = Ball([4.0, 3.0], 1.0)
+    goodness = Goodness(
+        [TargetDistance(target), ObstacleRepulsion(ball.center, 2.0)], horizon=S, obstacle=ball,
+        path_check=False,
+    )
+    problem, y = make_problem(goodness)
+    decision = make_solver("sampling").solve(problem)
+    # independent brute force: evaluate G on a 401 x 401 grid of the decision set
+    box = problem.decision_set
+    axes = [np.linspace(lo, hi, 401) for lo, hi in zip(box.lower, box.upper, strict=True)]
+    U = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    p = y + S * (F + U @ G.T)
+    value = -np.sum((p - target) ** 2, axis=1) - 2.0 / np.sum((p - ball.center) ** 2, axis=1)
+    value[np.linalg.norm(p - ball.center, axis=1) <= 1.0] = -np.inf
+    assert decision.value >= value.max() - 1e-9
+    p_dec = y + S * (F + G @ decision.u)
+    assert np.linalg.norm(p_dec - ball.center) > 1.0
+
+
+def test_infeasible_problem_returns_max_clearance_fallback():
+    # the obstacle covers every reachable look-ahead point
+    goodness = Goodness([TargetDistance([0.0, 0.0])], horizon=S, obstacle=Ball([1.0, 2.0], 50.0),
+                        path_check=False)
+    problem, _ = make_problem(goodness)
+    decision = make_solver("sampling").solve(problem)
+    assert decision.status == "infeasible" and decision.fallback == "max_clearance"
+    assert not decision.feasible and np.all(np.isfinite(decision.u))
+    assert problem.decision_set.contains(decision.u)
