@@ -53,6 +53,7 @@ from .sensing import (
 )
 from .simulate import run_closed_loop
 from .solvers import available_formulations, make_solver
+from .theory import theorem1_bound
 
 __version__ = "0.1.0"
 
@@ -107,4 +108,5 @@ __all__ = [
     "make_solver",
     "predict_points",
     "run_closed_loop",
+    "theorem1_bound",
 ]

@@ -206,8 +206,8 @@ class InnerMinimizer:
             or (np.isfinite(lower) and value - lower <= tol)
             or problem.is_nominal
         )
-        return InnerResult(value=value, lower=min(lower, value), exhaustive=bool(exhaustive),
-                           z=Z[i])
+        lower = value if exhaustive else min(lower, value)
+        return InnerResult(value=value, lower=lower, exhaustive=bool(exhaustive), z=Z[i])
 
     def _target_min(
         self, a: FloatArray, E: FloatArray, weight: float

@@ -131,3 +131,22 @@ def test_goodness_dimension_mismatch_and_options():
 def test_sampling_solver_rejects_a_numerical_solver_name():
     with pytest.raises(UnknownFormulationError, match="solver"):
         make_solver("sampling", solver="CLARABEL")
+
+
+def test_delta_for_a_nominal_controller_is_rejected():
+    from robust_myopic.scenarios import Example1Config, example1_controller
+
+    with pytest.raises(InvalidParameterError, match="delta"):
+        example1_controller(Example1Config(), "nominal", delta=1.0)
+    with pytest.raises(InvalidParameterError, match="delta"):
+        example1_controller(Example1Config(), "robust", delta=None)
+    with pytest.raises(InvalidParameterError, match="controller"):
+        example1_controller(Example1Config(), "optimistic")
+
+
+def test_uncertainty_of_the_wrong_dimension_is_rejected():
+    from robust_myopic import Box
+
+    ctrl = controller(uncertainty=Box([0.1, 0.1]))
+    with pytest.raises(DimensionError, match="state has 4"):
+        ctrl.update(np.zeros((4, 4)))

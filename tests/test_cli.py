@@ -42,3 +42,22 @@ def test_cli_reports_bad_values_without_traceback(tmp_path, capsys):
     code = main(["example1", "--out", str(tmp_path), "--errors", "-1"])
     assert code == 2
     assert "errors" in capsys.readouterr().err
+
+
+def test_example1_fig_s2_outcome_from_the_cli(tmp_path):
+    """Paper Fig. s2: nominal collides for every e, robust (Δ = 1.5 e) never, ends within e + 1."""
+    errors = ["0.5", "1", "1.5", "2", "2.5"]
+    args = ["example1", "--out", str(tmp_path), "--errors", *errors, "--delta-ratio", "1.5"]
+    assert main(args) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    runs = [r for r in summary["runs"] if r["error"]]
+    nominal = [r for r in runs if r["controller"] == "nominal"]
+    robust = [r for r in runs if r["controller"] == "robust"]
+    assert sorted(r["error"] for r in nominal) == [0.5, 1.0, 1.5, 2.0, 2.5]
+    assert all(r["collided"] and r["min_clearance"] < 0 for r in nominal)
+    for r in robust:
+        assert r["delta"] == pytest.approx(1.5 * r["error"])
+        assert not r["collided"] and r["min_clearance"] > 0
+        assert r["final_distance"] <= r["error"] + 1.0
+        assert r["error_model"] == "constant"
+    assert (tmp_path / "example1_s2.png").exists()
