@@ -56,11 +56,11 @@ class Obstacle(ABC):
         p = np.asarray(points, dtype=float)
         return np.min(np.stack([piece.signed_distance(p) for piece in self.pieces]), axis=0)
 
-    def contains(self, points: ArrayLike, inflate: float = 0.0) -> FloatArray:
-        """Boolean array: is each point in the obstacle inflated by ``inflate``.
+    def contains(self, points: ArrayLike, inflate: float | FloatArray = 0.0) -> FloatArray:
+        """Boolean array: is each point within distance ``inflate`` of the obstacle.
 
-        Inflation is applied to every constituent ball and half-space of a piece
-        (an outer approximation of the true Minkowski inflation).
+        ``inflate`` (broadcast against the points) is a true Minkowski
+        inflation: a point is inside iff its signed distance is ``<= inflate``.
         """
         p = np.asarray(points, dtype=float)
         return np.any(np.stack([piece.contains(p, inflate) for piece in self.pieces]), axis=0)
@@ -132,15 +132,21 @@ class ConvexObstacle(Obstacle):
                 f"points have dimension {p.shape[-1]} but the obstacle lives in {self.dim}-D"
             )
 
-    def contains(self, points: ArrayLike, inflate: float = 0.0) -> FloatArray:
-        """Is each point inside every (inflated) ball and half-space."""
+    def contains(self, points: ArrayLike, inflate: float | FloatArray = 0.0) -> FloatArray:
+        """Is each point within distance ``inflate`` of the piece (Minkowski inflation)."""
         p = np.asarray(points, dtype=float)
         self._check_points(p)
+        if np.all(np.asarray(inflate) == 0):
+            return self._in_constituents(p, 0.0)
+        return np.asarray(self.signed_distance(p) <= inflate)
+
+    def _in_constituents(self, p: FloatArray, tol: float) -> FloatArray:
+        """Inside every ball and half-space, each relaxed by ``tol``."""
         inside = np.ones(p.shape[:-1], dtype=bool)
         for c, r in self.balls:
-            inside &= np.linalg.norm(p - c, axis=-1) <= r + inflate
+            inside &= np.linalg.norm(p - c, axis=-1) <= r + tol
         for n, b in self.halfspaces:
-            inside &= p @ n >= b - inflate
+            inside &= p @ n >= b - tol
         return inside
 
     def signed_distance(self, points: ArrayLike) -> FloatArray:
@@ -152,8 +158,31 @@ class ConvexObstacle(Obstacle):
         lower = np.max(np.stack(parts), axis=0)
         if len(parts) == 1:
             return lower
+        if len(self.balls) == 1 and len(self.halfspaces) == 1:
+            return np.where(lower <= 0.0, lower, self._cap_distance(p))
         outside = np.linalg.norm(p - self.project(p), axis=-1)
         return np.where(lower <= 0.0, lower, outside)
+
+    def _cap_distance(self, p: FloatArray) -> FloatArray:
+        """Distance from outside points to ball ∩ half-space, in meridian coordinates.
+
+        The set is symmetric about the axis through the centre along the
+        normal, so with height ``h = n·(p - c)`` and radial distance ``r`` it is
+        ``{r² + h² <= R², h >= h0}``; the closest point is on the sphere, on the
+        plane, or on the rim ``(r0, h0)``.
+        """
+        (c, R), (n, b) = self.balls[0], self.halfspaces[0]
+        rel = p - c
+        h = rel @ n
+        r = np.sqrt(np.maximum(np.einsum("...i,...i->...", rel, rel) - h * h, 0.0))
+        h0 = b - float(c @ n)
+        r0 = np.sqrt(max(R * R - h0 * h0, 0.0))
+        dist_c = np.hypot(r, h)
+        rim = np.hypot(r - r0, h - h0)
+        on_sphere = (dist_c > R) & (h * R >= h0 * dist_c)
+        on_plane = (h < h0) & (r <= r0)
+        best = np.where(on_sphere, np.minimum(rim, dist_c - R), rim)
+        return np.where(on_plane, np.minimum(best, h0 - h), best)
 
     def project(self, points: ArrayLike) -> FloatArray:
         """Closest point of the obstacle to each point (the point itself if inside).
@@ -192,7 +221,7 @@ class ConvexObstacle(Obstacle):
         direction = np.where(norm_in > 1e-15, inplane / np.where(norm_in > 0, norm_in, 1.0), spare)
         cands.append(rim_c + rim_r * direction)
         stack = np.stack(cands)
-        valid = np.stack([self.contains(q, 1e-9) for q in stack])
+        valid = np.stack([self._in_constituents(q, 1e-9) for q in stack])
         dist = np.where(valid, np.linalg.norm(stack - p, axis=-1), np.inf)
         choice = np.argmin(dist, axis=0)
         return np.take_along_axis(stack, choice[None, ..., None], axis=0)[0]
@@ -204,24 +233,43 @@ class ConvexObstacle(Obstacle):
         ``q`` on the obstacle toward it and ``b = a·q`` (for a ball:
         ``a·(p - c) >= R``). If it is inside, the constituent half-space with
         the least violation is returned. The result is an inner approximation
-        of the free space: ``a·p >= b`` implies ``p`` outside the obstacle.
+        of the free space: ``a·p >= b`` implies ``p`` outside the obstacle, and
+        ``a·p >= b + ρ`` implies a distance of at least ``ρ``.
         """
         ref = as_vector(reference, "reference", self.dim)
-        candidates: list[tuple[FloatArray, float]] = []
-        if self.signed_distance(ref) > 1e-12:
-            q = self.project(ref)
-            a = ref - q
-            a /= np.linalg.norm(a)
-            candidates.append((a, float(a @ q)))
+        A, b = self.separating_halfspaces(ref[None])
+        return A[0], float(b[0])
+
+    def separating_halfspaces(self, references: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Vectorised :meth:`separating_halfspace` for ``(P, d)`` references."""
+        ref = np.asarray(references, dtype=float)
+        self._check_points(ref)
+        cand_a: list[FloatArray] = []
+        cand_b: list[FloatArray] = []
         for c, r in self.balls:
             rel = ref - c
-            norm = float(np.linalg.norm(rel))
-            a = rel / norm if norm > 0 else np.eye(self.dim)[0]
-            candidates.append((a, float(a @ c) + r))
+            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), np.eye(self.dim)[0])
+            cand_a.append(a)
+            cand_b.append(a @ c + r)
         for n, b in self.halfspaces:
-            candidates.append((-n, -b))
-        slack = [float(a @ ref - b) for a, b in candidates]
-        return candidates[int(np.argmax(slack))]
+            cand_a.append(np.broadcast_to(-n, ref.shape))
+            cand_b.append(np.full(ref.shape[0], -b))
+        outside = self.signed_distance(ref) > 1e-12
+        if np.any(outside):
+            q = self.project(ref)
+            rel = ref - q
+            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), cand_a[0])
+            cand_a.append(a)
+            cand_b.append(np.where(outside, np.einsum("pd,pd->p", a, q), -np.inf))
+        A = np.stack(cand_a)  # (C, P, d)
+        B = np.stack(cand_b)  # (C, P)
+        slack = np.einsum("cpd,pd->cp", A, ref) - B
+        slack = np.where(np.isfinite(B), slack, -np.inf)
+        best = np.argmax(slack, axis=0)
+        idx = np.arange(ref.shape[0])
+        return A[best, idx], B[best, idx]
 
     def segment_distance(self, start: ArrayLike, end: ArrayLike) -> FloatArray:
         """Minimum signed distance along segments (golden section on the convex distance)."""

@@ -1,25 +1,28 @@
-"""Exact robust hard-constraint test: can any consistent trajectory enter B?
+"""Exact robust hard-constraint test: can any consistent trajectory come within ρ of B?
 
 For a check point ``p(u, z) = c(u) + E(u) z`` and a convex obstacle piece
-``O = ∩ balls ∩ half-spaces`` (inflated by the check radius ρ), the candidate
-``u`` is unsafe iff the affine image ``{p(u, z) : z ∈ Z}`` meets ``O``. That is
-decided exactly by the small convex program (an SOCP)::
+``O = ∩ balls ∩ half-spaces``, the candidate ``u`` is unsafe iff the affine image
+``S = {p(u, z) : z ∈ Z}`` comes within the check radius ρ (margin plus tube) of
+``O`` — a true Minkowski inflation. That is decided exactly by the small
+convex program (an SOCP)::
 
-    s* = min s  s.t.  ‖c + E z - o_i‖ <= R_i + ρ + s,
-                      n_j·(c + E z) >= b_j - ρ - s,   z ∈ Z,
+    s* = min s  s.t.  ‖c + E z - q‖ <= ρ + s,   q ∈ O,   z ∈ Z,
 
-unsafe iff ``s* <= 0``. Because it is solved with Clarabel per (candidate, point,
-piece), two certified shortcuts come first, vectorised over all candidates:
+i.e. ``s* = dist(S, O) - ρ``; unsafe iff ``s* <= 0``. Because it is solved with
+Clarabel per (candidate, point, piece), certified shortcuts come first,
+vectorised over all candidates (:func:`constituent_slacks`):
 
-* **safe certificate** — a separating half-space: for a ball the direction
-  ``a`` from the centre to the nominal point, ``a·(c - o) - h_Z(E^T a) > R + ρ``
-  (``h_Z`` the support function of ``Z``); for a half-space constituent
-  ``n·c + h_Z(E^T n) < b - ρ``. Either proves the piece is never entered;
-* **unsafe certificate** — the nominal point ``c`` (``z = 0``), or the point of
-  the image deepest along ``-a``, lies inside the inflated piece.
+* **safe certificates** — separating half-spaces: for a ball constituent the
+  direction ``a`` from its centre to the nominal point,
+  ``a·(c - o) - h_Z(E^T a) > R + ρ`` (``h_Z`` the support function of ``Z``); for
+  a half-space constituent ``n·c + h_Z(E^T n) < b - ρ``; and the distance
+  bound ``sd_O(c) - Σ_blocks ‖E_block‖_F > ρ`` (the signed distance is
+  1-Lipschitz). Any one proves the piece is never approached within ρ;
+* **unsafe certificate** — the nominal point ``c`` (``z = 0``), or the image
+  point deepest along a constituent's normal, is within ρ of the piece.
 
-Only candidates neither certificate decides go to the SOCP. With ``K = 0``
-(nominal) the certificates always decide.
+Only candidates no certificate decides go to the SOCP. With ``K = 0``
+(nominal) the distance bound is exact, so the certificates always decide.
 """
 
 from __future__ import annotations
@@ -42,9 +45,11 @@ __all__ = [
     "constituent_slacks",
     "exact_clearance",
     "exact_piece_clearance",
+    "min_distance",
     "screen",
     "socp_clearance",
     "support",
+    "support_frobenius",
 ]
 
 SAFE = 1
@@ -101,19 +106,19 @@ class SafetyScreen:
 def constituent_slacks(
     problem: Problem, U: FloatArray
 ) -> tuple[FloatArray, list[list[FloatArray]]]:
-    """Robust separating slack of every constituent, and the deepest points.
+    """Certified robust slacks of every (point, piece), and the deepest points.
 
     Returns
     -------
     slack : ndarray, shape (N, P, Q, C)
-        For ball constituents ``a·(c - o) - h_Z(E^T a) - (R + ρ)`` with ``a``
-        the unit direction from the centre to the nominal point; for
-        half-space constituents ``(b - ρ) - (n·c + h_Z(E^T n))``. Positive means
-        that constituent alone proves the piece is never entered. Padded with
-        ``-inf`` where a piece has fewer than ``C`` constituents.
+        Column ``j < len(balls)``: ``a·(c - o) - h_Z(E^T a) - (R + ρ)`` for ball
+        ``j`` with ``a`` the unit direction from its centre to the nominal
+        point; then for each half-space ``(b - ρ) - (n·c + h_Z(E^T n))``; last
+        column ``sd(c) - Σ_blocks ‖E_block‖_F - ρ``. A positive entry proves
+        the point never comes within ρ of the piece. Padded with ``-inf``.
     deepest : list (per piece) of lists of ndarray (N, P, d)
         The nominal point and, per constituent, the image point deepest
-        inside it (candidates for the unsafe certificate).
+        along its normal (candidates for the unsafe certificate).
     """
     obstacle = problem.goodness.obstacle
     pts = problem.check_points
@@ -123,8 +128,9 @@ def constituent_slacks(
     E = pts.generators(U)  # (N, P, d, K)
     rho = problem.check_radius[None, :]  # (1, P)
     pieces = obstacle.pieces
-    width = max(len(p.balls) + len(p.halfspaces) for p in pieces)
+    width = max(len(p.balls) + len(p.halfspaces) for p in pieces) + 1
     slack = np.full((U.shape[0], pts.n_points, len(pieces), width), -np.inf)
+    spread = support_frobenius(E, slices)  # (N, P): bound on max_z ‖E z‖
     deepest: list[list[FloatArray]] = []
     for q, piece in enumerate(pieces):
         points = [c]
@@ -145,8 +151,19 @@ def constituent_slacks(
             slack[:, :, q, index] = (offset - rho) - (c @ normal + support(w, slices))
             points.append(c + np.einsum("npdk,npk->npd", E, _worst_direction(w, slices)))
             index += 1
+        slack[:, :, q, width - 1] = piece.signed_distance(c) - spread - rho
         deepest.append(points)
     return slack, deepest
+
+
+def support_frobenius(E: FloatArray, slices: list[slice]) -> FloatArray:
+    """``Σ_blocks ‖E_block‖_F`` over the last two axes (an upper bound of ``max_z ‖E z‖``)."""
+    if not slices:
+        return np.zeros(E.shape[:-2])
+    return np.sum(
+        np.stack([np.sqrt(np.einsum("...dk,...dk->...", E[..., s], E[..., s])) for s in slices]),
+        axis=0,
+    )
 
 
 def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
@@ -167,22 +184,12 @@ def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
     unsafe = np.zeros_like(safe)
     for q, piece in enumerate(obstacle.pieces):
         for p in deepest[q]:
-            unsafe[:, :, q] |= _inside_inflated(piece, p, rho)
+            unsafe[:, :, q] |= piece.signed_distance(p) <= rho
     pending = ~safe & ~unsafe
     status = np.where(
         unsafe.any(axis=(1, 2)), UNSAFE, np.where(safe.all(axis=(1, 2)), SAFE, AMBIGUOUS)
     )
     return SafetyScreen(status, pending, best_slack.min(axis=(1, 2)), best_slack, which)
-
-
-def _inside_inflated(piece: ConvexObstacle, p: FloatArray, rho: FloatArray) -> FloatArray:
-    """Is ``p`` inside every constituent inflated by ``rho`` (broadcast)."""
-    inside = np.ones(p.shape[:-1], dtype=bool)
-    for center, radius in piece.balls:
-        inside &= np.linalg.norm(p - center, axis=-1) <= radius + rho
-    for normal, offset in piece.halfspaces:
-        inside &= p @ normal >= offset - rho
-    return inside
 
 
 def _settings() -> clarabel.DefaultSettings:
@@ -195,55 +202,26 @@ def _settings() -> clarabel.DefaultSettings:
     return settings
 
 
-def socp_clearance(
-    c: FloatArray,
-    E: FloatArray,
-    balls: tuple[tuple[FloatArray, float], ...],
-    halfspaces: tuple[tuple[FloatArray, float], ...],
-    rho: float,
-    blocks: tuple[int, ...],
-) -> tuple[float, FloatArray, bool]:
-    """Solve ``s* = min s`` s.t. the point is in every ball/half-space relaxed by ``ρ + s``.
+def _solve_socp(
+    q: FloatArray, A_blocks: list[FloatArray], b_blocks: list[FloatArray], cones: list[object]
+) -> tuple[FloatArray, bool]:
+    """Solve ``min qᵀx`` s.t. ``b - A x ∈ cones`` with Clarabel (direct call)."""
+    n = q.size
+    A = sp.csc_matrix(np.vstack(A_blocks))
+    b = np.concatenate(b_blocks)
+    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), q, A, b, cones, _settings())
+    sol = solver.solve()
+    x = np.asarray(sol.x, dtype=float)
+    ok = str(sol.status) in ("Solved", "AlmostSolved") and bool(np.all(np.isfinite(x)))
+    return x, ok
 
-    Parameters
-    ----------
-    c : ndarray, shape (d,)
-    E : ndarray, shape (d, K)
-    balls : tuple of (center, radius)
-        Radius 0 is allowed (then ``s*`` is the minimum distance to the centre).
-    halfspaces : tuple of (unit normal, offset)
-        Constituents ``n·p >= b``.
-    rho : float
-        Inflation.
-    blocks : tuple of int
-        Unit-ball block sizes of ``z``.
 
-    Returns
-    -------
-    s_star : float
-        ``<= 0`` iff some ``z`` puts the point inside every inflated constituent.
-    z : ndarray, shape (K,)
-        A minimiser.
-    solved : bool
-        False if Clarabel did not report a solution (callers treat it as unsafe).
-    """
-    d, K = E.shape
-    nvar = K + 1
-    lin_A = [np.concatenate([-(normal @ E), [-1.0]]) for normal, _ in halfspaces]
-    lin_b = [float(normal @ c) - offset + rho for normal, offset in halfspaces]
-    scale = 1.0 + float(np.abs(c).max(initial=0.0)) + sum(r for _, r in balls)
-    lin_A.append(np.concatenate([np.zeros(K), [-1.0]]))
-    lin_b.append(1e3 * scale)
-    rows_A: list[FloatArray] = [np.array(lin_A)]
-    rows_b: list[FloatArray] = [np.array(lin_b)]
-    cones: list[object] = [clarabel.NonnegativeConeT(len(lin_b))]
-    for center, radius in balls:
-        block = np.zeros((d + 1, nvar))
-        block[0, -1] = -1.0
-        block[1:, :K] = -E
-        rows_A.append(block)
-        rows_b.append(np.concatenate([[radius + rho], c - center]))
-        cones.append(clarabel.SecondOrderConeT(d + 1))
+def _z_cones(blocks: tuple[int, ...], nvar: int) -> tuple[list[FloatArray], list[FloatArray],
+                                                            list[object]]:
+    """``(1, z_block) ∈ SOC`` rows for every block of ``z`` (the first variables)."""
+    rows_A: list[FloatArray] = []
+    rows_b: list[FloatArray] = []
+    cones: list[object] = []
     start = 0
     for size in blocks:
         block = np.zeros((size + 1, nvar))
@@ -252,17 +230,91 @@ def socp_clearance(
         rows_b.append(np.concatenate([[1.0], np.zeros(size)]))
         cones.append(clarabel.SecondOrderConeT(size + 1))
         start += size
-    A = sp.csc_matrix(np.vstack(rows_A))
-    b = np.concatenate(rows_b)
+    return rows_A, rows_b, cones
+
+
+def socp_clearance(
+    c: FloatArray,
+    E: FloatArray,
+    balls: tuple[tuple[FloatArray, float], ...],
+    halfspaces: tuple[tuple[FloatArray, float], ...],
+    rho: float,
+    blocks: tuple[int, ...],
+) -> tuple[float, FloatArray, bool]:
+    """``s* = dist(S, O) - ρ`` for the image ``S = {c + E z}`` and ``O = ∩ balls ∩ half-spaces``.
+
+    Parameters
+    ----------
+    c : ndarray, shape (d,)
+    E : ndarray, shape (d, K)
+    balls : tuple of (center, radius)
+    halfspaces : tuple of (unit normal, offset)
+        Constituents ``n·q >= b``.
+    rho : float
+        Inflation (the check radius).
+    blocks : tuple of int
+        Unit-ball block sizes of ``z``.
+
+    Returns
+    -------
+    s_star : float
+        ``<= 0`` iff some consistent point is within ``rho`` of ``O``.
+    z : ndarray, shape (K,)
+        A minimiser (the most dangerous consistent perturbation).
+    solved : bool
+        False if Clarabel did not report a solution (callers treat it as unsafe).
+    """
+    d, K = E.shape
+    nvar = K + d + 1  # z, q, s
+    A_blocks, b_blocks, cones = _z_cones(blocks, nvar)
+    # (ρ + s, c + E z - q) ∈ SOC
+    block = np.zeros((d + 1, nvar))
+    block[0, -1] = -1.0
+    block[1:, :K] = -E
+    block[1:, K : K + d] = np.eye(d)
+    A_blocks.append(block)
+    b_blocks.append(np.concatenate([[rho], c]))
+    cones.append(clarabel.SecondOrderConeT(d + 1))
+    if halfspaces:
+        lin = np.zeros((len(halfspaces), nvar))
+        for r, (normal, _) in enumerate(halfspaces):
+            lin[r, K : K + d] = -normal
+        A_blocks.append(lin)
+        b_blocks.append(np.array([-offset for _, offset in halfspaces]))
+        cones.append(clarabel.NonnegativeConeT(len(halfspaces)))
+    for center, radius in balls:
+        block = np.zeros((d + 1, nvar))
+        block[1:, K : K + d] = -np.eye(d)
+        A_blocks.append(block)
+        b_blocks.append(np.concatenate([[radius], -center]))
+        cones.append(clarabel.SecondOrderConeT(d + 1))
     q = np.zeros(nvar)
     q[-1] = 1.0
-    solver = clarabel.DefaultSolver(sp.csc_matrix((nvar, nvar)), q, A, b, cones, _settings())
-    sol = solver.solve()
-    x = np.asarray(sol.x, dtype=float)
-    ok = str(sol.status) in ("Solved", "AlmostSolved") and bool(np.all(np.isfinite(x)))
+    x, ok = _solve_socp(q, A_blocks, b_blocks, cones)
     if not ok:
         return -np.inf, np.zeros(K), False
     return float(x[-1]), x[:K], True
+
+
+def min_distance(
+    c: FloatArray, E: FloatArray, point: FloatArray, blocks: tuple[int, ...]
+) -> tuple[float, FloatArray, bool]:
+    """``min_z ‖c + E z - point‖`` over the unit-ball product (exact SOCP)."""
+    d, K = E.shape
+    nvar = K + 1
+    A_blocks, b_blocks, cones = _z_cones(blocks, nvar)
+    block = np.zeros((d + 1, nvar))
+    block[0, -1] = -1.0
+    block[1:, :K] = -E
+    A_blocks.append(block)
+    b_blocks.append(np.concatenate([[0.0], c - point]))
+    cones.append(clarabel.SecondOrderConeT(d + 1))
+    q = np.zeros(nvar)
+    q[-1] = 1.0
+    x, ok = _solve_socp(q, A_blocks, b_blocks, cones)
+    if not ok:
+        return 0.0, np.zeros(K), False
+    return max(float(x[-1]), 0.0), x[:K], True
 
 
 def exact_piece_clearance(

@@ -31,7 +31,7 @@ from scipy.optimize import brentq
 from ._validate import FloatArray
 from .goodness import ObstacleRepulsion, TargetDistance
 from .problem import Problem
-from .safety import socp_clearance
+from .safety import min_distance
 
 __all__ = ["InnerMinimizer", "InnerResult", "max_norm_on_ball"]
 
@@ -184,9 +184,7 @@ class InnerMinimizer:
                 if problem.is_nominal:
                     lower += float(term.value(c[t]))
                     continue
-                dist, z_r, ok = socp_clearance(
-                    c[t], E[t], ((term.center, 0.0),), (), 0.0, problem.blocks
-                )
+                dist, z_r, ok = min_distance(c[t], E[t], term.center, problem.blocks)
                 if ok:
                     cands.append(z_r[None])
                     lower += -np.inf if dist <= 0 else -term.tau / max(dist, 0.0) ** 2
