@@ -242,6 +242,21 @@ class ConvexObstacle(Obstacle):
 
     def separating_halfspaces(self, references: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Vectorised :meth:`separating_halfspace` for ``(P, d)`` references."""
+        A, B = self.candidate_halfspaces(references)
+        slack = np.einsum("cpd,pd->cp", A, np.asarray(references, dtype=float)) - B
+        best = np.argmax(np.where(np.isfinite(B), slack, -np.inf), axis=0)
+        idx = np.arange(A.shape[1])
+        return A[best, idx], B[best, idx]
+
+    def candidate_halfspaces(self, references: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Half-spaces ``a·p >= b`` disjoint from the piece, for ``(P, d)`` references.
+
+        Returns ``A`` ``(C, P, d)`` and ``B`` ``(C, P)`` (``-inf`` marks an unused
+        candidate): each ball's radial half-space ``a·(p - o) >= R`` with ``a``
+        from its centre to the reference, each constituent half-space's
+        complement, and the supporting half-space at the projection of each
+        outside reference.
+        """
         ref = np.asarray(references, dtype=float)
         self._check_points(ref)
         cand_a: list[FloatArray] = []
@@ -263,13 +278,7 @@ class ConvexObstacle(Obstacle):
             a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), cand_a[0])
             cand_a.append(a)
             cand_b.append(np.where(outside, np.einsum("pd,pd->p", a, q), -np.inf))
-        A = np.stack(cand_a)  # (C, P, d)
-        B = np.stack(cand_b)  # (C, P)
-        slack = np.einsum("cpd,pd->cp", A, ref) - B
-        slack = np.where(np.isfinite(B), slack, -np.inf)
-        best = np.argmax(slack, axis=0)
-        idx = np.arange(ref.shape[0])
-        return A[best, idx], B[best, idx]
+        return np.stack(cand_a), np.stack(cand_b)
 
     def segment_distance(self, start: ArrayLike, end: ArrayLike) -> FloatArray:
         """Minimum signed distance along segments (golden section on the convex distance)."""

@@ -46,6 +46,7 @@ __all__ = [
     "exact_clearance",
     "exact_piece_clearance",
     "min_distance",
+    "robust_halfspaces",
     "screen",
     "socp_clearance",
     "support",
@@ -154,6 +155,61 @@ def constituent_slacks(
         slack[:, :, q, width - 1] = piece.signed_distance(c) - spread - rho
         deepest.append(points)
     return slack, deepest
+
+
+def _lmo(c: FloatArray, E: FloatArray, g: FloatArray, slices: list[slice]) -> FloatArray:
+    """``argmin_{p ∈ S} g·p`` over the image ``S = {c + E z}`` (vectorised over points)."""
+    w = np.einsum("pdk,pd->pk", E, g)
+    return c - np.einsum("pdk,pk->pd", E, _worst_direction(w, slices))
+
+
+def robust_halfspaces(
+    piece: ConvexObstacle, c: FloatArray, E: FloatArray, slices: list[slice],
+    iterations: int = 30,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The best separating half-space of each image ``S_k = {c_k + E_k z}`` from the piece.
+
+    Candidates: the geometric ones of :meth:`ConvexObstacle.candidate_halfspaces`
+    at the nominal points, plus, for each ball constituent, the direction from
+    its centre to the point of ``S_k`` closest to it (Frank–Wolfe with exact line
+    search on ``min ‖x - o‖²`` over ``S_k``). Every candidate is disjoint from the
+    piece, so any choice is valid; the one with the largest robust slack
+    ``a·c - h_Z(Eᵀa) - b`` is returned.
+
+    Returns
+    -------
+    a : ndarray, shape (P, d)
+    b : ndarray, shape (P,)
+    slack : ndarray, shape (P,)
+        The robust slack of the chosen half-space.
+    """
+    A, B = piece.candidate_halfspaces(c)
+    extra_a: list[FloatArray] = []
+    extra_b: list[FloatArray] = []
+    if slices:
+        for center, radius in piece.balls:
+            x = c.copy()
+            for _ in range(iterations):
+                g = x - center
+                s_pt = _lmo(c, E, g, slices)
+                d = s_pt - x
+                dd = np.einsum("pd,pd->p", d, d)
+                gamma = np.clip(-np.einsum("pd,pd->p", g, d) / np.where(dd > 0, dd, 1.0), 0, 1)
+                x = x + gamma[:, None] * d
+            rel = x - center
+            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+            a = np.where(norm > 1e-12, rel / np.where(norm > 0, norm, 1.0), A[0])
+            extra_a.append(a)
+            extra_b.append(a @ center + radius)
+    if extra_a:
+        A = np.concatenate([A, np.stack(extra_a)])
+        B = np.concatenate([B, np.stack(extra_b)])
+    w = np.einsum("cpd,pdk->cpk", A, E)
+    slack = np.einsum("cpd,pd->cp", A, c) - support(w, slices) - B
+    slack = np.where(np.isfinite(B), slack, -np.inf)
+    best = np.argmax(slack, axis=0)
+    idx = np.arange(c.shape[0])
+    return A[best, idx], B[best, idx], slack[best, idx]
 
 
 def support_frobenius(E: FloatArray, slices: list[slice]) -> FloatArray:

@@ -57,16 +57,18 @@ def max_norm_on_ball(a: FloatArray, B: FloatArray) -> tuple[float, FloatArray]:
     scale = max(1.0, lmax, float(np.abs(gt).max()))
     top = lam >= lmax - 1e-12 * scale
     if np.linalg.norm(gt[top]) > 1e-12 * scale:
+        # secular equation in x = log(mu - lmax): relative precision however close mu is to lmax
+        def secular(x: float) -> float:
+            return float(np.sum(gt**2 / (np.exp(x) + lmax - lam) ** 2) - 1.0)
 
-        def secular(mu: float) -> float:
-            return float(np.sum(gt**2 / (mu - lam) ** 2) - 1.0)
-
-        lo = lmax + 1e-15 * scale
-        hi = lmax + np.linalg.norm(g) + 1.0
+        lo = np.log(max(float(np.linalg.norm(gt[top])), 1e-300)) - 1.0
+        hi = np.log(float(np.linalg.norm(g)) + 1.0) + 1.0
+        while secular(lo) < 0:
+            lo -= 5.0
         while secular(hi) > 0:
-            hi = lmax + 2 * (hi - lmax)
-        mu = lmax + 1e-300 if secular(lo) <= 0 else brentq(secular, lo, hi, xtol=1e-14, rtol=1e-15)
-        zt = gt / (mu - lam)
+            hi += 5.0
+        x = brentq(secular, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=500)
+        zt = gt / (np.exp(x) + lmax - lam)
     else:
         zt = np.zeros(k)
         rest = ~top
@@ -74,7 +76,8 @@ def max_norm_on_ball(a: FloatArray, B: FloatArray) -> tuple[float, FloatArray]:
         left = 1.0 - float(zt @ zt)
         zt[np.flatnonzero(top)[0]] = np.sqrt(max(left, 0.0))
     z = Q @ zt
-    z /= max(1.0, float(np.linalg.norm(z)))
+    # the maximiser is on the sphere
+    z /= float(np.linalg.norm(z)) if np.linalg.norm(z) > 0 else 1.0
     r = a + B @ z
     return float(r @ r), z
 

@@ -90,3 +90,19 @@ def _sampling(options: dict[str, Any] | None, solver: str | None) -> Solver:
 
 
 register_formulation("sampling", _sampling)
+
+
+def _register_conic() -> None:
+    from .conic import BoxSOCP, ConicFormulation, EllipsoidSDP, EllipsoidSOCP
+
+    def factory(cls: type[ConicFormulation]) -> SolverFactory:
+        def make(options: dict[str, Any] | None, solver: str | None) -> Solver:
+            return cls(options, solver)
+
+        return make
+
+    for cls in (BoxSOCP, EllipsoidSOCP, EllipsoidSDP):
+        register_formulation(cls.name, factory(cls))
+
+
+_register_conic()

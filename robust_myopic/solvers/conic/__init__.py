@@ -1,0 +1,8 @@
+"""Conic formulations of the robust step, compiled once with cvxpy and re-solved per cycle."""
+
+from .box_socp import BoxSOCP
+from .common import ConicFormulation
+from .ellipsoid_sdp import EllipsoidSDP
+from .ellipsoid_socp import EllipsoidSOCP
+
+__all__ = ["BoxSOCP", "ConicFormulation", "EllipsoidSDP", "EllipsoidSOCP"]
