@@ -44,6 +44,20 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"formulation, one of {available_formulations()} (default sampling)")
     ex1.add_argument("--solver", default=None, help="numerical solver of a conic formulation")
     ex1.add_argument("--seed", type=int, default=0, help="seed of random error models")
+    val = sub.add_parser("validate", help="validate conic formulations against the exact solver")
+    val.add_argument("--out", type=Path, default=Path("results"),
+                     help="output folder (default ./results)")
+    val.add_argument("--instances", type=int, default=200,
+                     help="number of seeded random instances (default 200)")
+    val.add_argument("--seed", type=int, default=0, help="seed of the first instance")
+    val.add_argument("--formulations", nargs="+", default=None, metavar="NAME",
+                     help="conic formulations to validate (default all)")
+    val.add_argument("--example1-errors", type=float, nargs="*",
+                     default=[0.0, 0.5, 1.0, 1.5, 2.0, 2.5], metavar="E",
+                     help="Example 1 runs whose every cycle is validated (0 = perfect)")
+    val.add_argument("--example1-cycles", type=int, default=None,
+                     help="cycles of each Example 1 run (default: the scenario's 40)")
+    val.add_argument("--solver", default=None, help="numerical solver (default CLARABEL)")
     return parser
 
 
@@ -61,6 +75,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio,
                 error_model=args.error_model, formulation=args.formulation,
                 solver=args.solver, seed=args.seed,
+            )
+        elif args.command == "validate":
+            jobs.validate_job(
+                args.out, instances=args.instances, seed=args.seed,
+                formulations=args.formulations or jobs.CONIC,
+                example1_errors=args.example1_errors, example1_cycles=args.example1_cycles,
+                solver=args.solver,
             )
     except RobustMyopicError as exc:
         print(f"robust-myopic {args.command}: error: {exc}", file=sys.stderr)

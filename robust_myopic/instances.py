@@ -100,7 +100,7 @@ def random_problem(seed: int, spec: InstanceSpec | None = None) -> Problem:
     u_a, u_b = rng.uniform(-0.8, 0.8, (2, m))
     p_a, p_b = look(u_a), look(u_b)
     center = p_a + rng.uniform(0.3, 0.7) * (p_b - p_a) + 0.3 * rng.normal(size=m)
-    radius = float(rng.uniform(0.3, 0.8)) * max(0.5, float(np.linalg.norm(p_b - p_a)))
+    radius = float(rng.uniform(0.2, 0.6)) * max(0.5, float(np.linalg.norm(p_b - p_a)))
     obstacle: Obstacle
     if rng.uniform() < 0.5 or m == 1:
         obstacle = Ball(center, radius)

@@ -38,6 +38,27 @@ def _unit(vector: ArrayLike, name: str) -> FloatArray:
     return v / norm
 
 
+def _inplane_unit(v: FloatArray, n: FloatArray, spare_weight: float) -> FloatArray:
+    """Unit vectors of the components of ``v`` orthogonal to the unit normal ``n``.
+
+    Where that component is below floating-point noise (``v`` along ``n``),
+    returns a fixed unit vector orthogonal to ``n`` times ``spare_weight``
+    (any rim point is then equally close or extreme).
+    """
+    inplane = v - (v @ n)[..., None] * n
+    norm = np.linalg.norm(inplane, axis=-1, keepdims=True)
+    scale = np.linalg.norm(v, axis=-1, keepdims=True)
+    spare = np.zeros_like(n)
+    spare[np.argmin(np.abs(n))] = 1.0
+    spare -= (spare @ n) * n
+    spare /= np.linalg.norm(spare)
+    ok = norm > 1e-9 * np.maximum(scale, 1e-300)
+    unit = inplane / np.where(ok, norm, 1.0)
+    unit = unit - (unit @ n)[..., None] * n
+    unit = unit / np.maximum(np.linalg.norm(unit, axis=-1, keepdims=True), 1e-300)
+    return np.where(ok, unit, spare_weight * spare)
+
+
 class Obstacle(ABC):
     """A closed obstacle set in position space (abstract)."""
 
@@ -179,10 +200,11 @@ class ConvexObstacle(Obstacle):
         r0 = np.sqrt(max(R * R - h0 * h0, 0.0))
         dist_c = np.hypot(r, h)
         rim = np.hypot(r - r0, h - h0)
-        on_sphere = (dist_c > R) & (h * R >= h0 * dist_c)
-        on_plane = (h < h0) & (r <= r0)
-        best = np.where(on_sphere, np.minimum(rim, dist_c - R), rim)
-        return np.where(on_plane, np.minimum(best, h0 - h), best)
+        tol = 1e-12 * (1.0 + R)
+        on_sphere = (dist_c >= R - tol) & (h * R >= h0 * dist_c - tol)
+        on_plane = (h <= h0 + tol) & (r <= r0 + tol)
+        best = np.where(on_sphere, np.minimum(rim, np.maximum(dist_c - R, 0.0)), rim)
+        return np.where(on_plane, np.minimum(best, np.maximum(h0 - h, 0.0)), best)
 
     def project(self, points: ArrayLike) -> FloatArray:
         """Closest point of the obstacle to each point (the point itself if inside).
@@ -212,14 +234,7 @@ class ConvexObstacle(Obstacle):
         h = b - float(c @ n)
         rim_c = c + h * n
         rim_r = np.sqrt(max(r * r - h * h, 0.0))
-        inplane = p - rim_c - ((p - rim_c) @ n)[..., None] * n
-        norm_in = np.linalg.norm(inplane, axis=-1, keepdims=True)
-        spare = np.zeros_like(n)
-        spare[np.argmin(np.abs(n))] = 1.0
-        spare -= (spare @ n) * n
-        spare /= np.linalg.norm(spare)
-        direction = np.where(norm_in > 1e-15, inplane / np.where(norm_in > 0, norm_in, 1.0), spare)
-        cands.append(rim_c + rim_r * direction)
+        cands.append(rim_c + rim_r * _inplane_unit(p - rim_c, n, 1.0))
         stack = np.stack(cands)
         valid = np.stack([self._in_constituents(q, 1e-9) for q in stack])
         dist = np.where(valid, np.linalg.norm(stack - p, axis=-1), np.inf)
@@ -247,6 +262,34 @@ class ConvexObstacle(Obstacle):
         best = np.argmax(np.where(np.isfinite(B), slack, -np.inf), axis=0)
         idx = np.arange(A.shape[1])
         return A[best, idx], B[best, idx]
+
+    def extreme_point(self, directions: FloatArray) -> FloatArray:
+        """``argmax_{y in piece} a·y`` for each row ``a`` of ``directions`` (bounded pieces).
+
+        Closed form for a ball and for a ball cut by one half-space: the ball's
+        extreme point if it lies in the half-space, else the extreme point of
+        the rim circle.
+        """
+        a = np.asarray(directions, dtype=float)
+        if not self.balls or len(self.balls) > 1 or len(self.halfspaces) > 1:
+            raise NotImplementedError("extreme points need one ball and at most one half-space")
+        c, r = self.balls[0]
+        norm = np.linalg.norm(a, axis=-1, keepdims=True)
+        unit = np.where(norm > 0, a / np.where(norm > 0, norm, 1.0), 0.0)
+        y = c + r * unit
+        if not self.halfspaces:
+            return y
+        n, b = self.halfspaces[0]
+        h = b - float(c @ n)
+        rim_c = c + h * n
+        rim_r = np.sqrt(max(r * r - h * h, 0.0))
+        rim = rim_c + rim_r * _inplane_unit(a, n, 0.0)
+        return np.where((y @ n >= b)[..., None], y, rim)
+
+    def support_value(self, directions: FloatArray) -> FloatArray:
+        """``max_{y in piece} a·y`` (the support function) for bounded pieces."""
+        a = np.asarray(directions, dtype=float)
+        return np.einsum("...d,...d->...", a, self.extreme_point(a))
 
     def candidate_halfspaces(self, references: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Half-spaces ``a·p >= b`` disjoint from the piece, for ``(P, d)`` references.

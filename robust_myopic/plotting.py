@@ -16,7 +16,7 @@ import numpy as np
 from ._io import atomic_write_bytes
 from .record import RunRecord
 
-__all__ = ["obstacle_outline", "plot_comparison", "plot_plane", "save_figure"]
+__all__ = ["obstacle_outline", "plot_comparison", "plot_plane", "plot_validation", "save_figure"]
 
 
 def obstacle_outline(obstacle: dict[str, Any] | None, samples: int = 200) -> list[np.ndarray]:
@@ -93,4 +93,32 @@ def plot_comparison(
     for a in axes:
         a.set_xlim(*xlim)
         a.set_ylim(*ylim)
+    return save_figure(fig, path)
+
+
+def plot_validation(results: Sequence[Any], formulations: Sequence[str], path: str | Path) -> Path:
+    """Validation figure: gap distribution and certified-vs-exact per formulation."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    for name in formulations:
+        gaps = np.sort([g for r in results if (g := r.gap(name)) is not None])
+        if gaps.size:
+            axes[0].step(np.maximum(gaps, 1e-7), np.arange(1, gaps.size + 1) / gaps.size,
+                         where="post", label=name)
+        pts = np.array([(o.exact, o.certified) for r in results
+                        if (o := r.outcomes[name]).status == "optimal" and np.isfinite(o.exact)])
+        if pts.size:
+            axes[1].plot(-pts[:, 0], -pts[:, 1], ".", ms=3, label=name)
+    axes[0].set_xscale("log")
+    axes[0].set_xlabel("relative optimality gap (clipped at 1e-7)")
+    axes[0].set_ylabel("fraction of problems")
+    axes[0].grid(alpha=0.3)
+    axes[0].legend()
+    lim = axes[1].get_xlim()
+    axes[1].plot(lim, lim, "k--", lw=0.8)
+    axes[1].set_xscale("log")
+    axes[1].set_yscale("log")
+    axes[1].set_xlabel("-(exact worst case at u)")
+    axes[1].set_ylabel("-(certified value)  (above the diagonal = conservative)")
+    axes[1].grid(alpha=0.3)
+    axes[1].legend()
     return save_figure(fig, path)

@@ -42,6 +42,7 @@ __all__ = [
     "SAFE",
     "UNSAFE",
     "SafetyScreen",
+    "closest_points",
     "constituent_slacks",
     "exact_clearance",
     "exact_piece_clearance",
@@ -165,16 +166,19 @@ def _lmo(c: FloatArray, E: FloatArray, g: FloatArray, slices: list[slice]) -> Fl
 
 def robust_halfspaces(
     piece: ConvexObstacle, c: FloatArray, E: FloatArray, slices: list[slice],
-    iterations: int = 30,
+    iterations: int = 30, refine_below: float | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The best separating half-space of each image ``S_k = {c_k + E_k z}`` from the piece.
 
     Candidates: the geometric ones of :meth:`ConvexObstacle.candidate_halfspaces`
-    at the nominal points, plus, for each ball constituent, the direction from
-    its centre to the point of ``S_k`` closest to it (Frank–Wolfe with exact line
-    search on ``min ‖x - o‖²`` over ``S_k``). Every candidate is disjoint from the
-    piece, so any choice is valid; the one with the largest robust slack
-    ``a·c - h_Z(Eᵀa) - b`` is returned.
+    at the nominal points, plus the direction between the closest points of
+    ``S_k`` and the piece (Frank–Wolfe with exact line search on
+    ``min ‖x - y‖²`` over ``S_k × piece``) with ``b`` the piece's support in that
+    direction. Where Frank–Wolfe has not converged (duality gap above 1e-4 of
+    the squared distance) and the pair is near-active (distance minus spread
+    below ``refine_below``), the exact closest points from the SOCP replace it.
+    Every candidate is disjoint from the piece, so any choice is valid; the one
+    with the largest robust slack ``a·c - h_Z(Eᵀa) - b`` is returned.
 
     Returns
     -------
@@ -184,32 +188,59 @@ def robust_halfspaces(
         The robust slack of the chosen half-space.
     """
     A, B = piece.candidate_halfspaces(c)
-    extra_a: list[FloatArray] = []
-    extra_b: list[FloatArray] = []
-    if slices:
-        for center, radius in piece.balls:
-            x = c.copy()
-            for _ in range(iterations):
-                g = x - center
-                s_pt = _lmo(c, E, g, slices)
-                d = s_pt - x
-                dd = np.einsum("pd,pd->p", d, d)
-                gamma = np.clip(-np.einsum("pd,pd->p", g, d) / np.where(dd > 0, dd, 1.0), 0, 1)
-                x = x + gamma[:, None] * d
-            rel = x - center
-            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
-            a = np.where(norm > 1e-12, rel / np.where(norm > 0, norm, 1.0), A[0])
-            extra_a.append(a)
-            extra_b.append(a @ center + radius)
-    if extra_a:
-        A = np.concatenate([A, np.stack(extra_a)])
-        B = np.concatenate([B, np.stack(extra_b)])
     w = np.einsum("cpd,pdk->cpk", A, E)
     slack = np.einsum("cpd,pd->cp", A, c) - support(w, slices) - B
     slack = np.where(np.isfinite(B), slack, -np.inf)
     best = np.argmax(slack, axis=0)
     idx = np.arange(c.shape[0])
-    return A[best, idx], B[best, idx], slack[best, idx]
+    a_out, b_out, s_out = A[best, idx].copy(), B[best, idx].copy(), slack[best, idx].copy()
+    if not (slices and piece.balls):
+        return a_out, b_out, s_out
+    # pairs a better direction could matter for: the best geometric separator is within twice
+    # the uncertainty spread of the activity threshold (its conservatism is at most that)
+    spread = support_frobenius(E, slices)
+    limit = (0.0 if refine_below is None else refine_below) + 2.0 * spread
+    sub = np.flatnonzero(s_out < limit)
+    if sub.size == 0:
+        return a_out, b_out, s_out
+    cs, Es = c[sub], E[sub]
+    # Frank–Wolfe on f = ½‖x - y‖² over x ∈ S_k, y ∈ piece (both LMOs closed form);
+    # the direction y -> x gives the half-space a·p >= max_{y in piece} a·y
+    x = cs.copy()
+    y = piece.project(cs)
+    fw_gap = np.zeros(sub.size)
+    for _ in range(iterations):
+        g = x - y
+        sx = _lmo(cs, Es, g, slices)
+        sy = piece.extreme_point(g)
+        dx, dy = sx - x, sy - y
+        fw_gap = -np.einsum("pd,pd->p", g, dx - dy)
+        dd = np.einsum("pd,pd->p", dx - dy, dx - dy)
+        gamma = np.clip(fw_gap / np.where(dd > 0, dd, 1.0), 0, 1)
+        x = x + gamma[:, None] * dx
+        y = y + gamma[:, None] * dy
+        if np.all(fw_gap <= 1e-6 * np.maximum(np.einsum("pd,pd->p", g, g), 1e-300)):
+            break
+    rel = x - y
+    dist2 = np.einsum("pd,pd->p", rel, rel)
+    if refine_below is not None:
+        # exact closest points where FW has not converged and the pair is near-active
+        near = (np.sqrt(dist2) - spread[sub] < refine_below) & (fw_gap > 1e-4 * dist2)
+        blocks = tuple(sl.stop - sl.start for sl in slices)
+        for j in np.flatnonzero(near):
+            pair = closest_points(cs[j], Es[j], piece, blocks)
+            if pair is not None:
+                rel[j] = pair[0] - pair[1]
+    norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+    a = np.where(norm > 1e-12, rel / np.where(norm > 0, norm, 1.0), a_out[sub])
+    b = piece.support_value(a)
+    s_new = (np.einsum("pd,pd->p", a, cs)
+             - support(np.einsum("pd,pdk->pk", a, Es), slices) - b)
+    better = s_new > s_out[sub]
+    a_out[sub[better]] = a[better]
+    b_out[sub[better]] = b[better]
+    s_out[sub[better]] = s_new[better]
+    return a_out, b_out, s_out
 
 
 def support_frobenius(E: FloatArray, slices: list[slice]) -> FloatArray:
@@ -349,7 +380,25 @@ def socp_clearance(
     x, ok = _solve_socp(q, A_blocks, b_blocks, cones)
     if not ok:
         return -np.inf, np.zeros(K), False
+    _LAST_POINT[0] = x[K : K + d]
     return float(x[-1]), x[:K], True
+
+
+#: The obstacle point ``q*`` of the last successful :func:`socp_clearance` (internal).
+_LAST_POINT: list[FloatArray] = [np.zeros(0)]
+
+
+def closest_points(
+    c: FloatArray, E: FloatArray, piece: ConvexObstacle, blocks: tuple[int, ...]
+) -> tuple[FloatArray, FloatArray] | None:
+    """Closest points ``(p*, q*)`` of the image ``{c + E z}`` and the piece (exact SOCP).
+
+    None if the solve fails or the two sets intersect.
+    """
+    s_star, z, ok = socp_clearance(c, E, piece.balls, piece.halfspaces, 0.0, blocks)
+    if not ok or s_star <= 1e-9:
+        return None
+    return c + E @ z, _LAST_POINT[0].copy()
 
 
 def min_distance(

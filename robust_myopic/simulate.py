@@ -9,7 +9,7 @@ along each fine segment), and returns a :class:`~robust_myopic.record.RunRecord`
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from ._validate import FloatArray, as_vector, positive_int
 from .controller import MyopicController
+from .decision import Decision
 from .errors import DimensionError, NonFiniteError
 from .obstacles import Obstacle
 from .plant.systems import Plant
@@ -55,6 +56,7 @@ def run_closed_loop(
     fine_steps: int = 16,
     stop_on_collision: bool = False,
     labels: dict[str, Any] | None = None,
+    on_cycle: Callable[[MyopicController, Decision], None] | None = None,
 ) -> RunRecord:
     """Simulate ``cycles`` probing cycles of ``controller`` on ``plant``.
 
@@ -82,6 +84,9 @@ def run_closed_loop(
     labels : dict, optional
         ``scenario``, ``controller``, ``formulation``, ``error``, ``delta``,
         ``parameters`` for the record.
+    on_cycle : callable, optional
+        Called as ``on_cycle(controller, decision)`` after every decision (the
+        controller's ``last_problem`` is that decision's problem).
 
     Returns
     -------
@@ -133,6 +138,8 @@ def run_closed_loop(
         if status != "completed":
             break
         decision = controller.update(np.array(cycle_obs))
+        if on_cycle is not None:
+            on_cycle(controller, decision)
         records.append(
             CycleRecord(
                 t=t, probe_inputs=inputs, u=controller.base.copy(), value=decision.value,

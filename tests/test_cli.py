@@ -61,3 +61,38 @@ def test_example1_fig_s2_outcome_from_the_cli(tmp_path):
         assert r["final_distance"] <= r["error"] + 1.0
         assert r["error_model"] == "constant"
     assert (tmp_path / "example1_s2.png").exists()
+
+
+VALIDATION_FIELDS = {
+    "instances", "conservative_fraction", "unsafe_count", "gap_median", "gap_p95", "gap_max",
+    "infeasible_count",
+}
+
+
+def test_validate_cli_on_a_tiny_configuration(tmp_path):
+    args = ["validate", "--out", str(tmp_path), "--instances", "4", "--example1-errors", "1.5",
+            "--example1-cycles", "3"]
+    assert main(args) == 0
+    report = json.loads((tmp_path / "validation.json").read_text())
+    assert report["command"] == "validate" and report["problems"] == 7
+    for name in ("box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
+        figures = report["formulations"][name]
+        assert VALIDATION_FIELDS <= set(figures)
+        assert figures["instances"] == 7
+        assert figures["conservative_fraction"] == 1.0
+        assert figures["unsafe_count"] == 0
+    assert (tmp_path / "validation.png").exists() and (tmp_path / "validation.md").exists()
+
+
+@pytest.mark.parametrize("formulation", ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"])
+def test_example1_fig_s2_outcome_with_each_conic_formulation(tmp_path, formulation):
+    errors = ["0.5", "1", "1.5", "2", "2.5"]
+    args = ["example1", "--out", str(tmp_path), "--errors", *errors, "--formulation",
+            formulation]
+    assert main(args) == 0
+    runs = json.loads((tmp_path / "summary.json").read_text())["runs"]
+    assert all(r["formulation"] == formulation for r in runs)
+    errs = [r for r in runs if r["error"]]
+    assert all(r["collided"] for r in errs if r["controller"] == "nominal")
+    assert not any(r["collided"] for r in errs if r["controller"] == "robust")
+    assert all(r["final_distance"] <= r["error"] + 1.0 for r in errs if r["controller"] == "robust")

@@ -74,3 +74,49 @@ def test_bad_obstacles():
         Ball([0, 0], 0.0)
     with pytest.raises(InvalidParameterError, match="normal"):
         HalfBall([0, 0], 1.0, [0, 0])
+
+
+def _piece_samples(piece, rng, count=200000):
+    center, radius = piece.balls[0]
+    pts = center + rng.uniform(-radius, radius, size=(count, center.size))
+    return pts[piece.contains(pts)]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_support_value_bounds_every_point_of_the_piece(seed):
+    rng = np.random.default_rng(seed)
+    dim = 2 + seed % 2
+    center = rng.normal(size=dim) * 5
+    normal = rng.normal(size=dim)
+    piece = HalfBall(center, float(rng.uniform(0.5, 3)), normal) if seed % 4 else Ball(center, 2.0)
+    inside = _piece_samples(piece, rng)
+    A = rng.normal(size=(500, dim))
+    if seed % 4:
+        A = np.vstack([A, -piece.normal, piece.normal, -piece.normal + 1e-12])
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    support = piece.support_value(A)
+    assert np.all((inside @ A.T).max(axis=0) <= support + 1e-9)
+    # and it is attained: the extreme point lies in the piece
+    assert np.all(piece.contains(piece.extreme_point(A), inflate=1e-9))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_robust_separators_are_disjoint_from_the_piece(seed):
+    from robust_myopic.safety import robust_halfspaces
+
+    rng = np.random.default_rng(50 + seed)
+    piece = HalfBall(rng.normal(size=2), float(rng.uniform(0.5, 2)), rng.normal(size=2))
+    inside = _piece_samples(piece, rng)
+    P, K = 60, 3
+    c = rng.normal(size=(P, 2)) * 3
+    E = rng.normal(size=(P, 2, K)) * 0.4
+    slices = [slice(k, k + 1) for k in range(K)]
+    a, b, slack = robust_halfspaces(piece, c, E, slices, refine_below=10.0)
+    assert np.all(inside @ a.T <= b + 1e-9)
+    # the slack is the exact robust slack of the returned half-space (vertex enumeration)
+    import itertools
+
+    Z = np.array(list(itertools.product((-1.0, 1.0), repeat=K)))
+    images = c[:, None, :] + np.einsum("pdk,vk->pvd", E, Z)
+    np.testing.assert_allclose(np.min(np.einsum("pvd,pd->pv", images, a), axis=1) - b, slack,
+                               atol=1e-9)

@@ -2,5 +2,6 @@
 
 from .demo import demo_job
 from .example1 import example1_job
+from .validate import CONIC, validate_job
 
-__all__ = ["demo_job", "example1_job"]
+__all__ = ["CONIC", "demo_job", "example1_job", "validate_job"]

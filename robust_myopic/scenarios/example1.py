@@ -27,12 +27,14 @@ nor the look-ahead. The defaults here (:class:`Example1Config`) and why:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..controller import MyopicController
+from ..decision import Decision
 from ..errors import InvalidParameterError
 from ..goodness import Goodness, ObstacleRepulsion, TargetDistance
 from ..inputs import InputBox
@@ -148,6 +150,7 @@ def run_example1(
     formulation: str = "sampling",
     solver: str | None = None,
     seed: int = 0,
+    on_cycle: Callable[[MyopicController, Decision], None] | None = None,
 ) -> RunRecord:
     """Run Example 1 once.
 
@@ -165,6 +168,8 @@ def run_example1(
     formulation, solver : str
     seed : int
         Seed of random error models.
+    on_cycle : callable, optional
+        Passed to :func:`~robust_myopic.simulate.run_closed_loop`.
     """
     cfg = config or Example1Config()
     ctrl = example1_controller(cfg, controller, delta, formulation, solver)
@@ -188,6 +193,7 @@ def run_example1(
         obstacle=obstacle,
         observation=model,
         fine_steps=cfg.fine_steps,
+        on_cycle=on_cycle,
         labels={
             "scenario": "example1",
             "controller": controller,

@@ -24,6 +24,7 @@ of the true worst case at that ``u`` up to floating point.
 from __future__ import annotations
 
 import time
+import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
@@ -222,6 +223,8 @@ class _Compiled:
                 constraints += [h <= hs.slack(u)[0], h >= formulation.h_min]
                 objective.append(term.tau * cp.power(h, -2))
         self.pairs: HalfspaceBlock | None = None
+        #: The separating half-spaces ``(A, b)`` of the last linearisation (rows as in pairs).
+        self.pair_halfspaces: tuple[FloatArray, FloatArray] | None = None
         if st.n_checks and st.pieces:
             self.pairs = HalfspaceBlock(st.n_checks * st.pieces, K, st.m, st.blocks)
             constraints.append(self.pairs.slack(u) >= 0)
@@ -332,11 +335,15 @@ class ConicFormulation(ABC):
             slices = problem.block_slices()
             A, b = [], []
             for piece in obstacle.pieces:
-                a_q, b_q, _ = robust_halfspaces(piece, ref_checks, ref_gens, slices)
+                a_q, b_q, _ = robust_halfspaces(
+                    piece, ref_checks, ref_gens, slices,
+                    refine_below=float(problem.check_radius.max()) + 1e-9,
+                )
                 A.append(a_q)
                 b.append(b_q + problem.check_radius + SAFETY_TOL)
             # row order: piece-major, then check point
             Q = len(obstacle.pieces)
+            comp.pair_halfspaces = (np.concatenate(A), np.concatenate(b))
             comp.pairs.assign(
                 np.concatenate(A), np.concatenate(b), np.tile(cp_.c0, (Q, 1)),
                 np.tile(cp_.C, (Q, 1, 1)), np.tile(cp_.E0, (Q, 1, 1)),
@@ -375,7 +382,10 @@ class ConicFormulation(ABC):
     def _run(self, prob: cp.Problem) -> tuple[str, float, int]:
         """Solve a compiled problem: (status, solver time, iterations)."""
         try:
-            prob.solve(solver=self.solver, **self.solver_options)
+            with warnings.catch_warnings():
+                # "solution may be inaccurate": the status says so and the value is certified
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=self.solver, **self.solver_options)
         except (cp.SolverError, ArithmeticError, ValueError) as exc:
             return f"solver_error: {exc}", 0.0, 0
         stats = prob.solver_stats

@@ -1,0 +1,117 @@
+"""Job ``robust-myopic validate``: conic formulations versus the exact solver."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from .._io import atomic_write_bytes
+from .._validate import positive_int
+from ..controller import MyopicController
+from ..decision import Decision
+from ..errors import InvalidParameterError
+from ..instances import random_problem
+from ..plotting import plot_validation
+from ..problem import Problem
+from ..scenarios.example1 import Example1Config, run_example1
+from ..solvers import available_formulations
+from ..validation import summarize, validate_problems
+from .common import format_table, write_summary
+
+__all__ = ["CONIC", "TABLE_COLUMNS", "validate_job"]
+
+#: The conic formulations validated by default.
+CONIC = ("box-socp", "ellipsoid-socp", "ellipsoid-sdp")
+
+TABLE_COLUMNS = (
+    "formulation", "instances", "conservative_fraction", "unsafe_count", "infeasible_count",
+    "gap_median", "gap_p95", "gap_max", "wall_time_median_s",
+)
+
+
+def example1_problems(
+    errors: Sequence[float], cycles: int | None, delta_ratio: float = 1.5
+) -> list[tuple[str, int, Problem]]:
+    """Every cycle's problem of Example 1 runs (box-socp drives the simulation).
+
+    Error 0 is the nominal perfect-observation run; ``e > 0`` the robust run
+    with ``Δ = delta_ratio * e`` under a constant error.
+    """
+    cfg = Example1Config() if cycles is None else replace(Example1Config(), cycles=cycles)
+    captured: list[tuple[str, int, Problem]] = []
+
+    def keep(controller: MyopicController, decision: Decision) -> None:
+        assert controller.last_problem is not None
+        captured.append((f"example1:e={err:g}", len(captured), controller.last_problem))
+
+    for err in errors:
+        if err == 0:
+            run_example1(cfg, controller="nominal", formulation="box-socp", on_cycle=keep)
+        else:
+            run_example1(cfg, controller="robust", error=err, delta=delta_ratio * err,
+                         formulation="box-socp", on_cycle=keep)
+    return captured
+
+
+def validate_job(
+    out: Path,
+    *,
+    instances: int = 200,
+    seed: int = 0,
+    formulations: Sequence[str] = CONIC,
+    example1_errors: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5),
+    example1_cycles: int | None = None,
+    solver: str | None = None,
+    echo: bool = True,
+) -> dict[str, Any]:
+    """Validate conic formulations on random instances and on Example 1 cycles.
+
+    Writes ``out/validation.json``, ``out/validation.md`` and
+    ``out/validation.png``; returns the summary dictionary.
+    """
+    n = positive_int(instances, "instances", minimum=0)
+    for f in formulations:
+        if f not in available_formulations() or f == "sampling":
+            raise InvalidParameterError(
+                f"formulations must be conic formulations among {list(CONIC)}, got {f!r}"
+            )
+    out = Path(out)
+    problems: list[tuple[str, int, Problem]] = [
+        ("random", i, random_problem(seed + i)) for i in range(n)
+    ]
+    problems += example1_problems(example1_errors, example1_cycles)
+    with tqdm(total=len(problems), desc="validate", disable=not echo, leave=False) as bar:
+        results = validate_problems(problems, formulations, solver=solver, progress=bar.update)
+    sections = {
+        "all": results,
+        "random": [r for r in results if r.source == "random"],
+        "example1": [r for r in results if r.source != "random"],
+    }
+    figures = {key: summarize(rows, formulations) for key, rows in sections.items()}
+    rows = [{"formulation": f, **figures["all"][f]} for f in formulations]
+    parameters = {
+        "instances": n, "seed": seed, "formulations": list(formulations),
+        "example1_errors": list(example1_errors), "example1_cycles": example1_cycles,
+        "solver": solver or "CLARABEL", "conservative_rtol": 1e-6,
+    }
+    body = {
+        "formulations": figures["all"],
+        "by_source": {k: v for k, v in figures.items() if k != "all"},
+        "problems": len(results),
+        "reference_infeasible": int(sum(not np.isfinite(r.reference_value) for r in results)),
+        "instances_detail": [r.to_dict() for r in results],
+        "figures": ["validation.png"],
+    }
+    write_summary(out, "validation.json", "validate", parameters, body)
+    table = format_table(rows, TABLE_COLUMNS)
+    atomic_write_bytes(out / "validation.md", (table + "\n").encode())
+    plot_validation(results, formulations, out / "validation.png")
+    if echo:
+        print(table)
+        print(f"wrote {out / 'validation.json'}, validation.md and validation.png")
+    return {"command": "validate", "parameters": parameters, **body}

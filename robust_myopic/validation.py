@@ -1,0 +1,189 @@
+"""Validation of conic formulations against the exact sampling solver.
+
+For each problem and each formulation:
+
+1. **conservativeness** — the formulation's certified value at its own ``u``
+   is at most the exact worst-case goodness there (``+1e-6`` relative);
+2. **optimality gap** — the exact worst case at the formulation's ``u``
+   against the exact max-min. The max-min is estimated by the best exact worst
+   case known for the problem: the sampling solver's optimum, or a
+   formulation's ``u`` when that is better (the sampling solver is a grid plus
+   local search, not a certificate). ``gap = (best - W(u_f)) / |best|``; the gap
+   to the sampling optimum alone is reported beside it;
+3. **safety** — no consistent trajectory under the formulation's ``u`` comes
+   within the check radius of B (decided exactly): an ``optimal`` decision
+   whose exact worst case is ``-inf`` is a violation.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._validate import FloatArray
+from .problem import Problem
+from .solvers import Solver, make_solver
+from .solvers.sampling import SamplingSolver
+
+__all__ = ["FormulationOutcome", "InstanceResult", "summarize", "validate_problems"]
+
+#: Relative tolerance of the conservativeness check.
+CONSERVATIVE_RTOL = 1e-6
+
+
+@dataclass
+class FormulationOutcome:
+    """One formulation on one problem."""
+
+    status: str
+    certified: float
+    exact: float
+    exact_lower: float
+    exhaustive: bool
+    wall_time_s: float
+    u: FloatArray
+
+    @property
+    def conservative(self) -> bool:
+        """Certified value <= exact worst case (+1e-6 relative); True if not optimal."""
+        if self.status != "optimal":
+            return True
+        if not np.isfinite(self.exact):
+            return False
+        return bool(self.certified <= self.exact + CONSERVATIVE_RTOL * max(1.0, abs(self.exact)))
+
+    @property
+    def unsafe(self) -> bool:
+        """An ``optimal`` decision some consistent trajectory makes collide."""
+        return self.status == "optimal" and not np.isfinite(self.exact)
+
+
+@dataclass
+class InstanceResult:
+    """All formulations on one problem."""
+
+    source: str
+    index: int
+    reference_value: float
+    reference_status: str
+    reference_time_s: float
+    outcomes: dict[str, FormulationOutcome] = field(default_factory=dict)
+
+    @property
+    def best_known(self) -> float:
+        """Best exact worst case known (reference optimum or a formulation's u)."""
+        values = [self.reference_value] + [
+            o.exact for o in self.outcomes.values() if np.isfinite(o.exact)
+        ]
+        return float(max(values))
+
+    def gap(self, name: str, against: str = "best") -> float | None:
+        """Relative gap of formulation ``name`` (None if undefined)."""
+        ref = self.best_known if against == "best" else self.reference_value
+        exact = self.outcomes[name].exact
+        if not (np.isfinite(ref) and np.isfinite(exact)):
+            return None
+        return float((ref - exact) / max(abs(ref), 1e-12))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready row."""
+        return {
+            "source": self.source,
+            "index": self.index,
+            "reference_value": self.reference_value,
+            "reference_status": self.reference_status,
+            "best_known": self.best_known,
+            "formulations": {
+                name: {
+                    "status": o.status, "certified": o.certified, "exact": o.exact,
+                    "gap": self.gap(name), "conservative": o.conservative, "unsafe": o.unsafe,
+                    "wall_time_s": o.wall_time_s, "u": o.u.tolist(),
+                }
+                for name, o in self.outcomes.items()
+            },
+        }
+
+
+def validate_problems(
+    problems: Iterable[tuple[str, int, Problem]],
+    formulations: Sequence[str],
+    reference: SamplingSolver | None = None,
+    solver: str | None = None,
+    progress: Any = None,
+) -> list[InstanceResult]:
+    """Solve every problem with the reference and each formulation; evaluate exactly.
+
+    Parameters
+    ----------
+    problems : iterable of (source, index, Problem)
+    formulations : sequence of str
+        Registered formulation names (conic ones).
+    reference : SamplingSolver, optional
+        The exact reference (default options).
+    solver : str, optional
+        Numerical solver of the conic formulations.
+    progress : callable, optional
+        Called with no argument after each problem (e.g. a tqdm ``update``).
+    """
+    ref = reference or SamplingSolver()
+    solvers: dict[str, Solver] = {f: make_solver(f, None, solver) for f in formulations}
+    results: list[InstanceResult] = []
+    for source, index, problem in problems:
+        start = time.perf_counter()
+        decision = ref.solve(problem)
+        result = InstanceResult(
+            source=source, index=index, reference_value=float(decision.value),
+            reference_status=decision.status,
+            reference_time_s=time.perf_counter() - start,
+        )
+        for name, s in solvers.items():
+            d = s.solve(problem)
+            exact, lower, exhaustive = ref.evaluate(problem, d.u)
+            result.outcomes[name] = FormulationOutcome(
+                status=d.status, certified=float(d.value), exact=float(exact),
+                exact_lower=float(lower), exhaustive=bool(exhaustive),
+                wall_time_s=d.wall_time_s, u=np.asarray(d.u),
+            )
+        results.append(result)
+        if progress is not None:
+            progress()
+    return results
+
+
+def _quantile(values: list[float], q: float) -> float | None:
+    return float(np.quantile(values, q)) if values else None
+
+
+def summarize(results: Sequence[InstanceResult], formulations: Sequence[str]) -> dict[str, Any]:
+    """Per-formulation figures of ``validation.json`` (fields documented in the README)."""
+    out: dict[str, Any] = {}
+    for name in formulations:
+        outcomes = [r.outcomes[name] for r in results]
+        optimal = [o for o in outcomes if o.status == "optimal"]
+        gaps = [g for r in results if (g := r.gap(name)) is not None]
+        raw = [g for r in results if (g := r.gap(name, "sampling")) is not None]
+        times = [o.wall_time_s for o in outcomes]
+        out[name] = {
+            "instances": len(outcomes),
+            "optimal_count": len(optimal),
+            "conservative_fraction": (
+                sum(o.conservative for o in optimal) / len(optimal) if optimal else 1.0
+            ),
+            "unsafe_count": sum(o.unsafe for o in outcomes),
+            "infeasible_count": sum(o.status != "optimal" for o in outcomes),
+            "gap_median": _quantile(gaps, 0.5),
+            "gap_p95": _quantile(gaps, 0.95),
+            "gap_max": max(gaps) if gaps else None,
+            "gap_vs_sampling_median": _quantile(raw, 0.5),
+            "beats_sampling_count": sum(1 for g in raw if g < -1e-9),
+            "reference_feasible_but_infeasible": sum(
+                1 for r in results
+                if np.isfinite(r.reference_value) and r.outcomes[name].status != "optimal"
+            ),
+            "wall_time_median_s": _quantile(times, 0.5),
+        }
+    return out
