@@ -202,13 +202,15 @@ class ShapeModel:
                 return s + first, param, a[s + first] + param * d[first]
         return None, float("nan"), None
 
-    def ray_surface_point(self, direction: ArrayLike, origin: ArrayLike | None = None) -> FloatArray:
+    def ray_surface_point(
+        self, direction: ArrayLike, origin: ArrayLike | None = None
+    ) -> FloatArray:
         """Outermost intersection of the ray ``origin + t·direction`` (t > 0) with the surface."""
         o = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
         d = np.asarray(direction, dtype=float)
         d = d / np.linalg.norm(d)
         far = o + d * 10.0 * float(np.abs(self.vertices).max() + np.linalg.norm(o))
-        index, param, point = self.first_intersection(far[None], o[None])
+        index, _, point = self.first_intersection(far[None], o[None])
         if index is None or point is None:
             raise MeshError("the ray from the origin does not meet the surface")
         return point
@@ -325,6 +327,16 @@ def load_obj(path: str | os.PathLike[str], units: str) -> ShapeModel:
     return ShapeModel(np.array(verts) * _UNITS[units], F - 1, name=file.stem)
 
 
+def _midpoint(V: list[FloatArray], cache: dict[tuple[int, int], int], i: int, j: int) -> int:
+    """Index of the unit-sphere midpoint of edge (i, j), created once."""
+    key = (min(i, j), max(i, j))
+    if key not in cache:
+        m = V[i] + V[j]
+        V.append(m / np.linalg.norm(m))
+        cache[key] = len(V) - 1
+    return cache[key]
+
+
 def ellipsoid_mesh(
     semi_axes: tuple[float, float, float] = BENNU_SEMI_AXES_M, subdivisions: int = 4,
     name: str = "ellipsoid",
@@ -344,18 +356,9 @@ def ellipsoid_mesh(
     V = [np.array(v, dtype=float) / np.linalg.norm(v) for v in verts]
     for _ in range(levels):
         cache: dict[tuple[int, int], int] = {}
-
-        def mid(i: int, j: int) -> int:
-            key = (min(i, j), max(i, j))
-            if key not in cache:
-                m = V[i] + V[j]
-                V.append(m / np.linalg.norm(m))
-                cache[key] = len(V) - 1
-            return cache[key]
-
         new = []
         for a, b, c in faces:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            ab, bc, ca = (_midpoint(V, cache, i, j) for i, j in ((a, b), (b, c), (c, a)))
             new += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
         faces = new
     return ShapeModel(np.array(V) * axes, np.array(faces, dtype=np.int64), name=name)
