@@ -26,8 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"robust-myopic {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    demo = sub.add_parser("demo", help="run the main job (Example 1: perfect and imperfect "
-                          "observations, nominal vs robust)")
+    demo = sub.add_parser("demo", help="run the main job (Example 1 and a short Bennu landing, "
+                          "nominal vs robust)")
     demo.add_argument("--out", type=Path, default=Path("results"),
                       help="output folder (default ./results)")
 
@@ -44,6 +44,23 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"formulation, one of {available_formulations()} (default sampling)")
     ex1.add_argument("--solver", default=None, help="numerical solver of a conic formulation")
     ex1.add_argument("--seed", type=int, default=0, help="seed of random error models")
+    ast = sub.add_parser("asteroid", help="the paper's Bennu landing (polyhedral gravity)")
+    ast.add_argument("--out", type=Path, default=Path("results"),
+                     help="output folder (default ./results)")
+    ast.add_argument("--errors", type=float, nargs="*", default=[1.0, 2.0, 3.0, 4.0],
+                     metavar="E", help="observation errors e on z (m); default 1 2 3 4")
+    ast.add_argument("--delta-ratio", type=float, default=2.0,
+                     help="robust bound Δ = ratio × e (default 2, as in the paper)")
+    ast.add_argument("--formulation", nargs="+", default=["sampling"], metavar="NAME",
+                     help=f"formulation(s) among {available_formulations()} or 'all' "
+                     "(default sampling)")
+    ast.add_argument("--shape", default=None, metavar="PATH",
+                     help="OBJ shape model (default: the generated Bennu-sized ellipsoid)")
+    ast.add_argument("--shape-units", choices=["km", "m"], default="km",
+                     help="units of the OBJ coordinates (default km)")
+    ast.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
+                     help="observation-error model (default constant, as in the paper)")
+
     val = sub.add_parser("validate", help="validate conic formulations against the exact solver")
     val.add_argument("--out", type=Path, default=Path("results"),
                      help="output folder (default ./results)")
@@ -75,6 +92,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio,
                 error_model=args.error_model, formulation=args.formulation,
                 solver=args.solver, seed=args.seed,
+            )
+        elif args.command == "asteroid":
+            names = available_formulations() if args.formulation == ["all"] else args.formulation
+            jobs.asteroid_job(
+                args.out, errors=args.errors, delta_ratio=args.delta_ratio, formulations=names,
+                shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
             )
         elif args.command == "validate":
             jobs.validate_job(

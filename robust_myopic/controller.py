@@ -15,12 +15,13 @@ Both run the same code path.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_vector, positive_float
+from ._validate import FloatArray, as_vector, positive_float, positive_int
 from .decision import Decision
 from .errors import DimensionError, InvalidParameterError, RobustMyopicError
 from .goodness import Goodness
@@ -61,6 +62,11 @@ class MyopicController:
         Formulation options (see the formulation's documentation).
     initial_u : array_like, optional
         Base input of the first cycle (default: centre of the decision set).
+    horizon_passes : int, optional
+        Decisions per cycle when a goodness term's time depends on the input
+        (:class:`~robust_myopic.goodness.LandingTerm`): the problem is rebuilt
+        with the time resolved at the previous pass's decision (default 2).
+        Ignored otherwise.
 
     Examples
     --------
@@ -87,6 +93,7 @@ class MyopicController:
         solver: str | None = None,
         solver_options: dict[str, Any] | None = None,
         initial_u: ArrayLike | None = None,
+        horizon_passes: int = 2,
     ) -> None:
         if not isinstance(goodness, Goodness):
             raise InvalidParameterError(f"goodness must be a Goodness, got {type(goodness)}")
@@ -124,6 +131,7 @@ class MyopicController:
             base = as_vector(initial_u, "initial_u", input_set.dim)
             probes.check_inside(base, input_set)
         self.base: FloatArray = base.copy()
+        self.horizon_passes = positive_int(horizon_passes, "horizon_passes")
         self.last_model: LearnedModel | None = None
         self.last_problem: Problem | None = None
         self.last_decision: Decision | None = None
@@ -147,16 +155,34 @@ class MyopicController:
         """Inputs to apply this cycle: ``u* + Δu^j`` for ``j = 0..m``, shape ``(m + 1, m)``."""
         return self.probes.inputs(self.base)
 
-    def build(self, observations: ArrayLike) -> Problem:
-        """Learn from this cycle's observations and build the decision problem."""
+    def build(self, observations: ArrayLike, reference: ArrayLike | None = None) -> Problem:
+        """Learn from this cycle's observations and build the decision problem.
+
+        ``reference`` (default: the current base input) is the linearisation
+        point of conic formulations and resolves input-dependent term times.
+        """
         model = learn(observations, self.probe_inputs(), self.eps, self.probes)
         self.last_model = model
+        return self._problem(model, self.base if reference is None else reference)
+
+    def _problem(self, model: LearnedModel, reference: ArrayLike) -> Problem:
         problem = build_problem(
             model, self.predictor, self.goodness, self.probes, self.input_set,
-            self.uncertainty, reference_u=self.base,
+            self.uncertainty, reference_u=reference,
         )
         self.last_problem = problem
         return problem
+
+    def _solve(self, problem: Problem) -> Decision:
+        start = time.perf_counter()
+        try:
+            return self.solver.solve(problem)
+        except (RobustMyopicError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            return Decision(
+                u=self.base.copy(), value=-np.inf, lower_bound=-np.inf, status="solver_error",
+                formulation=self.formulation, fallback="previous",
+                wall_time_s=time.perf_counter() - start, details={"error": str(exc)},
+            )
 
     def update(self, observations: ArrayLike) -> Decision:
         """Run one decision from the cycle's ``m + 2`` observations and apply it.
@@ -181,14 +207,14 @@ class MyopicController:
         """
         start = time.perf_counter()
         problem = self.build(observations)
-        try:
-            decision = self.solver.solve(problem)
-        except (RobustMyopicError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            decision = Decision(
-                u=self.base.copy(), value=-np.inf, lower_bound=-np.inf, status="solver_error",
-                formulation=self.formulation, fallback="previous",
-                wall_time_s=time.perf_counter() - start, details={"error": str(exc)},
-            )
+        decision = self._solve(problem)
+        if self.goodness.has_landing and self.last_model is not None:
+            for _ in range(self.horizon_passes - 1):
+                if not np.all(np.isfinite(decision.u)):
+                    break
+                problem = self._problem(self.last_model, decision.u)
+                decision = self._solve(problem)
+            decision = replace(decision, wall_time_s=time.perf_counter() - start)
         u = np.asarray(decision.u, dtype=float)
         if u.shape != (self.n_inputs,) or not np.all(np.isfinite(u)):
             decision = Decision(

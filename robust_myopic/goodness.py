@@ -31,8 +31,9 @@ Every check uses the obstacle inflated by ``margin`` (plus the tube radius).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -46,6 +47,8 @@ from .probing import ProbeDesign
 __all__ = [
     "CheckSpec",
     "Goodness",
+    "LandingTerm",
+    "MapSurface",
     "ObstacleRepulsion",
     "TargetDistance",
     "Term",
@@ -133,7 +136,162 @@ class ObstacleRepulsion:
                 "time": self.time}
 
 
-Term = TargetDistance | ObstacleRepulsion
+class MapSurface(Protocol):
+    """A surface of the map the controller may use (e.g. a shape model's mesh)."""
+
+    def first_intersection(
+        self, start: FloatArray, end: FloatArray
+    ) -> tuple[int | None, float, FloatArray | None]:
+        """First segment crossing: (index, parameter in [0, 1], point) or (None, nan, None)."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class LandingTerm:
+    """Landing error ``-w ‖p(t_go) - r_f‖²`` at the predicted touchdown time (paper eq. "defgood").
+
+    ``t_go`` is the first time the predicted path (base input held) crosses the
+    local surface plane ``n·(p - r_f) = 0`` at the landing site, coming from
+    above — or, with a ``surface`` (the map), the first crossing of that
+    surface. If it does not cross within ``t_max`` the term uses the time of
+    closest approach to ``r_f`` on ``[t_min, t_max]`` (the paper's
+    ``t_go > t_max`` branch; ``t_min > 0`` keeps the term dependent on the
+    input — at ``s = 0`` the predicted point is the current position). With the
+    reachability callback of :func:`~robust_myopic.problem.build_problem` the
+    landing time follows :meth:`resolve_time`. The time is resolved per
+    decision at the reference input and held fixed while solving; the
+    controller re-solves with it resolved again at the solution
+    (``horizon_passes``).
+
+    Parameters
+    ----------
+    target : array_like
+        Landing site ``r_f``.
+    normal : array_like
+        Outward normal of the local surface plane at ``r_f`` (from the map).
+    t_max : float
+        Longest predicted flight time considered (s).
+    t_min : float, optional
+        Earliest time of the closest-approach branch (s, default 1).
+    weight : float, optional
+    effort : float, optional
+        Largest input, as a fraction of the bound, of the landing schedule
+        (default 0.5; see :meth:`resolve_time`).
+    surface : MapSurface, optional
+        The map: if given, ``t_go`` is the first crossing of the predicted path
+        with this surface (e.g. the shape model's mesh) instead of the local
+        plane; ``normal`` is then only used to orient the plane fallback.
+    """
+
+    target: FloatArray
+    normal: FloatArray
+    t_max: float
+    t_min: float = 1.0
+    weight: float = 1.0
+    effort: float = 0.5
+    surface: MapSurface | None = None
+
+    def __init__(
+        self, target: ArrayLike, normal: ArrayLike, t_max: float, t_min: float = 1.0,
+        weight: float = 1.0, effort: float = 0.5, surface: MapSurface | None = None,
+    ) -> None:
+        tgt = as_vector(target, "target")
+        n = as_vector(normal, "normal", tgt.size)
+        norm = float(np.linalg.norm(n))
+        if norm == 0.0:
+            raise InvalidParameterError("normal must be a non-zero vector")
+        object.__setattr__(self, "target", tgt)
+        object.__setattr__(self, "normal", n / norm)
+        object.__setattr__(self, "t_max", positive_float(t_max, "t_max"))
+        object.__setattr__(self, "t_min", positive_float(t_min, "t_min"))
+        if self.t_min >= self.t_max:
+            raise InvalidParameterError(f"t_min ({self.t_min}) must be below t_max ({self.t_max})")
+        object.__setattr__(self, "weight", positive_float(weight, "weight"))
+        object.__setattr__(self, "surface", surface)
+        object.__setattr__(self, "effort", positive_float(effort, "effort"))
+
+    #: Concave in the point (at a fixed time).
+    concave = True
+    time = None
+
+    def value(self, points: FloatArray) -> FloatArray:
+        """Term value at ``points``."""
+        diff = points - self.target
+        return -self.weight * np.einsum("...i,...i->...", diff, diff)
+
+    def resolve_time(
+        self, p0: FloatArray, p1: FloatArray, p2: FloatArray,
+        reach: Callable[[FloatArray], tuple[FloatArray, FloatArray]] | None = None,
+    ) -> float:
+        """The landing time for the quadratic path through ``p(0), p(1), p(2)``.
+
+        Both predictors give paths of degree <= 2 in the look-ahead time under a
+        constant input, so three samples determine the reference path exactly;
+        its surface crossing (or closest approach) is ``t_ref``, used when
+        ``reach`` is not given. ``reach(T) = (distance, effort)`` gives the
+        smallest distance to ``r_f`` admissible inputs achieve at times ``T``
+        and the input's size as a fraction of the input bound (∞-norm). Then the
+        landing time is the *earliest* of 48 candidates on ``[t_min, t_max]``
+        that reaches ``r_f`` (within 1 mm of the best) with effort at most
+        ``effort``; if none does, the least-effort one. Under constant-input
+        predictions this schedule is consistent from cycle to cycle (the same
+        parabola meets it) and never demands more than the inputs can give; a
+        fixed landing time the inputs cannot meet would make every decision
+        saturate.
+        """
+        t_ref = self._reference_time(p0, p1, p2)
+        if reach is None:
+            return t_ref
+        times = np.geomspace(self.t_min, self.t_max, 48)
+        dist, effort = (np.asarray(v, dtype=float) for v in reach(times))
+        ok = dist <= dist.min() + 1e-3
+        gentle = np.flatnonzero(ok & (effort <= self.effort))
+        if gentle.size:
+            return float(times[gentle[0]])
+        cand = np.flatnonzero(ok)
+        return float(times[cand[np.argmin(effort[cand])]])
+
+    def _reference_time(self, p0: FloatArray, p1: FloatArray, p2: FloatArray) -> float:
+        """Surface crossing of the reference path, or its closest approach on [t_min, t_max]."""
+        c0 = p0
+        c2 = 0.5 * (p2 - 2.0 * p1 + p0)
+        c1 = p1 - p0 - c2
+        if self.surface is not None:
+            s = np.linspace(0.0, self.t_max, 241)
+            path = c0 + c1 * s[:, None] + c2 * (s * s)[:, None]
+            index, frac, _ = self.surface.first_intersection(path[:-1], path[1:])
+            if index is not None:
+                return max(float(s[index] + frac * (s[1] - s[0])), 1e-3)
+            return self._closest_time(c0, c1, c2)
+        n = self.normal
+        roots = np.roots([float(n @ c2), float(n @ c1), float(n @ (c0 - self.target))])
+        real = [float(r.real) for r in roots if abs(r.imag) < 1e-12 and 1e-9 < r.real]
+        crossing = [r for r in sorted(real) if r <= self.t_max
+                    and float(n @ (2 * c2 * r + c1)) <= 0.0]
+        if crossing:
+            return crossing[0]
+        return self._closest_time(c0, c1, c2)
+
+    def _closest_time(self, c0: FloatArray, c1: FloatArray, c2: FloatArray) -> float:
+        """Closest approach to r_f on [t_min, t_max]: roots of d/ds ‖p(s) - r_f‖² (a cubic)."""
+        d0 = c0 - self.target
+        cubic = [2 * float(c2 @ c2), 3 * float(c1 @ c2), float(c1 @ c1) + 2 * float(d0 @ c2),
+                 float(d0 @ c1)]
+        cands = [self.t_min, self.t_max] + [
+            float(r.real) for r in np.roots(cubic)
+            if abs(r.imag) < 1e-9 and self.t_min < r.real < self.t_max
+        ]
+        dist = [float(np.sum((c0 + c1 * s + c2 * s * s - self.target) ** 2)) for s in cands]
+        return cands[int(np.argmin(dist))]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {"type": "landing", "target": self.target.tolist(),
+                "normal": self.normal.tolist(), "t_max": self.t_max, "t_min": self.t_min,
+                "weight": self.weight, "t_go": "map" if self.surface is not None else "plane"}
+
+
+Term = TargetDistance | ObstacleRepulsion | LandingTerm
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,7 +352,7 @@ class Goodness:
 
     def __init__(
         self,
-        terms: list[Term] | tuple[Term, ...],
+        terms: Sequence[Term],
         horizon: float,
         obstacle: Obstacle | None = None,
         *,
@@ -209,11 +367,13 @@ class Goodness:
         if not terms:
             raise InvalidParameterError("Goodness needs at least one term")
         for term in terms:
-            if not isinstance(term, (TargetDistance, ObstacleRepulsion)):
+            if not isinstance(term, (TargetDistance, ObstacleRepulsion, LandingTerm)):
                 raise InvalidParameterError(
-                    f"terms must be TargetDistance or ObstacleRepulsion, got {type(term).__name__}"
+                    "terms must be TargetDistance, ObstacleRepulsion or LandingTerm, got "
+                    f"{type(term).__name__}"
                 )
-        dims = {t.target.size if isinstance(t, TargetDistance) else t.center.size for t in terms}
+        dims = {t.center.size if isinstance(t, ObstacleRepulsion) else t.target.size
+                for t in terms}
         if obstacle is not None:
             if not isinstance(obstacle, Obstacle):
                 raise InvalidParameterError(
@@ -246,16 +406,40 @@ class Goodness:
 
     @classmethod
     def from_options(
-        cls, terms: list[Term], horizon: float, obstacle: Obstacle | None,
+        cls, terms: Sequence[Term], horizon: float, obstacle: Obstacle | None,
         options: dict[str, object] | None,
     ) -> Goodness:
         """Build from an options mapping, rejecting unknown keys."""
         check_options(options, _GOODNESS_OPTIONS, "Goodness")
         return cls(terms, horizon, obstacle, **(options or {}))  # type: ignore[arg-type]
 
-    def term_times(self) -> FloatArray:
-        """Look-ahead time of each term."""
-        return np.array([self.horizon if t.time is None else t.time for t in self.terms])
+    @property
+    def has_landing(self) -> bool:
+        """True if a term's time depends on the decision (a :class:`LandingTerm`)."""
+        return any(isinstance(t, LandingTerm) for t in self.terms)
+
+    def term_times(
+        self, path: Callable[[float], FloatArray] | None = None,
+        reach: Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]] | None = None,
+    ) -> FloatArray:
+        """Look-ahead time of each term.
+
+        ``path(s)`` is the nominal predicted position at look-ahead ``s`` under
+        the reference input and ``reach(T, r)`` the smallest distance to ``r``
+        admissible inputs achieve at times ``T`` with the norm of that input;
+        they resolve :class:`LandingTerm` times.
+        """
+        times = []
+        for t in self.terms:
+            if isinstance(t, LandingTerm):
+                if path is None:
+                    raise InvalidParameterError("a LandingTerm needs the predicted path")
+                target = t.target
+                term_reach = None if reach is None else (lambda T, r=target: reach(T, r))
+                times.append(t.resolve_time(path(0.0), path(1.0), path(2.0), term_reach))
+            else:
+                times.append(self.horizon if t.time is None else t.time)
+        return np.array(times)
 
     def check_specs(self, predictor: Predictor, probes: ProbeDesign, eps: float) -> list[CheckSpec]:
         """The hard-constraint check points for one decision (empty without obstacle)."""

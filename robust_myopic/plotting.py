@@ -16,7 +16,14 @@ import numpy as np
 from ._io import atomic_write_bytes
 from .record import RunRecord
 
-__all__ = ["obstacle_outline", "plot_comparison", "plot_plane", "plot_validation", "save_figure"]
+__all__ = [
+    "obstacle_outline",
+    "plot_comparison",
+    "plot_landing",
+    "plot_plane",
+    "plot_validation",
+    "save_figure",
+]
 
 
 def obstacle_outline(obstacle: dict[str, Any] | None, samples: int = 200) -> list[np.ndarray]:
@@ -121,4 +128,55 @@ def plot_validation(results: Sequence[Any], formulations: Sequence[str], path: s
     axes[1].set_ylabel("-(certified value)  (above the diagonal = conservative)")
     axes[1].grid(alpha=0.3)
     axes[1].legend()
+    return save_figure(fig, path)
+
+
+def plot_landing(
+    records: Sequence[RunRecord], vertices: np.ndarray, faces: np.ndarray, path: str | Path,
+    title: str = "",
+) -> Path:
+    """3-D view: the body mesh near the landing site, the obstacle, true (solid) and observed
+    (dashed) trajectories."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(8, 6.5))
+    ax = fig.add_subplot(projection="3d")
+    first = records[0]
+    target = np.asarray(first.target, dtype=float)
+    pts = [r.positions for r in records] + [target[None]]
+    if first.obstacle is not None and first.obstacle.get("type") == "ball":
+        c = np.asarray(first.obstacle["center"], dtype=float)
+        pts.append(c[None] + float(first.obstacle["radius"]) * np.vstack([np.eye(3), -np.eye(3)]))
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0) - 10.0, allp.max(axis=0) + 10.0
+    centers = vertices[faces].mean(axis=1)
+    near = np.all((centers[:, :2] >= lo[:2] - 20) & (centers[:, :2] <= hi[:2] + 20), axis=1)
+    near &= centers[:, 2] > lo[2] - 60
+    mesh = Poly3DCollection(vertices[faces[near]], facecolor=(0.75, 0.72, 0.68), alpha=0.5,
+                            edgecolor=(0.5, 0.5, 0.5), linewidth=0.15)
+    ax.add_collection3d(mesh)
+    if first.obstacle is not None and first.obstacle.get("type") == "ball":
+        c = np.asarray(first.obstacle["center"], dtype=float)
+        r = float(first.obstacle["radius"])
+        uu, vv = np.mgrid[0:2 * np.pi:24j, 0:np.pi / 2:10j]
+        ax.plot_wireframe(c[0] + r * np.cos(uu) * np.sin(vv), c[1] + r * np.sin(uu) * np.sin(vv),
+                          c[2] + r * np.cos(vv), color="k", linewidth=0.5)
+    for rec in records:
+        p = rec.positions
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], "b-", lw=1.3)
+        if np.any(rec.obs_errors):
+            o = rec.observed_positions
+            ax.plot(o[:, 0], o[:, 1], o[:, 2], "r--", lw=0.8)
+        marker = "rx" if rec.collided else "g."
+        ax.plot(*p[-1], marker, ms=8)
+    ax.plot(*target, "k*", ms=12)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(title)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2] - 10.0, hi[2])
+    ax.set_box_aspect((hi - lo) / np.max(hi - lo) + 0.05)
+    ax.view_init(elev=28, azim=-110)
     return save_figure(fig, path)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.optimize import lsq_linear
 
 from ._validate import FloatArray, as_vector
 from .errors import DimensionError
@@ -157,7 +158,27 @@ def build_problem(
     decision_set = probes.decision_set(input_set)
     ref = decision_set.center if reference_u is None else as_vector(reference_u, "reference_u", m)
     ref = decision_set.clip(ref)
-    times = goodness.term_times()
+    latest_path = None
+    reach = None
+    if goodness.has_landing:
+
+        def latest_path(s: float) -> FloatArray:
+            pts = predict_points(model, predictor, Schedule.constant(m, max(s, 1e-9)), [s])
+            return pts.center(ref)[0]
+
+        def reach(times: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray]:
+            dist = np.empty(times.size)
+            effort = np.empty(times.size)
+            for k, T in enumerate(times):
+                pts = predict_points(model, predictor, Schedule.constant(m, float(T)), [T])
+                fit = lsq_linear(pts.C[0], target - pts.c0[0],
+                                 bounds=(decision_set.lower, decision_set.upper))
+                dist[k] = float(np.linalg.norm(pts.C[0] @ fit.x + pts.c0[0] - target))
+                half = 0.5 * (decision_set.upper - decision_set.lower)
+                effort[k] = float(np.max(np.abs(fit.x - decision_set.center) / half))
+            return dist, effort
+
+    times = goodness.term_times(latest_path, reach)
     term_parts = [
         predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)]) for t in times
     ]
@@ -197,4 +218,5 @@ def build_problem(
         reference_u=ref,
         n_uncertain_total=gen.n_uncertain,
         uncertainty=None if uncertainty is None else uncertainty.to_dict(),
+        metadata={"term_times": times.tolist()},
     )

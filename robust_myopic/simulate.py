@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -24,7 +24,17 @@ from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
 from .sensing.observation import ObservationModel, PerfectObservation
 
-__all__ = ["path_clearance", "run_closed_loop"]
+__all__ = ["Surface", "path_clearance", "run_closed_loop"]
+
+
+class Surface(Protocol):
+    """A surface the true path can touch down on."""
+
+    def first_intersection(
+        self, start: FloatArray, end: FloatArray
+    ) -> tuple[int | None, float, FloatArray | None]:
+        """First segment crossing: (index, parameter in [0, 1], point) or (None, nan, None)."""
+        ...
 
 
 def path_clearance(obstacle: Obstacle | None, positions: FloatArray) -> tuple[float, int | None]:
@@ -57,6 +67,7 @@ def run_closed_loop(
     stop_on_collision: bool = False,
     labels: dict[str, Any] | None = None,
     on_cycle: Callable[[MyopicController, Decision], None] | None = None,
+    surface: Surface | None = None,
 ) -> RunRecord:
     """Simulate ``cycles`` probing cycles of ``controller`` on ``plant``.
 
@@ -87,6 +98,10 @@ def run_closed_loop(
     on_cycle : callable, optional
         Called as ``on_cycle(controller, decision)`` after every decision (the
         controller's ``last_problem`` is that decision's problem).
+    surface : Surface, optional
+        Body surface (e.g. a :class:`~robust_myopic.plant.shape.ShapeModel`):
+        the run ends when the true path crosses it (``status="landed"``), and
+        ``landing_error`` is the distance from the touchdown point to ``target``.
 
     Returns
     -------
@@ -116,7 +131,7 @@ def run_closed_loop(
     obs_e: list[FloatArray] = [e]
     records: list[CycleRecord] = []
     status = "completed"
-    collided = False
+    touchdown: FloatArray | None = None
     for _ in range(n_cycles):
         inputs = controller.probe_inputs()
         cycle_obs = [obs_y[-1]]
@@ -126,8 +141,25 @@ def run_closed_loop(
             except NonFiniteError:
                 status = "simulator_nan"
                 break
-            times.extend((t + np.arange(1, steps + 1) * (eps / steps)).tolist())
+            seg_times = t + np.arange(1, steps + 1) * (eps / steps)
+            if surface is not None:
+                index, frac, point = surface.first_intersection(path[:-1, pos], path[1:, pos])
+                if index is not None and point is not None:
+                    # keep the path up to the touchdown point (state interpolated)
+                    times.extend(seg_times[:index].tolist())
+                    states.extend(path[1 : index + 1])
+                    times.append(float(t + (index + frac) * eps / steps))
+                    states.append(path[index] + frac * (path[index + 1] - path[index]))
+                    touchdown = point
+                    status = "landed"
+                    break
+            times.extend(seg_times.tolist())
             states.extend(path[1:])
+            if stop_on_collision and obstacle is not None:
+                _, hit = path_clearance(obstacle, path[:, pos])
+                if hit is not None:
+                    status = "collided"
+                    break
             x = path[-1].copy()
             t += eps
             y, e = model.observe(t, x)
@@ -150,18 +182,15 @@ def run_closed_loop(
                 details=decision.details,
             )
         )
-        if stop_on_collision and obstacle is not None:
-            recent = np.array(states[-(steps * inputs.shape[0] + 1):])[:, pos]
-            _, hit = path_clearance(obstacle, recent)
-            if hit is not None:
-                status = "collided"
-                break
     T = np.array(times)
     X = np.array(states)
     clearance, hit = path_clearance(obstacle, X[:, pos])
     collided = hit is not None
-    if collided and status == "completed":
-        status = "collided" if stop_on_collision else "completed"
+    if collided and status in ("completed", "landed") and stop_on_collision:
+        status = "collided"
+    landing_error = None
+    if touchdown is not None:
+        landing_error = float(np.linalg.norm(touchdown - goal))
     return RunRecord(
         scenario=str(labels.get("scenario", "custom")),
         controller=str(labels.get("controller", controller.mode)),
@@ -182,7 +211,7 @@ def run_closed_loop(
         first_collision_time=None if hit is None else float(T[hit]),
         min_clearance=clearance,
         final_distance=float(np.linalg.norm(X[-1, pos] - goal)),
-        landing_error=labels.get("landing_error"),
+        landing_error=landing_error,
         status=status,
         wall_time_s=time.perf_counter() - start,
         parameters={**labels.get("parameters", {}), "observation": model.to_dict()},

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ._validate import FloatArray
-from .goodness import ObstacleRepulsion, TargetDistance
+from .goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from .problem import Problem
 from .safety import min_distance
 
@@ -137,7 +137,9 @@ class InnerMinimizer:
         else:
             Z = self._ball_samples(rng, max(64, min(vertex_cap, 512)))
         self.candidates = Z
-        self.concave_only = all(isinstance(t, TargetDistance) for t in problem.goodness.terms)
+        self.concave_only = all(
+            isinstance(t, (TargetDistance, LandingTerm)) for t in problem.goodness.terms
+        )
 
     def _ball_samples(self, rng: np.random.Generator, count: int) -> FloatArray:
         K = self.problem.n_uncertain
@@ -178,7 +180,7 @@ class InnerMinimizer:
         lower = 0.0
         term_exact = True
         for t, term in enumerate(terms):
-            if isinstance(term, TargetDistance):
+            if isinstance(term, (TargetDistance, LandingTerm)):
                 lo, z_t, exact = self._target_min(c[t] - term.target, E[t], term.weight)
                 lower += lo
                 term_exact &= exact
@@ -249,7 +251,7 @@ class InnerMinimizer:
         a_parts = []
         e_parts = []
         for t, term in enumerate(terms):
-            if isinstance(term, TargetDistance):
+            if isinstance(term, (TargetDistance, LandingTerm)):
                 w = np.sqrt(term.weight)
                 a_parts.append(w * (c[t] - term.target))
                 e_parts.append(w * E[t])

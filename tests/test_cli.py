@@ -30,7 +30,7 @@ def test_example1_cli_writes_summary_and_meets_acceptance(tmp_path, capsys):
     assert "min_clearance" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("command", ["demo", "example1"])
+@pytest.mark.parametrize("command", ["demo", "example1", "asteroid", "validate"])
 def test_every_subcommand_has_help(command, capsys):
     with pytest.raises(SystemExit) as exc:
         build_parser().parse_args([command, "--help"])
@@ -96,3 +96,45 @@ def test_example1_fig_s2_outcome_with_each_conic_formulation(tmp_path, formulati
     assert all(r["collided"] for r in errs if r["controller"] == "nominal")
     assert not any(r["collided"] for r in errs if r["controller"] == "robust")
     assert all(r["final_distance"] <= r["error"] + 1.0 for r in errs if r["controller"] == "robust")
+
+
+def test_demo_writes_every_run_and_reproduces_both_effects(tmp_path):
+    """The README's main command: Example 1 and the default-body landing."""
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["command"] == "demo"
+    runs = summary["runs"]
+    assert {r["scenario"] for r in runs} == {"example1", "asteroid"}
+    for r in runs:
+        assert RUN_FIELDS <= set(r)
+    ast = {(r["controller"], r["error"]): r for r in runs if r["scenario"] == "asteroid"}
+    assert ast[("nominal", 0.0)]["status"] == "landed"
+    assert ast[("nominal", 0.0)]["landing_error"] <= 10.0
+    assert ast[("nominal", 4.0)]["collided"]
+    assert not ast[("robust", 4.0)]["collided"] and ast[("robust", 4.0)]["status"] == "landed"
+    for name in summary["figures"]:
+        assert (tmp_path / name).stat().st_size > 1000
+
+
+def test_asteroid_cli_reports_a_bad_shape_path(tmp_path, capsys):
+    code = main(["asteroid", "--out", str(tmp_path), "--shape", str(tmp_path / "none.obj")])
+    assert code == 2
+    assert "cannot read shape file" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_asteroid_paper_table_on_the_nolan_mesh(tmp_path):
+    from .helpers import BENNU
+
+    if not BENNU.exists():
+        pytest.skip("Nolan 2013 Bennu model not present")
+    args = ["asteroid", "--out", str(tmp_path), "--shape", str(BENNU), "--shape-units", "km",
+            "--formulation", "box-socp"]
+    assert main(args) == 0
+    runs = json.loads((tmp_path / "summary.json").read_text())["runs"]
+    perfect = next(r for r in runs if not r["error"])
+    assert perfect["status"] == "landed" and perfect["landing_error"] <= 10.0
+    by = {(r["controller"], r["error"]): r for r in runs}
+    assert by[("nominal", 4.0)]["collided"]
+    for e in (1.0, 2.0, 3.0, 4.0):
+        assert not by[("robust", e)]["collided"] and by[("robust", e)]["status"] == "landed"

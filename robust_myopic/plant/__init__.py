@@ -1,5 +1,25 @@
-"""Truth models (dynamics, later gravity and shape). Never imported by the controller."""
+"""Truth models (dynamics, gravity, shape). Never imported by the controller."""
 
+from .gravity import BENNU_GM, G, PointMassGravity, PolyhedronGravity
+from .lander import BENNU_OMEGA, BENNU_SPIN_PERIOD_H, AsteroidLander, spin_rate
+from .shape import BENNU_SEMI_AXES_M, ShapeModel, ellipsoid_mesh, load_obj
 from .systems import ControlAffineSystem, DoubleIntegrator, LinearSystem, Plant
 
-__all__ = ["ControlAffineSystem", "DoubleIntegrator", "LinearSystem", "Plant"]
+__all__ = [
+    "BENNU_GM",
+    "BENNU_OMEGA",
+    "BENNU_SEMI_AXES_M",
+    "BENNU_SPIN_PERIOD_H",
+    "AsteroidLander",
+    "ControlAffineSystem",
+    "DoubleIntegrator",
+    "G",
+    "LinearSystem",
+    "Plant",
+    "PointMassGravity",
+    "PolyhedronGravity",
+    "ShapeModel",
+    "ellipsoid_mesh",
+    "load_obj",
+    "spin_rate",
+]

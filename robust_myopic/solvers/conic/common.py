@@ -35,7 +35,7 @@ import numpy as np
 from ..._validate import FloatArray, check_options, positive_float, positive_int
 from ...decision import Decision
 from ...errors import UnknownFormulationError
-from ...goodness import ObstacleRepulsion, TargetDistance
+from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
 from ...safety import UNSAFE, robust_halfspaces, screen
 
@@ -91,7 +91,7 @@ class Structure:
         """The structure of ``problem``."""
         obstacle = problem.goodness.obstacle
         kinds = tuple(
-            "target" if isinstance(t, TargetDistance) else
+            "target" if isinstance(t, (TargetDistance, LandingTerm)) else
             ("repulsion" if t.tau > 0 else "none")
             for t in problem.goodness.terms
         )
@@ -208,7 +208,7 @@ class _Compiled:
         for t, kind in enumerate(st.terms):
             term = problem.goodness.terms[t]
             if kind == "target":
-                assert isinstance(term, TargetDistance)
+                assert isinstance(term, (TargetDistance, LandingTerm))
                 block = TargetBlock(st.dim, K, st.m)
                 bound, cons, extra = formulation.target_bound(block, u, st.blocks)
                 self.targets[t] = block
@@ -316,7 +316,7 @@ class ConicFormulation(ABC):
         ref_terms = tp.center(reference[None])[0]
         for t, block in comp.targets.items():
             term = problem.goodness.terms[t]
-            assert isinstance(term, TargetDistance)
+            assert isinstance(term, (TargetDistance, LandingTerm))
             block.assign(tp.c0[t] - term.target, tp.C[t], tp.E0[t], tp.E1[t])
         for t, (hs, _) in comp.repulsions.items():
             term = problem.goodness.terms[t]
@@ -362,7 +362,7 @@ class ConicFormulation(ABC):
         value = 0.0
         for t, term in enumerate(problem.goodness.terms):
             if t in comp.targets:
-                assert isinstance(term, TargetDistance)
+                assert isinstance(term, (TargetDistance, LandingTerm))
                 a, B = TargetBlock.evaluate(tp.c0[t] - term.target, tp.C[t], tp.E0[t],
                                             tp.E1[t], u)
                 extra = {k: (None if v.value is None else np.asarray(v.value))

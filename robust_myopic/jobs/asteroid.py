@@ -1,0 +1,103 @@
+"""Job ``robust-myopic asteroid``: the paper's Bennu landing (section "Simulation")."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from .._validate import positive_float
+from ..errors import InvalidParameterError
+from ..plotting import plot_landing
+from ..record import RunRecord
+from ..scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
+from ..sensing.observation import ERROR_MODELS
+from ..solvers import available_formulations
+from .common import format_table, write_summary
+
+__all__ = ["TABLE_COLUMNS", "asteroid_job"]
+
+TABLE_COLUMNS = (
+    "error", "controller", "formulation", "status", "collided", "min_clearance",
+    "landing_error", "cycles", "solve_time_median_s", "wall_time_s",
+)
+
+
+def asteroid_job(
+    out: Path,
+    *,
+    errors: Sequence[float] = (1.0, 2.0, 3.0, 4.0),
+    delta_ratio: float = 2.0,
+    formulations: Sequence[str] = ("sampling",),
+    shape: str | None = None,
+    shape_units: str = "km",
+    error_model: str = "constant",
+    config: AsteroidConfig | None = None,
+    command: str = "asteroid",
+    echo: bool = True,
+) -> dict[str, Any]:
+    """For each formulation: perfect observations, then nominal and robust (Δ = ratio·e) runs.
+
+    Writes ``out/summary.json`` (runs with ``landing_error`` and ``wall_time_s``),
+    per-run records in ``out/runs/`` and, per formulation, the three figures
+    ``asteroid_<formulation>_{perfect,nominal,robust}.png``.
+    """
+    errs = [positive_float(e, "errors") for e in errors]
+    ratio = positive_float(delta_ratio, "delta_ratio")
+    if error_model not in ERROR_MODELS:
+        raise InvalidParameterError(
+            f"unknown error model {error_model!r}; valid error models are {list(ERROR_MODELS)}"
+        )
+    for f in formulations:
+        if f not in available_formulations():
+            raise InvalidParameterError(
+                f"unknown formulation {f!r}; valid formulations are {available_formulations()}"
+            )
+    cfg = config or AsteroidConfig()
+    if shape is not None:
+        cfg = replace(cfg, shape_path=str(shape), shape_units=shape_units)
+    scene = build_scene(cfg)
+    out = Path(out)
+    runs: list[RunRecord] = []
+    figures: list[str] = []
+    jobs = [(f, kind, e) for f in formulations
+            for kind, e in [("nominal", 0.0)] + [(k, e) for e in errs for k in ("nominal",
+                                                                               "robust")]]
+    with tqdm(total=len(jobs), desc="asteroid", disable=not echo, leave=False) as bar:
+        for f, kind, e in jobs:
+            rec = run_asteroid(cfg, scene=scene, controller=kind, error=e,
+                               delta=ratio * e if kind == "robust" else None,
+                               error_model=error_model, formulation=f)
+            rec.save(out / "runs", f"{len(runs):02d}_asteroid_{f}_{kind}_e{e:g}")
+            runs.append(rec)
+            bar.update()
+    V, F = scene.shape.vertices, scene.shape.faces
+    for f in formulations:
+        mine = [r for r in runs if r.formulation == f]
+        groups = {
+            "perfect": [r for r in mine if not r.error],
+            "nominal": [r for r in mine if r.error and r.controller == "nominal"],
+            "robust": [r for r in mine if r.error and r.controller == "robust"],
+        }
+        for name, recs in groups.items():
+            if recs:
+                path = plot_landing(recs, V, F, out / f"asteroid_{f}_{name}.png",
+                                    f"{scene.body}: {name} ({f})")
+                figures.append(path.name)
+    rows = [r.summary() for r in runs]
+    parameters = {
+        **cfg.to_dict(), "errors": errs, "delta_ratio": ratio, "formulations": list(formulations),
+        "error_model": error_model, "body": scene.body, "r0_used": scene.r0.tolist(),
+        "target_used": scene.target.tolist(),
+        "obstacle_center_used": scene.obstacle.center.tolist(),
+        "site_normal": scene.site_normal.tolist(),
+    }
+    body = {"runs": rows, "figures": figures}
+    write_summary(out, "summary.json", command, parameters, body)
+    if echo:
+        print(format_table(rows, TABLE_COLUMNS))
+        print(f"wrote {out / 'summary.json'} and {len(figures)} figures")
+    return {"command": command, "parameters": parameters, **body}

@@ -1,0 +1,278 @@
+"""The paper's OSIRIS-REx landing at Bennu (section "Simulation").
+
+Truth: a constant-density polyhedron (Werner & Scheeres) of a shape model with
+``GM = 4.892 m³/s²`` in the body-fixed frame rotating at ``ω = 2π/4.296057 h``
+(paper eq. "moddyn", ``p = 0``), integrated with DOP853; touchdown when the true
+path crosses the mesh, collision when it enters the obstacle ball above the
+surface.
+
+Paper values: ``r0 = [200, -100, 330]`` m, ``r_f = [-26, 0, 243]`` m (vertex 5 of
+the Nolan 2013 radar model), obstacle ball centre ``[14, -23, 250]`` m with
+``R = 15`` m, ``ε = 2`` s, ``m = 3`` inputs with 4 probes (8 s cycle), ``τ = 15000``,
+collision check at ``t' = t + 2(m+1)ε``. On the default body (a generated
+triaxial ellipsoid with Bennu's size, see
+:func:`~robust_myopic.plant.shape.ellipsoid_mesh`) the landing site is the
+surface point in the direction of the paper's ``r_f`` and the obstacle centre
+the surface point in the direction of the paper's centre, moved 4.7 m below
+the surface — as the paper's centre lies 4.7 m below the real surface.
+
+The paper omits the input bound, probe size, ``t_max`` and initial velocity;
+the choices here (:class:`AsteroidConfig`) and why are documented there and
+in the README. The controller computes ``t_go`` from a local plane of the map
+at the landing site (the area-weighted mesh normal within 10 m): the predicted
+constant-input path's first crossing of that plane.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import positive_float
+from ..controller import MyopicController
+from ..decision import Decision
+from ..errors import InvalidParameterError
+from ..goodness import Goodness, LandingTerm, ObstacleRepulsion
+from ..inputs import InputBox
+from ..obstacles import Ball
+from ..plant.gravity import PolyhedronGravity
+from ..plant.lander import AsteroidLander, spin_rate
+from ..plant.shape import ShapeModel, ellipsoid_mesh, load_obj
+from ..prediction import MechanicalPredictor
+from ..probing import ProbeDesign
+from ..record import RunRecord
+from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
+from ..sensing.uncertainty import Box
+from ..simulate import run_closed_loop
+
+__all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",
+           "run_asteroid"]
+
+PAPER_R0 = (200.0, -100.0, 330.0)
+PAPER_TARGET = (-26.0, 0.0, 243.0)
+PAPER_OBSTACLE = (14.0, -23.0, 250.0)
+
+
+@dataclass(frozen=True)
+class AsteroidConfig:
+    """Parameters of the landing scenario.
+
+    Choices the paper leaves open (and why):
+
+    * ``u_max = 0.02`` m/s² per axis — about 250 times Bennu's surface gravity
+      (8e-5 m/s²), enough to land from 90 m in a few minutes of 8 s cycles;
+    * ``probe_size = 0.002`` m/s² (10 % of the bound): probe effects stay
+      small next to the learned signal over 2 s;
+    * ``t_max = 300`` s: the longest predicted flight accepted for ``t_go``;
+    * ``v0 = 0`` in the rotating frame (co-rotating hover at ``r0``);
+    * path check: the flown 8 s cycle plus a 24 s continuation, 4 samples per
+      probe, 0.5 m margin. The paper's point check at ``t' = 16`` s is kept;
+      the continuation is the viability check: with 0.02 m/s² a 15 m
+      deflection takes ~40 s, and 16 s of foresight let the lander reach
+      states from which no input avoids the obstacle;
+    * ``t_go`` from the map (the predicted path's first crossing of the mesh)
+      with the landing-time rule of :meth:`LandingTerm.resolve_time`
+      (earliest reachable time within half the input bound).
+    """
+
+    r0: tuple[float, float, float] = PAPER_R0
+    v0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    target: tuple[float, float, float] | None = None
+    obstacle_center: tuple[float, float, float] | None = None
+    obstacle_radius: float = 15.0
+    GM: float = 4.892
+    spin_period_h: float = 4.296057
+    eps: float = 2.0
+    u_max: float = 0.02
+    probe_size: float = 0.002
+    t_max: float = 300.0
+    tau: float = 15000.0
+    path_samples: int = 4
+    continuation: float = 24.0
+    margin: float = 0.5
+    cycles: int = 120
+    fine_steps: int = 8
+    error_component: int = 2
+    shape_path: str | None = None
+    shape_units: str = "km"
+    ellipsoid_subdivisions: int = 3
+    site_tolerance: float = 0.5
+    t_go: str = "map"
+    rtol: float = 1e-10
+    solver_options: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready parameters."""
+        return asdict(self)
+
+    @property
+    def horizon(self) -> float:
+        """``t' = 2 (m + 1) ε`` (the paper's collision-prediction time)."""
+        return 2 * 4 * self.eps
+
+
+@dataclass(frozen=True, eq=False)
+class AsteroidScene:
+    """The body, its gravity and the placed start, landing site and obstacle."""
+
+    r0: np.ndarray
+    shape: ShapeModel
+    gravity: PolyhedronGravity
+    omega: float
+    target: np.ndarray
+    site_normal: np.ndarray
+    obstacle: Ball
+    body: str
+
+
+def build_scene(config: AsteroidConfig | None = None) -> AsteroidScene:
+    """Load or generate the body and place the scenario on it (with checks).
+
+    Raises
+    ------
+    MeshError, InvalidParameterError
+        Malformed mesh / unknown units; non-positive GM or spin period; the
+        landing site farther than ``site_tolerance`` from the surface (the
+        message gives the distance); the initial position inside the body.
+    """
+    cfg = config or AsteroidConfig()
+    omega = spin_rate(cfg.spin_period_h)
+    positive_float(cfg.GM, "GM")
+    r0 = np.asarray(cfg.r0, dtype=float)
+    if cfg.shape_path is None:
+        shape = ellipsoid_mesh(subdivisions=cfg.ellipsoid_subdivisions, name="bennu-ellipsoid")
+        target = cfg.target or tuple(shape.ray_surface_point(PAPER_TARGET))
+        # the paper's geometry relative to its landing site, carried to this body's site
+        shift = np.asarray(target) - np.asarray(PAPER_TARGET)
+        if cfg.r0 == PAPER_R0:
+            r0 = r0 + shift
+        if cfg.obstacle_center is None:
+            center = np.asarray(PAPER_OBSTACLE) + shift
+        else:
+            center = np.asarray(cfg.obstacle_center, dtype=float)
+        body = "default ellipsoid (Bennu-sized)"
+    else:
+        shape = load_obj(Path(cfg.shape_path), cfg.shape_units)
+        target = cfg.target or PAPER_TARGET
+        center = np.asarray(cfg.obstacle_center or PAPER_OBSTACLE, dtype=float)
+        body = shape.name
+    target_arr = np.asarray(target, dtype=float)
+    off = float(shape.surface_distance(target_arr[None])[0])
+    if off > cfg.site_tolerance:
+        raise InvalidParameterError(
+            f"landing site {target_arr.tolist()} is {off:.3f} m from the surface (tolerance "
+            f"{cfg.site_tolerance} m); give a site on the body or raise site_tolerance"
+        )
+    if shape.contains(r0[None])[0]:
+        raise InvalidParameterError(f"initial position r0 = {r0.tolist()} is inside the body")
+    gap = float(shape.surface_distance(center[None])[0])
+    if gap > cfg.obstacle_radius:
+        warnings.warn(
+            f"the obstacle (centre {center.tolist()}, radius {cfg.obstacle_radius} m) does not "
+            f"touch the surface: its centre is {gap:.1f} m from it", stacklevel=2,
+        )
+    return AsteroidScene(
+        r0=r0,
+        shape=shape,
+        gravity=PolyhedronGravity(shape, GM=cfg.GM),
+        omega=omega,
+        target=target_arr,
+        site_normal=shape.local_normal(target_arr),
+        obstacle=Ball(center, cfg.obstacle_radius),
+        body=body,
+    )
+
+
+def asteroid_controller(
+    config: AsteroidConfig, scene: AsteroidScene, controller: str = "nominal",
+    delta: float | None = None, formulation: str = "sampling", solver: str | None = None,
+) -> MyopicController:
+    """The nominal or robust landing controller (robust: a box of radius Δ on z)."""
+    if controller not in ("nominal", "robust"):
+        raise InvalidParameterError(
+            f"controller must be 'nominal' or 'robust', got {controller!r}"
+        )
+    if controller == "nominal" and delta is not None:
+        raise InvalidParameterError(
+            "delta was given for a nominal controller, which treats observations as truth; "
+            "use controller='robust' or drop delta"
+        )
+    uncertainty = None
+    if controller == "robust":
+        if delta is None:
+            raise InvalidParameterError("a robust controller needs delta (the error bound, >= 0)")
+        radii = np.zeros(6)
+        radii[config.error_component] = float(delta)
+        uncertainty = Box(radii)
+    goodness = Goodness(
+        [
+            LandingTerm(scene.target, scene.site_normal, config.t_max, t_min=config.horizon,
+                        surface=scene.shape if config.t_go == "map" else None),
+            ObstacleRepulsion(scene.obstacle.center, config.tau, time=config.horizon),
+        ],
+        horizon=config.horizon,
+        obstacle=scene.obstacle,
+        constraint="point",
+        path_check=True,
+        path_samples=config.path_samples,
+        continuation=config.continuation,
+        margin=config.margin,
+    )
+    return MyopicController(
+        goodness,
+        InputBox.symmetric(config.u_max, 3),
+        ProbeDesign.simplex(3, config.probe_size),
+        config.eps,
+        MechanicalPredictor([0, 1, 2], [3, 4, 5]),
+        formulation=formulation,
+        uncertainty=uncertainty,
+        solver=solver,
+        solver_options=dict(config.solver_options) or None,
+    )
+
+
+def run_asteroid(
+    config: AsteroidConfig | None = None,
+    *,
+    scene: AsteroidScene | None = None,
+    controller: str = "nominal",
+    error: float = 0.0,
+    delta: float | None = None,
+    error_model: str = "constant",
+    formulation: str = "sampling",
+    solver: str | None = None,
+    seed: int = 0,
+    on_cycle: Callable[[MyopicController, Decision], None] | None = None,
+) -> RunRecord:
+    """Run one landing; ``error`` is the observation error on z (m)."""
+    cfg = config or AsteroidConfig()
+    scn = scene or build_scene(cfg)
+    ctrl = asteroid_controller(cfg, scn, controller, delta, formulation, solver)
+    plant = AsteroidLander(scn.gravity, scn.omega, rtol=cfg.rtol, atol=1e-9)
+    model: ObservationModel
+    if error == 0.0:
+        model = PerfectObservation(6)
+    else:
+        bound = np.zeros(6)
+        bound[cfg.error_component] = float(error)
+        model = make_error_model(error_model, bound, seed=seed,
+                                 center=scn.obstacle.center, components=[0, 1, 2])
+    return run_closed_loop(
+        plant, ctrl, np.concatenate([scn.r0, cfg.v0]), cfg.cycles,
+        position_index=[0, 1, 2], target=scn.target, obstacle=scn.obstacle,
+        observation=model, fine_steps=cfg.fine_steps, stop_on_collision=True,
+        surface=scn.shape, on_cycle=on_cycle,
+        labels={
+            "scenario": "asteroid", "controller": controller, "formulation": formulation,
+            "error_model": model.name, "error": float(error),
+            "delta": None if delta is None else float(delta),
+            "parameters": {**cfg.to_dict(), "body": scn.body, "r0_used": scn.r0.tolist(),
+                           "target_used": scn.target.tolist(),
+                           "obstacle_center_used": scn.obstacle.center.tolist()},
+        },
+    )

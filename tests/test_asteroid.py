@@ -1,0 +1,191 @@
+"""Bennu: shape checks, polyhedral gravity, rotating-frame dynamics, touchdown, scenario input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robust_myopic import InvalidParameterError, MeshError
+from robust_myopic.plant import (
+    BENNU_GM,
+    BENNU_OMEGA,
+    AsteroidLander,
+    G,
+    PointMassGravity,
+    PolyhedronGravity,
+    ShapeModel,
+    ellipsoid_mesh,
+    load_obj,
+    spin_rate,
+)
+from robust_myopic.scenarios import AsteroidConfig, build_scene
+
+from .helpers import BENNU
+
+needs_bennu = pytest.mark.skipif(not BENNU.exists(), reason="Nolan 2013 Bennu model not present")
+
+
+@pytest.fixture(scope="module")
+def ellipsoid() -> ShapeModel:
+    return ellipsoid_mesh(subdivisions=3)
+
+
+@pytest.fixture(scope="module")
+def bennu() -> ShapeModel:
+    if not BENNU.exists():
+        pytest.skip("Nolan 2013 Bennu model not present")
+    return load_obj(BENNU, "km")
+
+
+@pytest.fixture(params=["ellipsoid", "bennu"])
+def body(request) -> ShapeModel:
+    return request.getfixturevalue(request.param)
+
+
+def test_far_field_potential_is_gm_over_r(body):
+    gravity = PolyhedronGravity(body, GM=BENNU_GM)
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(5, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    for r in (2e5, 1e6):
+        U = gravity.potential(d * r)
+        np.testing.assert_allclose(U, BENNU_GM / r, rtol=1e-6)
+
+
+def test_laplacian_is_zero_outside_and_minus_four_pi_g_rho_inside(body):
+    gravity = PolyhedronGravity(body, GM=BENNU_GM)
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(10, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    outside = d * 600.0
+    inside = d * 50.0
+    assert not body.contains(outside).any() and body.contains(inside).all()
+    np.testing.assert_allclose(gravity.laplacian(outside), 0.0, atol=1e-12 * gravity.G_rho)
+    np.testing.assert_allclose(gravity.laplacian(inside), -4 * np.pi * G * gravity.density,
+                               rtol=1e-10)
+
+
+def test_acceleration_is_the_gradient_of_the_potential(body):
+    gravity = PolyhedronGravity(body, GM=BENNU_GM)
+    rng = np.random.default_rng(2)
+    h = 1e-3
+    for x in rng.normal(size=(4, 3)) * 150 + np.array([0.0, 0.0, 320.0]):
+        fd = [(gravity.potential(x + h * e) - gravity.potential(x - h * e))[0] / (2 * h)
+              for e in np.eye(3)]
+        np.testing.assert_allclose(gravity.acceleration(x)[0], fd, rtol=1e-6)
+
+
+def test_point_mass_matches_gm_over_r():
+    pm = PointMassGravity(BENNU_GM)
+    U, a, _ = pm.evaluate([[3.0, 4.0, 0.0]])
+    assert U[0] == pytest.approx(BENNU_GM / 5.0)
+    np.testing.assert_allclose(a[0], -BENNU_GM * np.array([3.0, 4.0, 0.0]) / 125.0)
+
+
+def test_jacobi_integral_is_conserved_over_1000_s(ellipsoid):
+    lander = AsteroidLander(PolyhedronGravity(ellipsoid, GM=BENNU_GM), BENNU_OMEGA,
+                            rtol=1e-12, atol=1e-12)
+    x0 = np.array([420.0, 0.0, 60.0, 0.0, 0.09, 0.01])
+    X = lander.propagate(x0, np.zeros(3), 1000.0, 40)
+    J = lander.jacobi(X)
+    assert np.max(np.abs(J - J[0])) <= 1e-8 * abs(J[0])
+    assert not ellipsoid.contains(X[:, :3]).any()
+
+
+def test_spin_rate_of_bennu():
+    assert spin_rate(4.296057) == pytest.approx(4.0626e-4, rel=1e-4)
+    with pytest.raises(InvalidParameterError, match="period"):
+        spin_rate(0.0)
+
+
+@needs_bennu
+def test_paper_landing_site_is_on_the_nolan_surface(bennu):
+    assert bennu.vertices.shape == (1348, 3) and bennu.faces.shape == (2692, 3)
+    assert bennu.surface_distance([[-26.0, 0.0, 243.0]])[0] <= 0.05
+    assert bennu.volume == pytest.approx(6.2266e7, rel=1e-4)
+
+
+@needs_bennu
+def test_agrees_with_polyhedral_gravity_package(bennu):
+    pg = pytest.importorskip("polyhedral_gravity")  # GPL-3: test-time cross-check only
+    gravity = PolyhedronGravity(bennu, GM=BENNU_GM)
+    poly = pg.Polyhedron((bennu.vertices, bennu.faces), density=gravity.density,
+                         integrity_check=pg.PolyhedronIntegrity.DISABLE)
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(50, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    X = d * rng.uniform(350.0, 2000.0, size=(50, 1))
+    ref = pg.evaluate(poly, X, parallel=False)
+    U, A, _ = gravity.evaluate(X)
+    np.testing.assert_allclose(U, [r[0] for r in ref], rtol=1e-8)
+    np.testing.assert_allclose(A, [r[1] for r in ref], rtol=1e-8, atol=1e-20)
+
+
+def test_touchdown_is_detected_between_integration_steps(ellipsoid):
+    top = ellipsoid.ray_surface_point([0.0, 0.0, 1.0])
+    # two samples 1 m above and 1 m below the surface: only the segment crosses it
+    up = np.array([0.0, 0.0, 1.0])
+    path = np.array([top + up, top - up])
+    assert not ellipsoid.contains(path[:1])[0] and ellipsoid.contains(path[1:])[0]
+    index, frac, point = ellipsoid.first_intersection(path[:-1], path[1:])
+    assert index == 0 and frac == pytest.approx(0.5, abs=0.01)
+    assert np.linalg.norm(point - top) < 0.05
+    # and through the simulator: a constant-input drop lands with the touchdown point
+    from robust_myopic.scenarios import asteroid_controller
+    from robust_myopic.simulate import run_closed_loop
+
+    cfg = AsteroidConfig(cycles=40)
+    scene = build_scene(cfg)
+    lander = AsteroidLander(scene.gravity, scene.omega)
+    ctrl = asteroid_controller(cfg, scene, formulation="box-socp")
+    start = np.concatenate([scene.target + 4.0 * scene.site_normal, [0.0, 0.0, -1.2]])
+    rec = run_closed_loop(lander, ctrl, start, 3, position_index=[0, 1, 2],
+                          target=scene.target, surface=scene.shape, obstacle=scene.obstacle)
+    assert rec.status == "landed" and rec.landing_error is not None
+    assert scene.shape.surface_distance(rec.positions[-1:])[0] < 0.05
+    assert not scene.shape.contains(rec.positions[:-1]).any()
+
+
+def write_obj(tmp_path, text):
+    path = tmp_path / "mesh.obj"
+    path.write_text(text)
+    return path
+
+
+TETRA_V = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+
+
+def test_mesh_checks(tmp_path):
+    good = TETRA_V + "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n"
+    assert load_obj(write_obj(tmp_path, good), "m").volume == pytest.approx(1 / 6)
+    with pytest.raises(MeshError, match="triangles"):
+        load_obj(write_obj(tmp_path, TETRA_V + "f 1 2 3 4\n"), "m")
+    with pytest.raises(MeshError, match="indices"):
+        load_obj(write_obj(tmp_path, TETRA_V + "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 9\n"), "m")
+    with pytest.raises(MeshError, match="open"):
+        load_obj(write_obj(tmp_path, TETRA_V + "f 1 3 2\nf 1 2 4\nf 2 3 4\n"), "m")
+    with pytest.raises(MeshError, match="inward"):
+        load_obj(write_obj(tmp_path, TETRA_V + "f 1 2 3\nf 1 4 2\nf 2 4 3\nf 1 3 4\n"), "m")
+    with pytest.raises(MeshError, match="winding"):
+        load_obj(write_obj(tmp_path, TETRA_V + "f 1 3 2\nf 1 2 4\nf 2 4 3\nf 1 4 3\n"), "m")
+    with pytest.raises(MeshError, match="malformed"):
+        load_obj(write_obj(tmp_path, "v 0 0 x\n"), "m")
+    with pytest.raises(MeshError, match="cannot read"):
+        load_obj(tmp_path / "missing.obj", "km")
+    with pytest.raises(InvalidParameterError, match="units"):
+        load_obj(write_obj(tmp_path, good), "miles")
+
+
+def test_scenario_bad_input(ellipsoid):
+    with pytest.raises(InvalidParameterError, match="inside the body"):
+        build_scene(AsteroidConfig(r0=(0.0, 0.0, 100.0)))
+    with pytest.raises(InvalidParameterError, match=r"m from the surface"):
+        build_scene(AsteroidConfig(target=(0.0, 0.0, 300.0)))
+    with pytest.warns(UserWarning, match="does not touch the surface"):
+        build_scene(AsteroidConfig(obstacle_center=(0.0, 0.0, 330.0)))
+    with pytest.raises(InvalidParameterError, match="GM"):
+        build_scene(AsteroidConfig(GM=-1.0))
+    with pytest.raises(InvalidParameterError, match="period"):
+        build_scene(AsteroidConfig(spin_period_h=0.0))
+    with pytest.raises(InvalidParameterError, match="GM"):
+        PolyhedronGravity(ellipsoid)
