@@ -61,6 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
     ast.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
                      help="observation-error model (default constant, as in the paper)")
 
+    bench = sub.add_parser("bench", help="solver-timing benchmarks")
+    bench.add_argument("--out", type=Path, default=Path("results"),
+                       help="output folder (default ./results)")
+    bench.add_argument("--quick", action="store_true",
+                       help="small configuration (under a minute on 2 cores)")
+    bench.add_argument("--formulations", nargs="+", default=None, metavar="NAME",
+                       help="formulations to time (default all four)")
+
     val = sub.add_parser("validate", help="validate conic formulations against the exact solver")
     val.add_argument("--out", type=Path, default=Path("results"),
                      help="output folder (default ./results)")
@@ -99,6 +107,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio, formulations=names,
                 shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
             )
+        elif args.command == "bench":
+            jobs.bench_job(args.out, quick=args.quick,
+                           formulations=args.formulations or jobs.BENCH_FORMULATIONS)
         elif args.command == "validate":
             jobs.validate_job(
                 args.out, instances=args.instances, seed=args.seed,

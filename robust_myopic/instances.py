@@ -16,8 +16,8 @@ import numpy as np
 from .goodness import Goodness, ObstacleRepulsion, TargetDistance
 from .inputs import InputBox
 from .learning import learn
-from .obstacles import Ball, HalfBall, Obstacle
-from .prediction import MechanicalPredictor
+from .obstacles import Ball, HalfBall, Obstacle, Union
+from .prediction import FirstOrderPredictor, MechanicalPredictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem
 from .sensing.uncertainty import Bias, Box, Ellipsoid, UncertaintySet
@@ -39,12 +39,22 @@ class InstanceSpec:
         Also perturb velocities (more uncertain scalars K).
     path_samples : int
         Samples per probe of the flown-path check.
+    n_states : int or None
+        If given, a first-order system with this many states (position = the
+        first two) instead of the mechanical one.
+    velocity_samples : int or None
+        With a box set: perturb the velocities of this many samples (sets K).
+    obstacles : int
+        Number of ball obstacles (a union when > 1).
     """
 
     m: int = 2
     set_kind: str = "random"
     uncertain_velocity: bool | None = None
     path_samples: int = 4
+    n_states: int | None = None
+    velocity_samples: int | None = None
+    obstacles: int = 1
 
 
 def _uncertainty(rng: np.random.Generator, kind: str, n: int, m: int,
@@ -62,6 +72,32 @@ def _uncertainty(rng: np.random.Generator, kind: str, n: int, m: int,
     return Ellipsoid(P)
 
 
+def _first_order_problem(seed: int, spec: InstanceSpec) -> Problem:
+    """A first-order system ``x' = f + G u`` with ``n`` states (scaling in n)."""
+    rng = np.random.default_rng(seed)
+    n, m = int(spec.n_states or 2), spec.m
+    eps = 0.4
+    probes = ProbeDesign.simplex(m, 0.1)
+    W = probes.inputs(rng.uniform(-0.3, 0.3, m))
+    G = rng.normal(size=(n, m))
+    f = 0.2 * rng.normal(size=n)
+    x = rng.normal(size=n) * 3
+    Y = [x.copy()]
+    for w_in in W:
+        x = x + eps * (f + G @ w_in)
+        Y.append(x.copy())
+    model = learn(np.array(Y), W, eps, probes)
+    horizon = 2.0
+    look = Y[-1][:2] + horizon * (f[:2] + G[:2] @ np.zeros(m))
+    obstacle = Ball(look + rng.normal(size=2) * 0.5, 0.8)
+    goodness = Goodness([TargetDistance(look + rng.normal(size=2) * 3)], horizon=horizon,
+                        obstacle=obstacle, path_samples=spec.path_samples, margin=0.02)
+    radii = np.zeros(n)
+    radii[:2] = 0.1
+    return build_problem(model, FirstOrderPredictor([0, 1]), goodness, probes,
+                         InputBox.symmetric(1.0, m), Box(radii))
+
+
 def random_problem(seed: int, spec: InstanceSpec | None = None) -> Problem:
     """A seeded random robust decision problem (mechanical system, m inputs).
 
@@ -71,6 +107,8 @@ def random_problem(seed: int, spec: InstanceSpec | None = None) -> Problem:
     between the look-ahead points of two random inputs.
     """
     spec = spec or InstanceSpec()
+    if spec.n_states is not None:
+        return _first_order_problem(seed, spec)
     rng = np.random.default_rng(seed)
     m = spec.m
     n = 2 * m
@@ -102,7 +140,10 @@ def random_problem(seed: int, spec: InstanceSpec | None = None) -> Problem:
     center = p_a + rng.uniform(0.3, 0.7) * (p_b - p_a) + 0.3 * rng.normal(size=m)
     radius = float(rng.uniform(0.2, 0.6)) * max(0.5, float(np.linalg.norm(p_b - p_a)))
     obstacle: Obstacle
-    if rng.uniform() < 0.5 or m == 1:
+    if spec.obstacles > 1:
+        spread = rng.normal(size=(spec.obstacles - 1, m)) * radius * 2.5
+        obstacle = Union([Ball(center, radius)] + [Ball(center + d, radius * 0.5) for d in spread])
+    elif rng.uniform() < 0.5 or m == 1:
         obstacle = Ball(center, radius)
     else:
         obstacle = HalfBall(center, radius, rng.normal(size=m))
@@ -117,6 +158,13 @@ def random_problem(seed: int, spec: InstanceSpec | None = None) -> Problem:
         kind = str(rng.choice(["box", "ellipsoid", "bias"]))
     velocity = bool(rng.uniform() < 0.3) if spec.uncertain_velocity is None else (
         spec.uncertain_velocity)
-    uncertainty = _uncertainty(rng, kind, n, m, velocity)
+    uncertainty: UncertaintySet
+    if spec.velocity_samples is not None:
+        radii = np.zeros((m + 2, n))
+        radii[:, :m] = rng.uniform(0.05, 0.3, m)
+        radii[m + 2 - spec.velocity_samples :, m:] = rng.uniform(0.01, 0.05, m)
+        uncertainty = Box(radii)
+    else:
+        uncertainty = _uncertainty(rng, kind, n, m, velocity)
     return build_problem(model, predictor, goodness, probes, U, uncertainty,
                          reference_u=base)

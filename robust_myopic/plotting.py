@@ -19,6 +19,7 @@ from .record import RunRecord
 __all__ = [
     "obstacle_outline",
     "plot_comparison",
+    "plot_growth",
     "plot_landing",
     "plot_plane",
     "plot_validation",
@@ -179,4 +180,28 @@ def plot_landing(
     ax.set_zlim(lo[2] - 10.0, hi[2])
     ax.set_box_aspect((hi - lo) / np.max(hi - lo) + 0.05)
     ax.view_init(elev=28, azim=-110)
+    return save_figure(fig, path)
+
+
+_FAMILY_LABELS = {"inputs": "inputs m", "states": "state dimension n",
+                  "uncertain": "uncertain scalars K", "obstacles": "obstacles"}
+
+
+def plot_growth(scaling: dict[str, dict[str, Any]], path: str | Path) -> Path:
+    """Log-log latency against problem size for each scaling family, with fitted exponents."""
+    families = list(scaling)
+    fig, axes = plt.subplots(1, len(families), figsize=(4.2 * len(families), 3.8), squeeze=False)
+    for ax, family in zip(axes[0], families, strict=True):
+        for name, data in scaling[family].items():
+            x = np.asarray(data["sizes"], dtype=float)
+            y = np.asarray(data["wall_median_s"], dtype=float)
+            if x.size == 0:
+                continue
+            exp = data.get("exponent")
+            label = f"{name} (slope {exp:.2f})" if exp is not None else name
+            ax.loglog(x, y, "o-", label=label, ms=4)
+        ax.set_xlabel(_FAMILY_LABELS.get(family, family))
+        ax.set_ylabel("latency (s)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
     return save_figure(fig, path)

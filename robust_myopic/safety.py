@@ -204,6 +204,12 @@ def robust_halfspaces(
     if sub.size == 0:
         return a_out, b_out, s_out
     cs, Es = c[sub], E[sub]
+    if E.shape[-1] == 1 and len(slices) == 1:
+        # one uncertain scalar: S_k is a segment; the signed distance is convex along it, so
+        # its minimiser (the closest point) is found exactly by golden section
+        x = _segment_closest(piece, cs, Es[:, :, 0])
+        return _keep_better(piece, a_out, b_out, s_out, sub, x - piece.project(x), cs, Es,
+                            slices)
     # Frank–Wolfe on f = ½‖x - y‖² over x ∈ S_k, y ∈ piece (both LMOs closed form);
     # the direction y -> x gives the half-space a·p >= max_{y in piece} a·y
     x = cs.copy()
@@ -231,6 +237,38 @@ def robust_halfspaces(
             pair = closest_points(cs[j], Es[j], piece, blocks)
             if pair is not None:
                 rel[j] = pair[0] - pair[1]
+    return _keep_better(piece, a_out, b_out, s_out, sub, rel, cs, Es, slices)
+
+
+def _segment_closest(piece: ConvexObstacle, c: FloatArray, e: FloatArray) -> FloatArray:
+    """Point of each segment ``c + t e``, ``|t| <= 1``, closest to the piece (golden section)."""
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    lo = np.full(c.shape[0], -1.0)
+    hi = np.ones(c.shape[0])
+    x1 = hi - ratio * (hi - lo)
+    x2 = lo + ratio * (hi - lo)
+    f1 = piece.signed_distance(c + x1[:, None] * e)
+    f2 = piece.signed_distance(c + x2[:, None] * e)
+    for _ in range(26):  # bracket 2 * 0.618^26 ≈ 7e-6 of the segment: ample for a direction
+        left = f1 <= f2
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        x2, x1 = np.where(left, x1, lo + ratio * (hi - lo)), np.where(left, hi - ratio * (hi - lo),
+                                                                          x2)
+        f1 = piece.signed_distance(c + x1[:, None] * e)
+        f2 = piece.signed_distance(c + x2[:, None] * e)
+    t = 0.5 * (lo + hi)
+    ends = np.stack([np.full_like(t, -1.0), t, np.ones_like(t)])
+    vals = np.stack([piece.signed_distance(c + tt[:, None] * e) for tt in ends])
+    best = ends[np.argmin(vals, axis=0), np.arange(t.size)]
+    return np.asarray(c + best[:, None] * e)
+
+
+def _keep_better(
+    piece: ConvexObstacle, a_out: FloatArray, b_out: FloatArray, s_out: FloatArray,
+    sub: np.ndarray, rel: FloatArray, cs: FloatArray, Es: FloatArray, slices: list[slice],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Replace the chosen half-spaces of ``sub`` by direction ``rel`` where its slack is larger."""
     norm = np.linalg.norm(rel, axis=-1, keepdims=True)
     a = np.where(norm > 1e-12, rel / np.where(norm > 0, norm, 1.0), a_out[sub])
     b = piece.support_value(a)

@@ -138,3 +138,29 @@ def test_asteroid_paper_table_on_the_nolan_mesh(tmp_path):
     assert by[("nominal", 4.0)]["collided"]
     for e in (1.0, 2.0, 3.0, 4.0):
         assert not by[("robust", e)]["collided"] and by[("robust", e)]["status"] == "landed"
+
+
+BENCH_FIELDS = {
+    "compile_s", "wall_median_s", "wall_p95_s", "solver_median_s", "floor_median_s",
+    "overhead_ratio", "speedup_vs_sampling",
+}
+
+
+def test_bench_on_a_tiny_configuration_writes_every_field(tmp_path):
+    from robust_myopic.jobs.bench import BenchConfig, bench_job
+
+    tiny = BenchConfig(example1_cycles=2, asteroid_cycles=2, repeats=1, sampling_problems=1,
+                       matched_problems=1, scaling_instances=1, inputs=(1, 2), states=(2, 4),
+                       velocity_samples=(0, 1), obstacles=(1, 2))
+    bench_job(tmp_path, config=tiny, echo=False)
+    report = json.loads((tmp_path / "bench.json").read_text())
+    for family in ("example1", "asteroid"):
+        for name in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
+            assert BENCH_FIELDS <= set(report["results"][family][name]), (family, name)
+        assert report["results"][family]["box-socp"]["overhead_ratio"] > 0
+    for family in ("inputs", "states", "uncertain", "obstacles"):
+        for name in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
+            fit = report["scaling"][family][name]
+            assert {"sizes", "wall_median_s", "exponent", "exp_rate"} <= set(fit)
+    assert report["machine"]["cores"] >= 1
+    assert (tmp_path / "bench_growth.png").exists() and (tmp_path / "bench.md").exists()

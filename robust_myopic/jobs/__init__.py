@@ -1,8 +1,18 @@
 """Jobs behind the CLI subcommands (the CLI only parses arguments and calls these)."""
 
 from .asteroid import asteroid_job
+from .bench import FORMULATIONS as BENCH_FORMULATIONS
+from .bench import bench_job
 from .demo import demo_job
 from .example1 import example1_job
 from .validate import CONIC, validate_job
 
-__all__ = ["CONIC", "asteroid_job", "demo_job", "example1_job", "validate_job"]
+__all__ = [
+    "BENCH_FORMULATIONS",
+    "CONIC",
+    "asteroid_job",
+    "bench_job",
+    "demo_job",
+    "example1_job",
+    "validate_job",
+]

@@ -29,8 +29,10 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
+import clarabel
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
 from ..._validate import FloatArray, check_options, positive_float, positive_int
 from ...decision import Decision
@@ -191,6 +193,61 @@ class HalfspaceBlock:
         return np.asarray(val)
 
 
+_CLARABEL_STATUS = {
+    "Solved": cp.OPTIMAL,
+    "AlmostSolved": cp.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": cp.INFEASIBLE,
+    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
+    "DualInfeasible": cp.UNBOUNDED,
+    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
+}
+
+
+class _DirectCache:
+    """Cones, settings and variable columns of one compiled problem (structure is fixed)."""
+
+    def __init__(self, cones: list[Any], columns: list[tuple[cp.Variable, int]]) -> None:
+        self.cones = cones
+        self.columns = columns
+
+    @classmethod
+    def of(cls, prob: cp.Problem, data: dict[str, Any]) -> _DirectCache | None:
+        """The cache, or None if a variable has no column (then use ``Problem.solve``)."""
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+        param_prog = data["param_prob"]
+        cols = param_prog.var_id_to_col
+        if any(v.id not in cols for v in prob.variables()):
+            return None
+        columns = [(v, int(cols[v.id])) for v in prob.variables()]
+        return cls(dims_to_solver_cones(data["dims"]), columns)
+
+    def canonical(self, data: dict[str, Any]) -> tuple[Any, FloatArray, Any, FloatArray]:
+        """``(P (upper triangle, CSC), q, A, b)`` of the current data."""
+        q = np.asarray(data["c"], dtype=float)
+        P = data.get("P")
+        P = sp.csc_matrix((q.size, q.size)) if P is None else sp.triu(P).tocsc()
+        return P, q, sp.csc_matrix(data["A"]), np.asarray(data["b"], dtype=float)
+
+    def solve(self, data: dict[str, Any], options: dict[str, Any]) -> Any:
+        P, q, A, b = self.canonical(data)
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for key, value in options.items():
+            setattr(settings, key, value)
+        return clarabel.DefaultSolver(P, q, A, b, self.cones, settings).solve()
+
+    def write_values(self, x: FloatArray) -> None:
+        for var, col in self.columns:
+            size = int(np.prod(var.shape)) if var.shape else 1
+            chunk = x[col : col + size]
+            var.value = chunk.reshape(var.shape, order="F") if var.shape else float(chunk[0])
+
+    def clear_values(self) -> None:
+        for var, _ in self.columns:
+            var.value = None
+
+
 class _Compiled:
     """One compiled cvxpy problem and its parameter blocks."""
 
@@ -247,7 +304,9 @@ class ConicFormulation(ABC):
         (nominal goodness, certified screen), besides the previous decision;
         ``start_budget`` (int, default 64): size of that grid; ``h_min`` (float,
         default 1e-3): lower bound of the repulsion distance variable;
-        ``solver_options`` (dict): passed to the solver.
+        ``solver_options`` (dict): passed to the solver; ``direct`` (bool,
+        default True): with Clarabel, re-solve through the cached parametric
+        program and a direct Clarabel call instead of ``Problem.solve``.
     solver : str, optional
         ``"CLARABEL"`` (default) or another installed cvxpy solver in
         :data:`SOLVERS`.
@@ -257,7 +316,7 @@ class ConicFormulation(ABC):
     name: str
     #: True if the target-term bound is exact for a single ellipsoid / interval block.
     exact_single_block: bool = False
-    OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget")
+    OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget", "direct")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
         check_options(options, self.OPTIONS, f"the {self.name} formulation")
@@ -275,6 +334,10 @@ class ConicFormulation(ABC):
                 f"{valid}"
             )
         self.solver = name
+        #: Use the direct Clarabel path (DPP update + clarabel call) instead of Problem.solve.
+        self.direct = bool(opts.get("direct", True))
+        self._direct_cache: dict[int, _DirectCache | None] = {}
+        self.last_solver_time = 0.0
         self._compiled: _Compiled | None = None
         self._fallback: tuple[cp.Problem, cp.Variable, HalfspaceBlock] | None = None
         self.compilations = 0
@@ -381,6 +444,40 @@ class ConicFormulation(ABC):
     # -- solve ------------------------------------------------------------------------------
     def _run(self, prob: cp.Problem) -> tuple[str, float, int]:
         """Solve a compiled problem: (status, solver time, iterations)."""
+        if self.solver == "CLARABEL" and self.direct:
+            return self._run_direct(prob)
+        return self._run_cvxpy(prob)
+
+    def _run_direct(self, prob: cp.Problem) -> tuple[str, float, int]:
+        """DPP parameter update on cvxpy's cached parametric program, then Clarabel directly.
+
+        ``get_problem_data`` re-applies the current parameter values to the
+        cached canonical program (no recompilation); Clarabel is called on that
+        data exactly as cvxpy's interface would, and the primal values are read
+        back by the variables' column offsets. Saves cvxpy's per-solve
+        chain/solution overhead (see the benchmark's overhead ratio).
+        """
+        try:
+            data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
+            if id(prob) not in self._direct_cache:
+                self._direct_cache[id(prob)] = _DirectCache.of(prob, data)
+            cache = self._direct_cache[id(prob)]
+            if cache is None:
+                return self._run_cvxpy(prob)
+            sol = cache.solve(data, self.solver_options)
+        except (cp.SolverError, ArithmeticError, ValueError, RuntimeError) as exc:
+            return f"solver_error: {exc}", 0.0, 0
+        self.solves += 1
+        status = _CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            cache.write_values(np.asarray(sol.x, dtype=float))
+        else:
+            cache.clear_values()
+        self.last_solver_time = float(sol.solve_time)
+        return status, float(sol.solve_time), int(sol.iterations)
+
+    def _run_cvxpy(self, prob: cp.Problem) -> tuple[str, float, int]:
+        """``Problem.solve`` through cvxpy (any installed solver)."""
         try:
             with warnings.catch_warnings():
                 # "solution may be inaccurate": the status says so and the value is certified

@@ -65,7 +65,7 @@ class EllipsoidSDP(ConicFormulation):
             return cp.sum_squares(block.a(u)), [], {}
         d, K = block.dim, block.K
         t = cp.Variable()
-        mu = cp.Variable(len(blocks), nonneg=True)
+        mu = cp.Variable(len(blocks))  # no attribute: keeps a column in the canonical x
         a = block.a(u)
         B = block.B(u)
         expand = np.repeat(np.eye(len(blocks)), blocks, axis=0)  # (K, n_blocks)
@@ -75,7 +75,7 @@ class EllipsoidSDP(ConicFormulation):
             [np.zeros((K, 1)), cp.diag(expand @ mu), B.T],
             [cp.reshape(a, (d, 1), order="C"), B, np.eye(d)],
         ])
-        return t, [lmi >> 0], {"mu": mu, "t": t}
+        return t, [lmi >> 0, mu >= 0], {"mu": mu, "t": t}
 
     def certify_target(
         self, a: FloatArray, B: FloatArray, blocks: tuple[int, ...], extra: dict[str, Any]

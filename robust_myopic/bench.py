@@ -1,0 +1,234 @@
+"""Solver-timing benchmarks: per-cycle latency, the Clarabel floor, the exact solver, growth.
+
+Definitions (all times from :func:`time.perf_counter`, warm-up excluded):
+
+* ``compile_s`` — building the cvxpy problem and its first canonicalisation;
+* ``wall`` — one per-cycle re-solve of a conic formulation: writing this cycle's
+  parameters (the numpy folding and the separating half-spaces at the
+  reference input) plus the solve on the cached parametric program and
+  reading the solution back; for ``sampling``, one decision;
+* ``update`` / ``resolve`` — the two parts of ``wall``;
+* ``solver`` — Clarabel's own solve time as it reports it;
+* ``floor`` — ``clarabel.DefaultSolver`` setup + solve, called directly on the
+  same canonical data cvxpy produced (data preparation not timed);
+  ``overhead_ratio = wall / floor``;
+* ``decision`` — a whole decision as the controller runs it (every start and
+  pass of the linearisation);
+* ``speedup_vs_sampling`` — the sampling solver's time at the coarsest grid
+  whose decision is within 1 % of its own exact optimum (``matched quality``),
+  divided by the formulation's median decision time.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+import tracemalloc
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import clarabel
+import numpy as np
+
+from .problem import Problem
+from .solvers import make_solver
+from .solvers.conic.common import ConicFormulation, _DirectCache
+from .solvers.sampling import SamplingSolver
+
+__all__ = [
+    "FormulationTiming",
+    "machine_info",
+    "matched_sampling_time",
+    "peak_memory",
+    "scaling_fit",
+    "time_conic",
+    "time_sampling",
+]
+
+
+@dataclass
+class FormulationTiming:
+    """Raw timings of one formulation on one instance family."""
+
+    compile_s: float = 0.0
+    wall: list[float] = field(default_factory=list)
+    update: list[float] = field(default_factory=list)
+    resolve: list[float] = field(default_factory=list)
+    solver: list[float] = field(default_factory=list)
+    floor: list[float] = field(default_factory=list)
+    decision: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+
+    def summary(self) -> dict[str, float | None]:
+        """Medians, p95 and max (seconds)."""
+
+        def q(values: Sequence[float], p: float) -> float | None:
+            return float(np.percentile(values, p)) if len(values) else None
+
+        wall_med = q(self.wall, 50)
+        floor_med = q(self.floor, 50)
+        return {
+            "compile_s": self.compile_s,
+            "wall_median_s": wall_med,
+            "wall_p95_s": q(self.wall, 95),
+            "wall_max_s": max(self.wall) if self.wall else None,
+            "update_median_s": q(self.update, 50),
+            "resolve_median_s": q(self.resolve, 50),
+            "solver_median_s": q(self.solver, 50),
+            "floor_median_s": floor_med,
+            "overhead_ratio": _ratio(wall_med, floor_med),
+            "resolve_overhead_ratio": _ratio(q(self.resolve, 50), floor_med),
+            "decision_median_s": q(self.decision, 50),
+            "decision_p95_s": q(self.decision, 95),
+            "iterations_median": q(self.iterations, 50),
+            "samples": len(self.wall),
+        }
+
+
+def _ratio(num: float | None, den: float | None) -> float | None:
+    return num / den if num and den else None
+
+
+def time_conic(
+    name: str, problems: Sequence[Problem], repeats: int = 3, solver: str | None = None,
+) -> FormulationTiming:
+    """Time a conic formulation on ``problems`` (the first solve is the warm-up)."""
+    formulation = make_solver(name, None, solver)
+    assert isinstance(formulation, ConicFormulation)
+    timing = FormulationTiming()
+    start = time.perf_counter()
+    formulation._compile(problems[0])
+    timing.compile_s = time.perf_counter() - start
+    formulation.solve(problems[0])  # warm-up
+    comp = formulation._compiled
+    assert comp is not None
+    for problem in problems:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            formulation.solve(problem)
+            timing.decision.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            formulation._assign(problem, problem.decision_set.clip(problem.reference_u))
+            t1 = time.perf_counter()
+            _, solver_time, iters = formulation._run(comp.problem)
+            t2 = time.perf_counter()
+            timing.update.append(t1 - t0)
+            timing.resolve.append(t2 - t1)
+            timing.wall.append(t2 - t0)
+            timing.solver.append(solver_time)
+            timing.iterations.append(iters)
+            timing.floor.append(clarabel_floor(comp.problem))
+    return timing
+
+
+def clarabel_floor(prob: Any) -> float:
+    """Clarabel setup + solve on the problem's current canonical data (preparation untimed)."""
+    data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
+    cache = _DirectCache.of(prob, data)
+    if cache is None:
+        return float("nan")
+    P, q, A, b = cache.canonical(data)
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    t0 = time.perf_counter()
+    clarabel.DefaultSolver(P, q, A, b, cache.cones, settings).solve()
+    return time.perf_counter() - t0
+
+
+def time_sampling(
+    problems: Sequence[Problem], options: dict[str, Any] | None = None, repeats: int = 1,
+) -> FormulationTiming:
+    """Time the sampling solver (one decision per sample)."""
+    solver = SamplingSolver(options)
+    timing = FormulationTiming()
+    solver.solve(problems[0])  # warm-up
+    for problem in problems:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            d = solver.solve(problem)
+            elapsed = time.perf_counter() - t0
+            timing.wall.append(elapsed)
+            timing.decision.append(elapsed)
+            timing.iterations.append(d.iterations)
+    return timing
+
+
+#: Grid budgets tried, coarse to fine, for the matched-quality sampling time.
+MATCH_BUDGETS = (4, 9, 16, 36, 64, 144, 256, 576, 1024, 2500, 6400)
+
+
+def matched_sampling_time(problem: Problem, tolerance: float = 0.01) -> dict[str, Any]:
+    """Sampling time at the coarsest grid (no refinement) matching the exact optimum within 1 %.
+
+    The exact optimum is the default sampling solver's value; a grid budget
+    matches when the exact worst case at its decision is within ``tolerance``
+    (relative) of it. If no pure grid matches, the default solver (grid,
+    pattern search and polish) is the matched configuration.
+    """
+    reference = SamplingSolver()
+    t0 = time.perf_counter()
+    best = reference.solve(problem)
+    default_time = time.perf_counter() - t0
+    if not np.isfinite(best.value):
+        return {"matched": False, "time_s": default_time, "budget": None}
+    for budget in MATCH_BUDGETS:
+        grid = SamplingSolver({"grid_budget": budget, "refine_levels": 0, "polish": False})
+        t0 = time.perf_counter()
+        d = grid.solve(problem)
+        elapsed = time.perf_counter() - t0
+        value, _, _ = reference.evaluate(problem, d.u)
+        if np.isfinite(value) and value >= best.value - tolerance * max(abs(best.value), 1e-12):
+            return {"matched": True, "time_s": elapsed, "budget": budget}
+    return {"matched": True, "time_s": default_time, "budget": "default"}
+
+
+def peak_memory(run: Callable[[], Any]) -> int:
+    """Peak traced allocation (bytes) of ``run()`` — a separate, untimed run."""
+    tracemalloc.start()
+    try:
+        run()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return int(peak)
+
+
+def scaling_fit(sizes: Sequence[float], times: Sequence[float]) -> dict[str, float | None]:
+    """Fits of latency against size: power law exponent and exponential rate (least squares)."""
+    x = np.asarray(sizes, dtype=float)
+    y = np.asarray(times, dtype=float)
+    ok = (x > 0) & (y > 0) & np.isfinite(y)
+    if ok.sum() < 2:
+        return {"exponent": None, "exp_rate": None}
+    exponent = float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
+    rate = float(np.polyfit(x[ok], np.log(y[ok]), 1)[0])
+    return {"exponent": exponent, "exp_rate": rate}
+
+
+def machine_info() -> dict[str, Any]:
+    """The machine and library versions a benchmark ran on."""
+    import os
+
+    import cvxpy
+    import scipy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as handle:
+            for line in handle:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "cvxpy": cvxpy.__version__,
+        "clarabel": getattr(clarabel, "__version__", "unknown"),
+    }

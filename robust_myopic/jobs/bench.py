@@ -1,0 +1,195 @@
+"""Job ``robust-myopic bench``: solver timing (definitions in :mod:`robust_myopic.bench`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from .._io import atomic_write_bytes
+from ..bench import (
+    machine_info,
+    matched_sampling_time,
+    peak_memory,
+    scaling_fit,
+    time_conic,
+    time_sampling,
+)
+from ..controller import MyopicController
+from ..decision import Decision
+from ..errors import InvalidParameterError
+from ..instances import InstanceSpec, random_problem
+from ..plotting import plot_growth
+from ..problem import Problem
+from ..scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
+from ..scenarios.example1 import Example1Config, run_example1
+from ..solvers import available_formulations, make_solver
+from .common import format_table, write_summary
+
+__all__ = ["FORMULATIONS", "BenchConfig", "bench_job"]
+
+FORMULATIONS = ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp")
+
+TABLE_COLUMNS = (
+    "family", "formulation", "compile_s", "wall_median_s", "wall_p95_s", "solver_median_s",
+    "floor_median_s", "overhead_ratio", "decision_median_s", "speedup_vs_sampling",
+)
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Sizes of a benchmark run (``quick()`` for the < 60 s configuration)."""
+
+    example1_cycles: int = 40
+    asteroid_cycles: int = 30
+    repeats: int = 3
+    sampling_problems: int = 6
+    matched_problems: int = 6
+    scaling_instances: int = 3
+    inputs: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
+    states: tuple[int, ...] = (2, 4, 6, 8, 10, 12)
+    velocity_samples: tuple[int, ...] = (0, 1, 2, 3, 4)
+    obstacles: tuple[int, ...] = (1, 2, 4, 6, 8)
+
+    @classmethod
+    def quick(cls) -> BenchConfig:
+        """A configuration that finishes in well under a minute on 2 cores."""
+        return cls(example1_cycles=6, asteroid_cycles=3, repeats=1, sampling_problems=2,
+                   matched_problems=1, scaling_instances=1, inputs=(1, 2, 3), states=(2, 6, 12),
+                   velocity_samples=(0, 2, 4), obstacles=(1, 4, 8))
+
+
+def _capture(run: Any) -> list[Problem]:
+    problems: list[Problem] = []
+
+    def keep(controller: MyopicController, decision: Decision) -> None:
+        assert controller.last_problem is not None
+        problems.append(controller.last_problem)
+
+    run(keep)
+    return problems
+
+
+def _family_problems(cfg: BenchConfig) -> dict[str, list[Problem]]:
+    ex1 = replace(Example1Config(), cycles=cfg.example1_cycles)
+    ast = replace(AsteroidConfig(), cycles=cfg.asteroid_cycles)
+    scene = build_scene(ast)
+    return {
+        "example1": _capture(lambda keep: run_example1(
+            ex1, controller="robust", error=1.5, delta=2.25, formulation="box-socp",
+            on_cycle=keep)),
+        "asteroid": _capture(lambda keep: run_asteroid(
+            ast, scene=scene, controller="robust", error=2.0, delta=4.0, formulation="box-socp",
+            on_cycle=keep)),
+    }
+
+
+def _scaling_specs(cfg: BenchConfig) -> dict[str, list[tuple[int, InstanceSpec]]]:
+    return {
+        "inputs": [(m, InstanceSpec(m=m, set_kind="box", uncertain_velocity=False))
+                   for m in cfg.inputs],
+        "states": [(n, InstanceSpec(n_states=n)) for n in cfg.states],
+        "uncertain": [(2 + 2 * k, InstanceSpec(set_kind="box", velocity_samples=k))
+                      for k in cfg.velocity_samples],
+        "obstacles": [(k, InstanceSpec(set_kind="box", uncertain_velocity=False, obstacles=k))
+                      for k in cfg.obstacles],
+    }
+
+
+def bench_job(
+    out: Path, *, quick: bool = False, formulations: Sequence[str] = FORMULATIONS,
+    config: BenchConfig | None = None, echo: bool = True,
+) -> dict[str, Any]:
+    """Run the benchmarks and write ``out/bench.json``, ``bench.md`` and ``bench_growth.png``."""
+    for f in formulations:
+        if f not in available_formulations():
+            raise InvalidParameterError(
+                f"unknown formulation {f!r}; valid formulations are {available_formulations()}"
+            )
+    cfg = config or (BenchConfig.quick() if quick else BenchConfig())
+    out = Path(out)
+    conic = [f for f in formulations if f != "sampling"]
+    families = _family_problems(cfg)
+    specs = _scaling_specs(cfg)
+    steps = len(families) * (len(formulations) + 1) + sum(len(v) for v in specs.values())
+    results: dict[str, dict[str, Any]] = {}
+    bar = tqdm(total=steps, desc="bench", disable=not echo, leave=False)
+    for family, problems in families.items():
+        results[family] = {}
+        for name in conic:
+            results[family][name] = time_conic(name, problems, cfg.repeats).summary()
+            bar.update()
+        if "sampling" in formulations:
+            picks = problems[:: max(1, len(problems) // cfg.sampling_problems)]
+            results[family]["sampling"] = time_sampling(picks[: cfg.sampling_problems]).summary()
+            bar.update()
+        matched = [matched_sampling_time(p) for p in
+                   problems[:: max(1, len(problems) // cfg.matched_problems)]
+                   [: cfg.matched_problems]]
+        matched_time = float(np.median([m["time_s"] for m in matched]))
+        for name in conic:
+            dec = results[family][name]["decision_median_s"]
+            results[family][name]["speedup_vs_sampling"] = matched_time / dec if dec else None
+        if "sampling" in results[family]:
+            results[family]["sampling"]["speedup_vs_sampling"] = None
+        results[family]["_matched_sampling"] = {
+            "time_median_s": matched_time, "budgets": [m["budget"] for m in matched],
+        }
+        bar.update()
+    scaling: dict[str, dict[str, Any]] = {}
+    for family, items in specs.items():
+        per: dict[str, dict[str, list[float]]] = {f: {"sizes": [], "times": []}
+                                                   for f in formulations}
+        for size, spec in items:
+            problems = [random_problem(1000 * size + i, spec) for i in range(cfg.scaling_instances)]
+            for name in conic:
+                t = time_conic(name, problems, cfg.repeats).summary()
+                per[name]["sizes"].append(size)
+                per[name]["times"].append(float(t["wall_median_s"] or np.nan))
+            if "sampling" in formulations:
+                t = time_sampling(problems[:1]).summary()
+                per["sampling"]["sizes"].append(size)
+                per["sampling"]["times"].append(float(t["wall_median_s"] or np.nan))
+            bar.update()
+        scaling[family] = {
+            name: {"sizes": v["sizes"], "wall_median_s": v["times"],
+                   **scaling_fit(v["sizes"], v["times"])}
+            for name, v in per.items()
+        }
+    bar.close()
+    memory: dict[str, int] = {}
+    probe = families["asteroid"][-1]
+    for name in formulations:
+        solver = make_solver(name)
+        solver.solve(probe)
+        memory[name] = peak_memory(partial(solver.solve, probe))
+    for name, peak in memory.items():
+        results["asteroid"].setdefault(name, {})["peak_memory_bytes"] = peak
+    rows = [{"family": fam, "formulation": name, **vals}
+            for fam, per_f in results.items() for name, vals in per_f.items()
+            if not name.startswith("_")]
+    parameters = {"quick": quick, "formulations": list(formulations), **cfg.__dict__,
+                  "machine": machine_info()}
+    body = {"results": results, "scaling": scaling, "figures": ["bench_growth.png"],
+            "machine": machine_info()}
+    write_summary(out, "bench.json", "bench", parameters, body)
+    table = format_table(rows, TABLE_COLUMNS)
+    fits = format_table(
+        [{"family": fam, "formulation": name, "exponent": v["exponent"],
+          "exp_rate": v["exp_rate"]} for fam, per_f in scaling.items()
+         for name, v in per_f.items()],
+        ("family", "formulation", "exponent", "exp_rate"),
+    )
+    atomic_write_bytes(out / "bench.md", (table + "\n\n" + fits + "\n").encode())
+    plot_growth(scaling, out / "bench_growth.png")
+    if echo:
+        print(table)
+        print()
+        print(fits)
+        print(f"wrote {out / 'bench.json'}, bench.md and bench_growth.png")
+    return {"command": "bench", "parameters": parameters, **body}
