@@ -69,6 +69,24 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--formulations", nargs="+", default=None, metavar="NAME",
                        help="formulations to time (default all four)")
 
+    camp = sub.add_parser("campaign", help="Monte Carlo safety campaign (resumable)")
+    camp.add_argument("--scenario", choices=["example1", "asteroid"], required=True)
+    camp.add_argument("--runs", type=int, required=True, help="number of campaign runs")
+    camp.add_argument("--seed", type=int, default=0, help="campaign seed")
+    camp.add_argument("--formulation", nargs="+", default=["box-socp"], metavar="NAME",
+                      help="formulation(s), or 'all' (default box-socp)")
+    camp.add_argument("--executor", choices=["serial", "process", "dask"], default="process",
+                      help="where runs execute (default a local process pool)")
+    camp.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="Dask scheduler address (default: a LocalCluster)")
+    camp.add_argument("--workers", type=int, default=None, help="worker processes")
+    camp.add_argument("--cycles", type=int, default=None,
+                      help="cycles per run (default: the scenario's)")
+    camp.add_argument("--theorem1-runs", type=int, default=0,
+                      help="Example 1 runs of the Theorem 1 check (default 0)")
+    camp.add_argument("--out", type=Path, default=Path("results"),
+                      help="output folder (default ./results); rerun to resume")
+
     val = sub.add_parser("validate", help="validate conic formulations against the exact solver")
     val.add_argument("--out", type=Path, default=Path("results"),
                      help="output folder (default ./results)")
@@ -110,6 +128,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,
                            formulations=args.formulations or jobs.BENCH_FORMULATIONS)
+        elif args.command == "campaign":
+            names = available_formulations() if args.formulation == ["all"] else args.formulation
+            jobs.campaign_job(
+                args.out, scenario=args.scenario, runs=args.runs, seed=args.seed,
+                formulations=names, executor=args.executor, scheduler=args.scheduler,
+                workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
+            )
         elif args.command == "validate":
             jobs.validate_job(
                 args.out, instances=args.instances, seed=args.seed,

@@ -4,6 +4,12 @@ The simulator is the only place where the truth (the plant) and the
 controller meet. It records the true path at fine resolution, detects
 collisions on the true path *between* samples (exact minimum signed distance
 along each fine segment), and returns a :class:`~robust_myopic.record.RunRecord`.
+
+Faults never escape as exceptions: a non-finite observation, or a package
+error raised while deciding, makes that cycle keep the previous input
+(``fallback="previous"``, status ``observation_nan`` / ``decision_error``,
+counted in ``fallback_cycles``); a plant whose integration fails ends the run
+with ``status="simulator_nan"``.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from numpy.typing import ArrayLike
 from ._validate import FloatArray, as_vector, positive_int
 from .controller import MyopicController
 from .decision import Decision
-from .errors import DimensionError, NonFiniteError
+from .errors import DimensionError, NonFiniteError, RobustMyopicError
 from .obstacles import Obstacle
 from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
@@ -35,6 +41,13 @@ class Surface(Protocol):
     ) -> tuple[int | None, float, FloatArray | None]:
         """First segment crossing: (index, parameter in [0, 1], point) or (None, nan, None)."""
         ...
+
+
+def _fallback_decision(controller: MyopicController, status: str, reason: str) -> Decision:
+    """A decision that keeps the previous input (``fallback="previous"``)."""
+    return Decision(u=controller.base.copy(), value=-np.inf, lower_bound=-np.inf, status=status,
+                    formulation=controller.formulation, fallback="previous",
+                    details={"error": reason})
 
 
 def path_clearance(obstacle: Obstacle | None, positions: FloatArray) -> tuple[float, int | None]:
@@ -68,6 +81,7 @@ def run_closed_loop(
     labels: dict[str, Any] | None = None,
     on_cycle: Callable[[MyopicController, Decision], None] | None = None,
     surface: Surface | None = None,
+    on_truth: Callable[[MyopicController, Decision, FloatArray], None] | None = None,
 ) -> RunRecord:
     """Simulate ``cycles`` probing cycles of ``controller`` on ``plant``.
 
@@ -102,6 +116,9 @@ def run_closed_loop(
         Body surface (e.g. a :class:`~robust_myopic.plant.shape.ShapeModel`):
         the run ends when the true path crosses it (``status="landed"``), and
         ``landing_error`` is the distance from the touchdown point to ``target``.
+    on_truth : callable, optional
+        Like ``on_cycle`` with the true state at the decision as third argument
+        (for studies that need the truth, e.g. the Theorem 1 check).
 
     Returns
     -------
@@ -169,9 +186,20 @@ def run_closed_loop(
             cycle_obs.append(y)
         if status != "completed":
             break
-        decision = controller.update(np.array(cycle_obs))
+        observed = np.array(cycle_obs)
+        if np.all(np.isfinite(observed)):
+            try:
+                decision = controller.update(observed)
+            except RobustMyopicError as exc:
+                decision = _fallback_decision(controller, "decision_error", str(exc))
+        else:
+            # a sensor fault: keep the previous input for the next cycle (documented fallback)
+            decision = _fallback_decision(controller, "observation_nan",
+                                          "non-finite observation in this cycle")
         if on_cycle is not None:
             on_cycle(controller, decision)
+        if on_truth is not None:
+            on_truth(controller, decision, x.copy())
         records.append(
             CycleRecord(
                 t=t, probe_inputs=inputs, u=controller.base.copy(), value=decision.value,

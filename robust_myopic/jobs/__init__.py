@@ -3,6 +3,7 @@
 from .asteroid import asteroid_job
 from .bench import FORMULATIONS as BENCH_FORMULATIONS
 from .bench import bench_job
+from .campaign import campaign_job
 from .demo import demo_job
 from .example1 import example1_job
 from .validate import CONIC, validate_job
@@ -12,6 +13,7 @@ __all__ = [
     "CONIC",
     "asteroid_job",
     "bench_job",
+    "campaign_job",
     "demo_job",
     "example1_job",
     "validate_job",

@@ -151,6 +151,7 @@ def run_example1(
     solver: str | None = None,
     seed: int = 0,
     on_cycle: Callable[[MyopicController, Decision], None] | None = None,
+    on_truth: Callable[[MyopicController, Decision, np.ndarray], None] | None = None,
 ) -> RunRecord:
     """Run Example 1 once.
 
@@ -168,7 +169,7 @@ def run_example1(
     formulation, solver : str
     seed : int
         Seed of random error models.
-    on_cycle : callable, optional
+    on_cycle, on_truth : callable, optional
         Passed to :func:`~robust_myopic.simulate.run_closed_loop`.
     """
     cfg = config or Example1Config()
@@ -194,6 +195,7 @@ def run_example1(
         observation=model,
         fine_steps=cfg.fine_steps,
         on_cycle=on_cycle,
+        on_truth=on_truth,
         labels={
             "scenario": "example1",
             "controller": controller,

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from .._validate import FloatArray, check_options, positive_int
+from .._validate import FloatArray, check_options, positive_float, positive_int
 from ..decision import Decision
 from ..problem import Problem
 from ..safety import (
@@ -60,12 +60,15 @@ class SamplingSolver:
         grid moves to its best point while that improves and halves when it does not);
         ``refine_points`` (int, default 7): points per axis of a zoom grid;
         ``polish`` (bool, default True): final SLSQP polish (see :meth:`_polish`);
-        ``vertex_cap`` (int, default 4096): largest enumerated vertex set.
+        ``vertex_cap`` (int, default 4096): largest enumerated vertex set;
+        ``time_limit`` (float, seconds): stop refining when exceeded (the grid
+        result is kept; ``details.time_limited`` says so).
     """
 
     name = "sampling"
     OPTIONS = (
-        "grid_budget", "resolution", "refine_levels", "refine_points", "polish", "vertex_cap"
+        "grid_budget", "resolution", "refine_levels", "refine_points", "polish", "vertex_cap",
+        "time_limit",
     )
 
     def __init__(self, options: dict[str, Any] | None = None) -> None:
@@ -78,6 +81,8 @@ class SamplingSolver:
         self.refine_points = positive_int(opts.get("refine_points", 7), "refine_points", minimum=3)
         self.polish = bool(opts.get("polish", True))
         self.vertex_cap = positive_int(opts.get("vertex_cap", DEFAULT_VERTEX_CAP), "vertex_cap")
+        limit = opts.get("time_limit")
+        self.time_limit = None if limit is None else positive_float(limit, "time_limit")
 
     def options(self) -> dict[str, Any]:
         """The effective options."""
@@ -88,6 +93,7 @@ class SamplingSolver:
             "refine_points": self.refine_points,
             "polish": self.polish,
             "vertex_cap": self.vertex_cap,
+            "time_limit": self.time_limit,
         }
 
     def points_per_axis(self, m: int) -> int:
@@ -175,7 +181,10 @@ class SamplingSolver:
         # box; move while it improves (and double the step), halve the step when it does not
         rng = np.random.default_rng(0)
         axes = np.vstack([np.eye(m), -np.eye(m)])
-        while levels < self.refine_levels:
+        def out_of_time() -> bool:
+            return self.time_limit is not None and time.perf_counter() - start > self.time_limit
+
+        while levels < self.refine_levels and not out_of_time():
             dirs = rng.normal(size=(self.refine_points**m, m))
             dirs = np.vstack([axes, dirs / np.linalg.norm(dirs, axis=1, keepdims=True)])
             local = box.clip(best_u + radius * dirs * span)
@@ -187,7 +196,8 @@ class SamplingSolver:
                 radius *= 0.5
                 levels += 1
         polished = False
-        if self.polish:
+        time_limited = out_of_time()
+        if self.polish and not time_limited:
             best_u, best_val, best_low, polished = self._polish(
                 problem, inner, best_u, best_val, best_low, radius * span, stats
             )
@@ -214,6 +224,7 @@ class SamplingSolver:
                 "exact_evaluations": stats.exact_evaluations,
                 "socp_solves": stats.socp_solves,
                 "polished": polished,
+                "time_limited": time_limited,
                 "n_uncertain": problem.n_uncertain,
             },
         )

@@ -1,0 +1,73 @@
+"""Job ``robust-myopic campaign``: Monte Carlo safety campaigns (:mod:`robust_myopic.campaign`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from .._io import atomic_write_bytes
+from .._validate import positive_int
+from ..campaign import SCENARIOS, aggregate, make_executor, run_campaign, theorem1_check
+from ..errors import InvalidParameterError
+from ..solvers import available_formulations
+from .common import format_table, write_summary
+
+__all__ = ["TABLE_COLUMNS", "campaign_job"]
+
+TABLE_COLUMNS = ("scenario", "error_model", "controller", "formulation", "runs", "collisions",
+                 "collision_rate", "fallback_cycles", "infeasible_cycles", "wall_time_s")
+
+
+
+
+def campaign_job(
+    out: Path,
+    *,
+    scenario: str,
+    runs: int,
+    seed: int = 0,
+    formulations: Sequence[str] = ("box-socp",),
+    executor: str = "process",
+    scheduler: str | None = None,
+    workers: int | None = None,
+    cycles: int | None = None,
+    theorem1_runs: int = 0,
+    echo: bool = True,
+) -> dict[str, Any]:
+    """Run or resume a campaign and write ``out/campaign.json`` and ``out/campaign.md``."""
+    if scenario not in SCENARIOS:
+        raise InvalidParameterError(
+            f"unknown scenario {scenario!r}; valid scenarios are {list(SCENARIOS)}"
+        )
+    n = positive_int(runs, "runs")
+    for f in formulations:
+        if f not in available_formulations():
+            raise InvalidParameterError(
+                f"unknown formulation {f!r}; valid formulations are {available_formulations()}"
+            )
+    out = Path(out)
+    with tqdm(total=n, desc=f"campaign {scenario}", disable=not echo, leave=False) as bar, \
+            make_executor(executor, workers, scheduler) as pool:
+        results = run_campaign(scenario, n, seed=seed, formulations=formulations,
+                               executor=pool, out=out, cycles=cycles, progress=bar.update)
+    rows = aggregate(results)
+    body: dict[str, Any] = {
+        "groups": rows,
+        "runs": [r["spec"] for r in results],
+        "run_results": [row for r in results for row in r["results"]],
+    }
+    if theorem1_runs and scenario == "example1":
+        body["theorem1"] = theorem1_check(runs=theorem1_runs, seed=seed)
+    parameters = {"scenario": scenario, "runs": n, "seed": seed,
+                  "formulations": list(formulations), "executor": executor,
+                  "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs}
+    write_summary(out, "campaign.json", "campaign", parameters, body)
+    table = format_table(rows, TABLE_COLUMNS)
+    atomic_write_bytes(out / "campaign.md", (table + "\n").encode())
+    if echo:
+        print(table)
+        print(f"wrote {out / 'campaign.json'} and campaign.md")
+    return {"command": "campaign", "parameters": parameters, **body}

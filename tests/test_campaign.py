@@ -1,0 +1,156 @@
+"""Campaigns: executor-independent results, kill -9 and resume, faults that never crash."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robust_myopic.campaign import draw, make_executor, run_campaign
+
+OUTCOME = ("controller", "formulation", "error_model", "error", "delta", "collided",
+           "min_clearance", "final_distance", "cycles", "fallback_cycles", "status")
+
+
+def outcomes(results):
+    return [[tuple(row.get(k) for k in OUTCOME) for row in r["results"]] for r in results]
+
+
+def test_draws_are_seeded_per_run():
+    a = draw("example1", 7, 3)
+    assert a == draw("example1", 7, 3)
+    assert a != draw("example1", 8, 3) and a != draw("example1", 7, 4)
+    models = {draw("asteroid", i, 0).error_model for i in range(4)}
+    assert models == {"constant", "uniform", "random-walk", "adversarial"}
+    assert all(draw("example1", i, 0).delta >= draw("example1", i, 0).error for i in range(20))
+
+
+def test_serial_process_and_dask_executors_give_identical_results(tmp_path):
+    pytest.importorskip("dask.distributed")
+    got = {}
+    for kind in ("serial", "process", "dask"):
+        with make_executor(kind, workers=2) as pool:
+            got[kind] = run_campaign("example1", 3, seed=5, formulations=("box-socp",),
+                                     executor=pool, out=tmp_path / kind, cycles=10)
+    assert outcomes(got["serial"]) == outcomes(got["process"]) == outcomes(got["dask"])
+    assert [r["spec"] for r in got["serial"]] == [r["spec"] for r in got["dask"]]
+
+
+def test_a_killed_campaign_resumes_to_exactly_n_results(tmp_path):
+    out = tmp_path / "camp"
+    cmd = [sys.executable, "-m", "robust_myopic.cli", "campaign", "--scenario", "example1",
+           "--runs", "6", "--executor", "serial", "--cycles", "12", "--out", str(out)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    runs = out / "runs"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(runs.glob("*.json"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    finished = sorted(runs.glob("*.json"))
+    assert 2 <= len(finished) < 6, "kill the campaign mid-way"
+    for path in finished:  # every visible result file is complete
+        json.loads(path.read_text())
+    assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
+    names = sorted(p.name for p in runs.glob("*.json"))
+    assert names == [f"example1-{i:06d}.json" for i in range(6)]
+    assert not list(runs.glob(".*"))  # no partial files left
+    report = json.loads((out / "campaign.json").read_text())
+    assert len(report["runs"]) == 6 and len({r["index"] for r in report["runs"]}) == 6
+
+
+def test_injected_faults_become_recorded_fallbacks(tmp_path):
+    from dataclasses import replace
+
+    from robust_myopic.plant import DoubleIntegrator
+    from robust_myopic.scenarios import Example1Config, example1_controller
+    from robust_myopic.sensing.observation import ObservationModel
+    from robust_myopic.simulate import run_closed_loop
+    from robust_myopic.solvers import register_formulation
+    from robust_myopic.solvers.sampling import SamplingSolver
+
+    class Flaky(SamplingSolver):
+        name = "flaky-test"
+
+        def __init__(self):
+            super().__init__({"grid_budget": 100, "refine_levels": 1, "polish": False})
+            self.calls = 0
+
+        def solve(self, problem):
+            self.calls += 1
+            if self.calls % 3 == 0:
+                from robust_myopic import SolverError
+
+                raise SolverError("injected solver failure")
+            return super().solve(problem)
+
+    register_formulation("flaky-test", lambda options, solver: Flaky())
+
+    class NanSensor(ObservationModel):
+        name = "nan-sensor"
+
+        def __init__(self):
+            super().__init__(np.zeros(4))
+            self.k = 0
+
+        def _error(self, t, x):
+            self.k += 1
+            return np.full(4, np.nan) if self.k == 5 else np.zeros(4)
+
+    cfg = replace(Example1Config(), cycles=8)
+    rec = run_closed_loop(
+        DoubleIntegrator(2), example1_controller(cfg, formulation="flaky-test"), cfg.x0,
+        cfg.cycles, position_index=[0, 1], target=cfg.target, obstacle=cfg.obstacle(),
+        observation=NanSensor(),
+    )
+    statuses = [c.status for c in rec.cycles]
+    assert "solver_error" in statuses and "observation_nan" in statuses
+    assert rec.summary()["fallback_cycles"] >= 2 and rec.status == "completed"
+    # a solver time limit: Clarabel stops, the decision falls back and says so
+    limited = replace(cfg, solver_options={"solver_options": {"time_limit": 1e-9}})
+    ctrl = example1_controller(limited, formulation="box-socp")
+    rec = run_closed_loop(DoubleIntegrator(2), ctrl, cfg.x0, 3, position_index=[0, 1],
+                          target=cfg.target, obstacle=cfg.obstacle())
+    assert all(c.fallback is not None for c in rec.cycles)
+    assert {c.status for c in rec.cycles} <= {"solver_error", "infeasible"}
+
+    class Exploding(DoubleIntegrator):
+        def propagate(self, x0, u, duration, steps):
+            from robust_myopic import NonFiniteError
+
+            raise NonFiniteError("injected NaN from the simulator")
+
+    rec = run_closed_loop(Exploding(2), example1_controller(cfg, formulation="box-socp"),
+                          cfg.x0, 3, position_index=[0, 1], target=cfg.target)
+    assert rec.status == "simulator_nan"
+
+
+@pytest.mark.slow
+def test_campaign_size_example1_robust_never_collides(tmp_path):
+    from robust_myopic.jobs import campaign_job
+
+    report = campaign_job(tmp_path, scenario="example1", runs=1000, formulations=("box-socp",),
+                          executor="process", cycles=24, echo=False)
+    robust = [g for g in report["groups"] if g["controller"] == "robust"]
+    assert sum(g["collisions"] for g in robust) == 0
+    assert sum(g["collisions"] for g in report["groups"] if g["controller"] == "nominal") > 0
+
+
+def test_campaign_cli_bad_input(tmp_path, capsys):
+    from robust_myopic.cli import main
+
+    assert main(["campaign", "--scenario", "example1", "--runs", "0", "--out",
+                 str(tmp_path)]) == 2
+    assert "runs" in capsys.readouterr().err
+    assert main(["campaign", "--scenario", "example1", "--runs", "2", "--formulation",
+                 "magic", "--out", str(tmp_path)]) == 2
+    assert "formulation" in capsys.readouterr().err
+    assert Path(tmp_path).exists()
