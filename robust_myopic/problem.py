@@ -120,6 +120,45 @@ def _drop_unused(
     return terms.with_generator(eye), checks.with_generator(eye), tuple(blocks)
 
 
+def _reach(
+    model: LearnedModel, predictor: Predictor, box: InputBox, times: FloatArray,
+    target: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Smallest distance to ``target`` admissible inputs reach at each time, and the effort.
+
+    ``effort`` is that input's ∞-norm distance from the box centre over the
+    half-width. Exact: the unconstrained least-squares input is used where it
+    lies in the box; elsewhere ``sqrt(res² + σ_min² dist²)`` bounds the bounded
+    residual from below, and the bounded least squares is solved only where that
+    bound is within 1 mm of the best found.
+    """
+    m = model.n_inputs
+    pts = predict_points(model, predictor, Schedule.constant(m, float(np.max(times))), times)
+    rhs = target[None, :] - pts.c0  # (T, d)
+    u_free = np.einsum("tmd,td->tm", np.linalg.pinv(pts.C), rhs)
+    res_free = np.linalg.norm(np.einsum("tdm,tm->td", pts.C, u_free) - rhs, axis=1)
+    half = 0.5 * (box.upper - box.lower)
+    inside = np.all((u_free >= box.lower - 1e-12) & (u_free <= box.upper + 1e-12), axis=1)
+    # lower bound of the bounded residual: the free residual is orthogonal to range(C), so
+    # ‖C u - r‖² >= res_free² + σ_min(C)² · dist(u_free, box)²
+    sigma = np.linalg.svd(pts.C, compute_uv=False)[:, -1]
+    gap = np.linalg.norm(u_free - np.clip(u_free, box.lower, box.upper), axis=1)
+    bound = np.sqrt(res_free**2 + (sigma * gap) ** 2)
+    dist = np.where(inside, res_free, np.inf)
+    effort = np.where(inside, np.max(np.abs(u_free - box.center) / half, axis=1), np.inf)
+    best = float(dist.min())
+    for k in np.argsort(bound):
+        if inside[k]:
+            continue
+        if bound[k] > best + 1e-3:
+            break
+        fit = lsq_linear(pts.C[k], rhs[k], bounds=(box.lower, box.upper))
+        dist[k] = float(np.linalg.norm(pts.C[k] @ fit.x - rhs[k]))
+        effort[k] = float(np.max(np.abs(fit.x - box.center) / half))
+        best = min(best, float(dist[k]))
+    return dist, effort
+
+
 def build_problem(
     model: LearnedModel,
     predictor: Predictor,
@@ -167,16 +206,7 @@ def build_problem(
             return pts.center(ref)[0]
 
         def reach(times: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray]:
-            dist = np.empty(times.size)
-            effort = np.empty(times.size)
-            for k, T in enumerate(times):
-                pts = predict_points(model, predictor, Schedule.constant(m, float(T)), [T])
-                fit = lsq_linear(pts.C[0], target - pts.c0[0],
-                                 bounds=(decision_set.lower, decision_set.upper))
-                dist[k] = float(np.linalg.norm(pts.C[0] @ fit.x + pts.c0[0] - target))
-                half = 0.5 * (decision_set.upper - decision_set.lower)
-                effort[k] = float(np.max(np.abs(fit.x - decision_set.center) / half))
-            return dist, effort
+            return _reach(model, predictor, decision_set, times, target)
 
     times = goodness.term_times(latest_path, reach)
     term_parts = [
