@@ -318,14 +318,11 @@ def true_model(plant: Any, x: np.ndarray, probe_inputs: np.ndarray, eps: float) 
     Its difference quotients are the true derivatives ``f(x) + g(x) w_j`` at the
     probe inputs, so ``v(u) = f(x) + g(x) u`` exactly and its latest state is ``x``.
     """
-    from .learning import LearnedModel
+    from .learning import LearnedModel, affine_weights
 
     W = np.asarray(probe_inputs, dtype=float)
     m = W.shape[1]
-    base = W.mean(axis=0)
-    Minv = np.linalg.inv(np.vstack([np.ones(m + 1), (W - base).T]))
-    Lambda = Minv[:, 1:]
-    lambda0 = Minv[:, 0] - Lambda @ base
+    lambda0, Lambda = affine_weights(W)
     quotients = np.stack([plant.derivative(x, w) for w in W], axis=1)
     return LearnedModel(observations=np.tile(x, (m + 2, 1)), probe_inputs=W, eps=float(eps),
                         lambda0=lambda0, Lambda=Lambda, quotients=quotients,

@@ -25,7 +25,7 @@ from ._validate import FloatArray, as_matrix, as_vector, positive_float
 from .errors import DimensionError
 from .probing import ProbeDesign
 
-__all__ = ["LearnedModel", "difference_matrix", "learn"]
+__all__ = ["LearnedModel", "affine_weights", "difference_matrix", "learn"]
 
 
 def difference_matrix(n_probes: int) -> FloatArray:
@@ -101,6 +101,20 @@ class LearnedModel:
         return delta.T @ self.lambda0 / self.eps, delta.T @ self.Lambda / self.eps
 
 
+def affine_weights(probe_inputs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(λ0, Λ)`` with ``λ(u) = λ0 + Λ u``: ``Σ λ_j = 1`` and ``Σ λ_j w_j = u``.
+
+    Solved about the mean probe input, so the conditioning does not depend on
+    where the probes sit in the input space.
+    """
+    W = np.asarray(probe_inputs, dtype=float)
+    m = W.shape[1]
+    base = W.mean(axis=0)
+    Minv = np.linalg.inv(np.vstack([np.ones(m + 1), (W - base).T]))
+    Lambda = Minv[:, 1:]
+    return Minv[:, 0] - Lambda @ base, Lambda
+
+
 def learn(
     observations: ArrayLike, probe_inputs: ArrayLike, eps: float, probes: ProbeDesign | None = None
 ) -> LearnedModel:
@@ -142,11 +156,7 @@ def learn(
     design = probes if probes is not None else ProbeDesign(W - W.mean(axis=0))
     if design.n_inputs != m:
         raise DimensionError(f"probes have {design.n_inputs} inputs, probe_inputs have {m}")
-    base = W.mean(axis=0)
-    M = np.vstack([np.ones(m + 1), (W - base).T])
-    Minv = np.linalg.inv(M)
-    Lambda = Minv[:, 1:]
-    lambda0 = Minv[:, 0] - Lambda @ base
+    lambda0, Lambda = affine_weights(W)
     quotients = (np.diff(Y, axis=0) / eps).T
     v0 = quotients @ lambda0
     V = quotients @ Lambda

@@ -47,8 +47,8 @@ from ..prediction import MechanicalPredictor
 from ..probing import ProbeDesign
 from ..record import RunRecord
 from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
-from ..sensing.uncertainty import Box
 from ..simulate import run_closed_loop
+from .common import controller_uncertainty
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",
            "run_asteroid"]
@@ -193,22 +193,7 @@ def asteroid_controller(
     delta: float | None = None, formulation: str = "sampling", solver: str | None = None,
 ) -> MyopicController:
     """The nominal or robust landing controller (robust: a box of radius Δ on z)."""
-    if controller not in ("nominal", "robust"):
-        raise InvalidParameterError(
-            f"controller must be 'nominal' or 'robust', got {controller!r}"
-        )
-    if controller == "nominal" and delta is not None:
-        raise InvalidParameterError(
-            "delta was given for a nominal controller, which treats observations as truth; "
-            "use controller='robust' or drop delta"
-        )
-    uncertainty = None
-    if controller == "robust":
-        if delta is None:
-            raise InvalidParameterError("a robust controller needs delta (the error bound, >= 0)")
-        radii = np.zeros(6)
-        radii[config.error_component] = float(delta)
-        uncertainty = Box(radii)
+    uncertainty = controller_uncertainty(controller, delta, 6, config.error_component)
     goodness = Goodness(
         [
             LandingTerm(scene.target, scene.site_normal, config.t_max, t_min=config.horizon,

@@ -35,7 +35,6 @@ import numpy as np
 
 from ..controller import MyopicController
 from ..decision import Decision
-from ..errors import InvalidParameterError
 from ..goodness import Goodness, ObstacleRepulsion, TargetDistance
 from ..inputs import InputBox
 from ..obstacles import HalfBall
@@ -44,8 +43,8 @@ from ..prediction import MechanicalPredictor
 from ..probing import ProbeDesign
 from ..record import RunRecord
 from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
-from ..sensing.uncertainty import Box
 from ..simulate import run_closed_loop
+from .common import controller_uncertainty
 
 __all__ = ["Example1Config", "example1_controller", "run_example1"]
 
@@ -111,22 +110,7 @@ def example1_controller(
     formulation, solver : str
         Formulation name and numerical solver.
     """
-    if controller not in ("nominal", "robust"):
-        raise InvalidParameterError(
-            f"controller must be 'nominal' or 'robust', got {controller!r}"
-        )
-    if controller == "nominal" and delta is not None:
-        raise InvalidParameterError(
-            "delta was given for a nominal controller, which treats observations as truth; "
-            "use controller='robust' or drop delta"
-        )
-    uncertainty = None
-    if controller == "robust":
-        if delta is None:
-            raise InvalidParameterError("a robust controller needs delta (the error bound, >= 0)")
-        radii = np.zeros(4)
-        radii[config.error_component] = float(delta)
-        uncertainty = Box(radii)
+    uncertainty = controller_uncertainty(controller, delta, 4, config.error_component)
     return MyopicController(
         config.goodness(),
         InputBox.symmetric(config.u_max, 2),
