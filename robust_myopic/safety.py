@@ -366,6 +366,19 @@ def socp_clearance(
     rho: float,
     blocks: tuple[int, ...],
 ) -> tuple[float, FloatArray, bool]:
+    """``s* = dist(S, O) - ρ`` (see :func:`_socp_clearance`, which also returns ``q*``)."""
+    s_star, z, _, ok = _socp_clearance(c, E, balls, halfspaces, rho, blocks)
+    return s_star, z, ok
+
+
+def _socp_clearance(
+    c: FloatArray,
+    E: FloatArray,
+    balls: tuple[tuple[FloatArray, float], ...],
+    halfspaces: tuple[tuple[FloatArray, float], ...],
+    rho: float,
+    blocks: tuple[int, ...],
+) -> tuple[float, FloatArray, FloatArray, bool]:
     """``s* = dist(S, O) - ρ`` for the image ``S = {c + E z}`` and ``O = ∩ balls ∩ half-spaces``.
 
     Parameters
@@ -386,6 +399,8 @@ def socp_clearance(
         ``<= 0`` iff some consistent point is within ``rho`` of ``O``.
     z : ndarray, shape (K,)
         A minimiser (the most dangerous consistent perturbation).
+    q : ndarray, shape (d,)
+        The obstacle point closest to the image.
     solved : bool
         False if Clarabel did not report a solution (callers treat it as unsafe).
     """
@@ -417,13 +432,8 @@ def socp_clearance(
     q[-1] = 1.0
     x, ok = _solve_socp(q, A_blocks, b_blocks, cones)
     if not ok:
-        return -np.inf, np.zeros(K), False
-    _LAST_POINT[0] = x[K : K + d]
-    return float(x[-1]), x[:K], True
-
-
-#: The obstacle point ``q*`` of the last successful :func:`socp_clearance` (internal).
-_LAST_POINT: list[FloatArray] = [np.zeros(0)]
+        return -np.inf, np.zeros(K), np.zeros(d), False
+    return float(x[-1]), x[:K], x[K : K + d], True
 
 
 def closest_points(
@@ -433,10 +443,10 @@ def closest_points(
 
     None if the solve fails or the two sets intersect.
     """
-    s_star, z, ok = socp_clearance(c, E, piece.balls, piece.halfspaces, 0.0, blocks)
+    s_star, z, q, ok = _socp_clearance(c, E, piece.balls, piece.halfspaces, 0.0, blocks)
     if not ok or s_star <= 1e-9:
         return None
-    return c + E @ z, _LAST_POINT[0].copy()
+    return c + E @ z, q
 
 
 def min_distance(

@@ -314,8 +314,6 @@ class ConicFormulation(ABC):
 
     #: Registry name.
     name: str
-    #: True if the target-term bound is exact for a single ellipsoid / interval block.
-    exact_single_block: bool = False
     OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget", "direct")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:

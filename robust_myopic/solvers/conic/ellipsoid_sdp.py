@@ -55,7 +55,6 @@ class EllipsoidSDP(ConicFormulation):
     """Epigraph SDP via the S-lemma / S-procedure; objective ``-w t``."""
 
     name = "ellipsoid-sdp"
-    exact_single_block = True
 
     def target_bound(
         self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
