@@ -104,17 +104,22 @@ def draw(scenario: str, index: int, campaign_seed: int) -> RunSpec:
 
 def execute(
     scenario: str, index: int, campaign_seed: int, formulations: Sequence[str],
-    cycles: int | None = None,
+    cycles: int | None = None, sampling_options: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Simulate one draw for every formulation, nominal and robust (top-level: picklable)."""
+    """Simulate one draw for every formulation, nominal and robust (top-level: picklable).
+
+    ``sampling_options`` configure the exact sampling solver (e.g. a coarser grid
+    for large campaigns: its hard-constraint test is exact at any grid size).
+    """
     spec = draw(scenario, index, campaign_seed)
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     for formulation in formulations:
         for controller in ("nominal", "robust"):
             delta = spec.delta if controller == "robust" else None
+            options = sampling_options if formulation == "sampling" else None
             try:
-                record = _simulate(spec, controller, delta, formulation, cycles)
+                record = _simulate(spec, controller, delta, formulation, cycles, options)
                 row = record.summary()
             except RobustMyopicError as exc:
                 row = {"scenario": scenario, "controller": controller, "formulation": formulation,
@@ -126,7 +131,7 @@ def execute(
 
 
 def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: str,
-              cycles: int | None) -> Any:
+              cycles: int | None, options: dict[str, Any] | None) -> Any:
     if spec.scenario == "example1":
         from .scenarios.example1 import Example1Config, run_example1
 
@@ -137,6 +142,7 @@ def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: 
             obstacle_center=(base.obstacle_center[0] + spec.obstacle_offset[0], 0.0),
             obstacle_radius=spec.obstacle_radius,
             cycles=cycles or base.cycles,
+            solver_options=dict(options or {}),
         )
         return run_example1(cfg, controller=controller, error=spec.error, delta=delta,
                             error_model=spec.error_model, formulation=formulation,
@@ -161,6 +167,7 @@ def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: 
         obstacle_center=(float(center[0]), float(center[1]), float(center[2])),
         obstacle_radius=spec.obstacle_radius,
         cycles=cycles or base_a.cycles,
+        solver_options=dict(options or {}),
     )
     return run_asteroid(cfg_a, controller=controller, error=spec.error, delta=delta,
                         error_model=spec.error_model, formulation=formulation, seed=spec.seed)
@@ -244,6 +251,7 @@ def _finished(folder: Path, scenario: str) -> set[int]:
 def run_campaign(
     scenario: str, runs: int, *, seed: int = 0, formulations: Sequence[str] = ("box-socp",),
     executor: Executor, out: Path, cycles: int | None = None, progress: Any = None,
+    sampling_options: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a campaign; returns the ``runs`` results in index order."""
     folder = Path(out) / "runs"
@@ -259,7 +267,7 @@ def run_campaign(
     while True:
         for index in queue:
             pending[executor.submit(execute, scenario, index, seed, tuple(formulations),
-                                    cycles)] = index
+                                    cycles, sampling_options)] = index
             if len(pending) >= window:
                 break
         if not pending:

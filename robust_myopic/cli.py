@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -82,6 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=int, default=None, help="worker processes")
     camp.add_argument("--cycles", type=int, default=None,
                       help="cycles per run (default: the scenario's)")
+    camp.add_argument("--sampling-options", type=json.loads, default=None, metavar="JSON",
+                      help='options of the exact sampling solver, e.g. \'{"grid_budget": 400}\'')
     camp.add_argument("--theorem1-runs", type=int, default=0,
                       help="Example 1 runs of the Theorem 1 check (default 0)")
     camp.add_argument("--out", type=Path, default=Path("results"),
@@ -134,6 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, scenario=args.scenario, runs=args.runs, seed=args.seed,
                 formulations=names, executor=args.executor, scheduler=args.scheduler,
                 workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
+                sampling_options=args.sampling_options,
             )
         elif args.command == "validate":
             jobs.validate_job(

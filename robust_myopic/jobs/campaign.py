@@ -13,6 +13,7 @@ from .._validate import positive_int
 from ..campaign import SCENARIOS, aggregate, make_executor, run_campaign, theorem1_check
 from ..errors import InvalidParameterError
 from ..solvers import available_formulations
+from ..solvers.sampling import SamplingSolver
 from .common import format_table, write_summary
 
 __all__ = ["TABLE_COLUMNS", "campaign_job"]
@@ -35,6 +36,7 @@ def campaign_job(
     workers: int | None = None,
     cycles: int | None = None,
     theorem1_runs: int = 0,
+    sampling_options: dict[str, Any] | None = None,
     echo: bool = True,
 ) -> dict[str, Any]:
     """Run or resume a campaign and write ``out/campaign.json`` and ``out/campaign.md``."""
@@ -48,11 +50,14 @@ def campaign_job(
             raise InvalidParameterError(
                 f"unknown formulation {f!r}; valid formulations are {available_formulations()}"
             )
+    if sampling_options:
+        SamplingSolver(sampling_options)  # validate before any run starts
     out = Path(out)
     with tqdm(total=n, desc=f"campaign {scenario}", disable=not echo, leave=False) as bar, \
             make_executor(executor, workers, scheduler) as pool:
         results = run_campaign(scenario, n, seed=seed, formulations=formulations,
-                               executor=pool, out=out, cycles=cycles, progress=bar.update)
+                               executor=pool, out=out, cycles=cycles, progress=bar.update,
+                               sampling_options=sampling_options)
     rows = aggregate(results)
     body: dict[str, Any] = {
         "groups": rows,
@@ -63,7 +68,8 @@ def campaign_job(
         body["theorem1"] = theorem1_check(runs=theorem1_runs, seed=seed)
     parameters = {"scenario": scenario, "runs": n, "seed": seed,
                   "formulations": list(formulations), "executor": executor,
-                  "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs}
+                  "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs,
+                  "sampling_options": sampling_options or {}}
     write_summary(out, "campaign.json", "campaign", parameters, body)
     table = format_table(rows, TABLE_COLUMNS)
     atomic_write_bytes(out / "campaign.md", (table + "\n").encode())
