@@ -10,12 +10,11 @@ from typing import Any
 from tqdm import tqdm
 
 from .._validate import positive_float
-from ..errors import InvalidParameterError
 from ..plotting import plot_landing
 from ..record import RunRecord
 from ..scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
-from ..sensing.observation import ERROR_MODELS
-from ..solvers import available_formulations
+from ..sensing.observation import check_error_model
+from ..solvers import check_formulation
 from .common import format_table, write_summary
 
 __all__ = ["TABLE_COLUMNS", "asteroid_job"]
@@ -47,15 +46,9 @@ def asteroid_job(
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
-    if error_model not in ERROR_MODELS:
-        raise InvalidParameterError(
-            f"unknown error model {error_model!r}; valid error models are {list(ERROR_MODELS)}"
-        )
+    check_error_model(error_model)
     for f in formulations:
-        if f not in available_formulations():
-            raise InvalidParameterError(
-                f"unknown formulation {f!r}; valid formulations are {available_formulations()}"
-            )
+        check_formulation(f)
     cfg = config or AsteroidConfig()
     if shape is not None:
         cfg = replace(cfg, shape_path=str(shape), shape_units=shape_units)

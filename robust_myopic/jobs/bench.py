@@ -22,13 +22,12 @@ from ..bench import (
 )
 from ..controller import MyopicController
 from ..decision import Decision
-from ..errors import InvalidParameterError
 from ..instances import InstanceSpec, random_problem
 from ..plotting import plot_growth
 from ..problem import Problem
 from ..scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..scenarios.example1 import Example1Config, run_example1
-from ..solvers import available_formulations, make_solver
+from ..solvers import check_formulation, make_solver
 from .common import format_table, write_summary
 
 __all__ = ["FORMULATIONS", "BenchConfig", "bench_job"]
@@ -107,10 +106,7 @@ def bench_job(
 ) -> dict[str, Any]:
     """Run the benchmarks and write ``out/bench.json``, ``bench.md`` and ``bench_growth.png``."""
     for f in formulations:
-        if f not in available_formulations():
-            raise InvalidParameterError(
-                f"unknown formulation {f!r}; valid formulations are {available_formulations()}"
-            )
+        check_formulation(f)
     cfg = config or (BenchConfig.quick() if quick else BenchConfig())
     out = Path(out)
     conic = [f for f in formulations if f != "sampling"]

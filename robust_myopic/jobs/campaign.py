@@ -12,7 +12,7 @@ from .._io import atomic_write_bytes
 from .._validate import positive_int
 from ..campaign import SCENARIOS, aggregate, make_executor, run_campaign, theorem1_check
 from ..errors import InvalidParameterError
-from ..solvers import available_formulations
+from ..solvers import check_formulation
 from ..solvers.sampling import SamplingSolver
 from .common import format_table, write_summary
 
@@ -46,10 +46,7 @@ def campaign_job(
         )
     n = positive_int(runs, "runs")
     for f in formulations:
-        if f not in available_formulations():
-            raise InvalidParameterError(
-                f"unknown formulation {f!r}; valid formulations are {available_formulations()}"
-            )
+        check_formulation(f)
     if sampling_options:
         SamplingSolver(sampling_options)  # validate before any run starts
     out = Path(out)

@@ -7,11 +7,11 @@ from pathlib import Path
 from typing import Any
 
 from .._validate import positive_float
-from ..errors import InvalidParameterError
 from ..plotting import plot_comparison, plot_plane
 from ..record import RunRecord
 from ..scenarios.example1 import Example1Config, run_example1
-from ..sensing.observation import ERROR_MODELS
+from ..sensing.observation import check_error_model
+from ..solvers import check_formulation
 from .common import format_table, write_summary
 
 __all__ = ["TABLE_COLUMNS", "example1_job"]
@@ -44,10 +44,8 @@ def example1_job(
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
-    if error_model not in ERROR_MODELS:
-        raise InvalidParameterError(
-            f"unknown error model {error_model!r}; valid error models are {list(ERROR_MODELS)}"
-        )
+    check_error_model(error_model)
+    check_formulation(formulation)
     cfg = config or Example1Config()
     out = Path(out)
     runs: list[RunRecord] = [

@@ -46,9 +46,8 @@ from ..plant.shape import ShapeModel, ellipsoid_mesh, load_obj
 from ..prediction import MechanicalPredictor
 from ..probing import ProbeDesign
 from ..record import RunRecord
-from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
 from ..simulate import run_closed_loop
-from .common import controller_uncertainty
+from .common import controller_uncertainty, scenario_observation
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",
            "run_asteroid"]
@@ -239,14 +238,8 @@ def run_asteroid(
     scn = scene or build_scene(cfg)
     ctrl = asteroid_controller(cfg, scn, controller, delta, formulation, solver)
     plant = AsteroidLander(scn.gravity, scn.omega, rtol=cfg.rtol, atol=1e-9)
-    model: ObservationModel
-    if error == 0.0:
-        model = PerfectObservation(6)
-    else:
-        bound = np.zeros(6)
-        bound[cfg.error_component] = float(error)
-        model = make_error_model(error_model, bound, seed=seed,
-                                 center=scn.obstacle.center, components=[0, 1, 2])
+    model = scenario_observation(error, error_model, 6, cfg.error_component,
+                                 scn.obstacle.center, [0, 1, 2], seed)
     return run_closed_loop(
         plant, ctrl, np.concatenate([scn.r0, cfg.v0]), cfg.cycles,
         position_index=[0, 1, 2], target=scn.target, obstacle=scn.obstacle,

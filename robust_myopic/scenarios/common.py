@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InvalidParameterError
+from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
 from ..sensing.uncertainty import Box
 
-__all__ = ["controller_uncertainty"]
+__all__ = ["controller_uncertainty", "scenario_observation"]
 
 
 def controller_uncertainty(
@@ -37,3 +41,30 @@ def controller_uncertainty(
     radii = np.zeros(n_states)
     radii[component] = float(delta)
     return Box(radii)
+
+
+def scenario_observation(
+    error: float, error_model: str, n_states: int, component: int,
+    center: ArrayLike, position_index: Sequence[int], seed: int = 0,
+) -> ObservationModel:
+    """The observation model of a scenario run: perfect (``error == 0``) or ``error`` on one state.
+
+    Parameters
+    ----------
+    error : float
+        Error bound ``e`` on state ``component`` (0: perfect observations).
+    error_model : str
+        One of :data:`~robust_myopic.sensing.observation.ERROR_MODELS`.
+    n_states, component : int
+        State dimension and the observed-with-error state index.
+    center, position_index
+        Obstacle centre and the position state indices (adversarial model).
+    seed : int
+        Seed of random error models.
+    """
+    if error == 0.0:
+        return PerfectObservation(n_states)
+    bound = np.zeros(n_states)
+    bound[component] = float(error)
+    return make_error_model(error_model, bound, seed=seed, center=center,
+                            components=position_index)

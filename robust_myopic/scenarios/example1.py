@@ -42,9 +42,8 @@ from ..plant.systems import DoubleIntegrator
 from ..prediction import MechanicalPredictor
 from ..probing import ProbeDesign
 from ..record import RunRecord
-from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
 from ..simulate import run_closed_loop
-from .common import controller_uncertainty
+from .common import controller_uncertainty, scenario_observation
 
 __all__ = ["Example1Config", "example1_controller", "run_example1"]
 
@@ -159,15 +158,8 @@ def run_example1(
     cfg = config or Example1Config()
     ctrl = example1_controller(cfg, controller, delta, formulation, solver)
     obstacle = cfg.obstacle()
-    model: ObservationModel
-    if error == 0.0:
-        model = PerfectObservation(4)
-    else:
-        bound = np.zeros(4)
-        bound[cfg.error_component] = float(error)
-        model = make_error_model(
-            error_model, bound, seed=seed, center=cfg.obstacle_center, components=[0, 1]
-        )
+    model = scenario_observation(error, error_model, 4, cfg.error_component,
+                                 cfg.obstacle_center, [0, 1], seed)
     return run_closed_loop(
         DoubleIntegrator(2),
         ctrl,

@@ -32,6 +32,7 @@ __all__ = [
     "PerfectObservation",
     "RandomWalk",
     "UniformNoise",
+    "check_error_model",
     "make_error_model",
 ]
 
@@ -219,6 +220,21 @@ class Adversarial(ObservationModel):
 ERROR_MODELS = ("adversarial", "constant", "random-walk", "uniform")
 
 
+def check_error_model(name: object) -> str:
+    """Return ``name`` if it is one of :data:`ERROR_MODELS`.
+
+    Raises
+    ------
+    InvalidParameterError
+        If it is not (the message lists the valid names).
+    """
+    if not isinstance(name, str) or name not in ERROR_MODELS:
+        raise InvalidParameterError(
+            f"unknown error model {name!r}; valid error models are {list(ERROR_MODELS)}"
+        )
+    return name
+
+
 def make_error_model(
     name: str,
     bound: ArrayLike,
@@ -232,16 +248,14 @@ def make_error_model(
     ``"constant"`` uses ``+bound`` as the offset; ``"adversarial"`` needs
     ``center`` and ``components``.
     """
+    check_error_model(name)
     if name == "constant":
         return ConstantBias(bound)
     if name == "uniform":
         return UniformNoise(bound, seed=seed)
     if name == "random-walk":
         return RandomWalk(bound, seed=seed)
-    if name == "adversarial":
-        if center is None or components is None:
-            raise InvalidParameterError("the adversarial error model needs center and components")
-        return Adversarial(bound, center, components)
-    raise InvalidParameterError(
-        f"unknown error model {name!r}; valid error models are {list(ERROR_MODELS)}"
-    )
+    # the remaining name is "adversarial"
+    if center is None or components is None:
+        raise InvalidParameterError("the adversarial error model needs center and components")
+    return Adversarial(bound, center, components)

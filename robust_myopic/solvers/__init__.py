@@ -21,6 +21,7 @@ from .sampling import SamplingSolver
 __all__ = [
     "Solver",
     "available_formulations",
+    "check_formulation",
     "make_solver",
     "register_formulation",
 ]
@@ -51,6 +52,22 @@ def available_formulations() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def check_formulation(formulation: object, name: str = "formulation") -> str:
+    """Return ``formulation`` if it is registered.
+
+    Raises
+    ------
+    UnknownFormulationError
+        If it is not (the message names ``name`` and lists the valid names).
+    """
+    if not isinstance(formulation, str) or formulation not in _REGISTRY:
+        raise UnknownFormulationError(
+            f"unknown {name} {formulation!r}; valid formulations are "
+            f"{available_formulations()}"
+        )
+    return formulation
+
+
 def make_solver(
     formulation: str, options: dict[str, Any] | None = None, solver: str | None = None
 ) -> Solver:
@@ -72,12 +89,7 @@ def make_solver(
     UnknownFormulationError
         If ``formulation`` is not registered (the message lists valid names).
     """
-    if not isinstance(formulation, str) or formulation not in _REGISTRY:
-        raise UnknownFormulationError(
-            f"unknown formulation {formulation!r}; valid formulations are "
-            f"{available_formulations()}"
-        )
-    return _REGISTRY[formulation](options, solver)
+    return _REGISTRY[check_formulation(formulation)](options, solver)
 
 
 def _sampling(options: dict[str, Any] | None, solver: str | None) -> Solver:
