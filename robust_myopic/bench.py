@@ -111,7 +111,7 @@ def time_conic(
             t0 = time.perf_counter()
             formulation._assign(problem, problem.decision_set.clip(problem.reference_u))
             t1 = time.perf_counter()
-            _, solver_time, iters = formulation._run(comp.problem)
+            _, solver_time, iters = formulation._run(comp.program)
             t2 = time.perf_counter()
             timing.update.append(t1 - t0)
             timing.resolve.append(t2 - t1)

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from ._validate import FloatArray, as_vector, positive_float, positive_int
 from .decision import Decision
-from .errors import DimensionError, InvalidParameterError, RobustMyopicError
+from .errors import DimensionError, InvalidParameterError
 from .goodness import Goodness
 from .inputs import InputBox
 from .learning import LearnedModel, learn
@@ -177,11 +177,12 @@ class MyopicController:
         start = time.perf_counter()
         try:
             return self.solver.solve(problem)
-        except (RobustMyopicError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        except Exception as exc:  # any failure of a solver is a recorded fallback, never a crash
             return Decision(
                 u=self.base.copy(), value=-np.inf, lower_bound=-np.inf, status="solver_error",
                 formulation=self.formulation, fallback="previous",
-                wall_time_s=time.perf_counter() - start, details={"error": str(exc)},
+                wall_time_s=time.perf_counter() - start,
+                details={"error": f"{type(exc).__name__}: {exc}"},
             )
 
     def update(self, observations: ArrayLike) -> Decision:
@@ -196,7 +197,7 @@ class MyopicController:
         -------
         Decision
             The decision; its ``u`` becomes the next base input. If the
-            formulation fails with a package error, the previous input is kept
+            formulation raises any exception, the previous input is kept
             and the decision says ``status="solver_error"``,
             ``fallback="previous"``.
 

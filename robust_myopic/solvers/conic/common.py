@@ -204,11 +204,19 @@ _CLARABEL_STATUS = {
 
 
 class _DirectCache:
-    """Cones, settings and variable columns of one compiled problem (structure is fixed)."""
+    """Cones and variable columns of one canonicalisation of one cvxpy problem.
 
-    def __init__(self, cones: list[Any], columns: list[tuple[cp.Variable, int]]) -> None:
+    Built from the data of the problem it belongs to and kept by that problem's
+    :class:`_Program`, so it lives and dies with the compiled problem; every
+    solve checks the data's shape against the cones before calling Clarabel.
+    """
+
+    def __init__(self, cones: list[Any], columns: list[tuple[cp.Variable, int]],
+                 rows: int, cols: int) -> None:
         self.cones = cones
         self.columns = columns
+        self.rows = rows
+        self.cols = cols
 
     @classmethod
     def of(cls, prob: cp.Problem, data: dict[str, Any]) -> _DirectCache | None:
@@ -220,16 +228,25 @@ class _DirectCache:
         if any(v.id not in cols for v in prob.variables()):
             return None
         columns = [(v, int(cols[v.id])) for v in prob.variables()]
-        return cls(dims_to_solver_cones(data["dims"]), columns)
+        A = data["A"]
+        return cls(dims_to_solver_cones(data["dims"]), columns, int(A.shape[0]),
+                   int(A.shape[1]))
 
     def canonical(self, data: dict[str, Any]) -> tuple[Any, FloatArray, Any, FloatArray]:
         """``(P (upper triangle, CSC), q, A, b)`` of the current data."""
         q = np.asarray(data["c"], dtype=float)
         P = data.get("P")
         P = sp.csc_matrix((q.size, q.size)) if P is None else sp.triu(P).tocsc()
-        return P, q, sp.csc_matrix(data["A"]), np.asarray(data["b"], dtype=float)
+        A = sp.csc_matrix(data["A"])
+        if A.shape != (self.rows, self.cols) or q.size != self.cols:
+            raise cp.SolverError(
+                f"canonical data of shape {A.shape} does not match the cached cones "
+                f"({self.rows}, {self.cols}); the direct cache is stale"
+            )
+        return P, q, A, np.asarray(data["b"], dtype=float)
 
     def solve(self, data: dict[str, Any], options: dict[str, Any]) -> Any:
+        """Clarabel on the current data with the cached cones."""
         P, q, A, b = self.canonical(data)
         settings = clarabel.DefaultSettings()
         settings.verbose = False
@@ -238,14 +255,38 @@ class _DirectCache:
         return clarabel.DefaultSolver(P, q, A, b, self.cones, settings).solve()
 
     def write_values(self, x: FloatArray) -> None:
+        """Write the primal solution into the cvxpy variables."""
         for var, col in self.columns:
             size = int(np.prod(var.shape)) if var.shape else 1
             chunk = x[col : col + size]
             var.value = chunk.reshape(var.shape, order="F") if var.shape else float(chunk[0])
 
     def clear_values(self) -> None:
+        """Forget the variables' values (no solution)."""
         for var, _ in self.columns:
             var.value = None
+
+
+_UNBUILT = object()
+
+
+class _Program:
+    """One compiled cvxpy problem and the direct-Clarabel cache of that same problem.
+
+    The cache is an attribute of the program, not an entry of a table keyed by
+    ``id(problem)``: a new compilation makes a new program with an empty cache,
+    so a later problem can never reuse the cones of a freed one.
+    """
+
+    def __init__(self, problem: cp.Problem) -> None:
+        self.problem = problem
+        self._cache: Any = _UNBUILT
+
+    def cache(self, data: dict[str, Any]) -> _DirectCache | None:
+        """The direct cache, built from this problem's own data on first use."""
+        if self._cache is _UNBUILT:
+            self._cache = _DirectCache.of(self.problem, data)
+        return self._cache
 
 
 class _Compiled:
@@ -287,6 +328,7 @@ class _Compiled:
             constraints.append(self.pairs.slack(u) >= 0)
         total = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
         self.problem = cp.Problem(cp.Minimize(total), constraints)
+        self.program = _Program(self.problem)
         if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
             raise AssertionError(f"{formulation.name} is not DPP")
 
@@ -334,10 +376,9 @@ class ConicFormulation(ABC):
         self.solver = name
         #: Use the direct Clarabel path (DPP update + clarabel call) instead of Problem.solve.
         self.direct = bool(opts.get("direct", True))
-        self._direct_cache: dict[int, _DirectCache | None] = {}
         self.last_solver_time = 0.0
         self._compiled: _Compiled | None = None
-        self._fallback: tuple[cp.Problem, cp.Variable, HalfspaceBlock] | None = None
+        self._fallback: tuple[_Program, cp.Variable, HalfspaceBlock] | None = None
         self.compilations = 0
         self.solves = 0
 
@@ -440,31 +481,38 @@ class ConicFormulation(ABC):
         return value, safe
 
     # -- solve ------------------------------------------------------------------------------
-    def _run(self, prob: cp.Problem) -> tuple[str, float, int]:
-        """Solve a compiled problem: (status, solver time, iterations)."""
-        if self.solver == "CLARABEL" and self.direct:
-            return self._run_direct(prob)
-        return self._run_cvxpy(prob)
+    def _run(self, program: _Program) -> tuple[str, float, int]:
+        """Solve a compiled problem: (status, solver time, iterations).
 
-    def _run_direct(self, prob: cp.Problem) -> tuple[str, float, int]:
+        Any exception of the modelling layer or the numerical solver becomes a
+        ``"solver_error: ..."`` status (the decision then falls back), never a
+        traceback.
+        """
+        try:
+            if self.solver == "CLARABEL" and self.direct:
+                return self._run_direct(program)
+            return self._run_cvxpy(program.problem)
+        except Exception as exc:  # any solver failure is a recorded fallback
+            for var in program.problem.variables():
+                var.value = None
+            return f"solver_error: {type(exc).__name__}: {exc}", 0.0, 0
+
+    def _run_direct(self, program: _Program) -> tuple[str, float, int]:
         """DPP parameter update on cvxpy's cached parametric program, then Clarabel directly.
 
         ``get_problem_data`` re-applies the current parameter values to the
         cached canonical program (no recompilation); Clarabel is called on that
-        data exactly as cvxpy's interface would, and the primal values are read
-        back by the variables' column offsets. Saves cvxpy's per-solve
-        chain/solution overhead (see the benchmark's overhead ratio).
+        data exactly as cvxpy's interface would, with the cones of this same
+        program (:class:`_Program`), and the primal values are read back by the
+        variables' column offsets. Saves cvxpy's per-solve chain/solution
+        overhead (see the benchmark's overhead ratio).
         """
-        try:
-            data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
-            if id(prob) not in self._direct_cache:
-                self._direct_cache[id(prob)] = _DirectCache.of(prob, data)
-            cache = self._direct_cache[id(prob)]
-            if cache is None:
-                return self._run_cvxpy(prob)
-            sol = cache.solve(data, self.solver_options)
-        except (cp.SolverError, ArithmeticError, ValueError, RuntimeError) as exc:
-            return f"solver_error: {exc}", 0.0, 0
+        prob = program.problem
+        data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
+        cache = program.cache(data)
+        if cache is None:
+            return self._run_cvxpy(prob)
+        sol = cache.solve(data, self.solver_options)
         self.solves += 1
         status = _CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
@@ -476,13 +524,10 @@ class ConicFormulation(ABC):
 
     def _run_cvxpy(self, prob: cp.Problem) -> tuple[str, float, int]:
         """``Problem.solve`` through cvxpy (any installed solver)."""
-        try:
-            with warnings.catch_warnings():
-                # "solution may be inaccurate": the status says so and the value is certified
-                warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=self.solver, **self.solver_options)
-        except (cp.SolverError, ArithmeticError, ValueError) as exc:
-            return f"solver_error: {exc}", 0.0, 0
+        with warnings.catch_warnings():
+            # "solution may be inaccurate": the status says so and the value is certified
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=self.solver, **self.solver_options)
         stats = prob.solver_stats
         solve_time = float(stats.solve_time or 0.0) if stats is not None else 0.0
         iters = int(stats.num_iters or 0) if stats is not None else 0
@@ -508,7 +553,7 @@ class ConicFormulation(ABC):
             reference = start_u
             for p in range(self.passes):
                 self._assign(problem, reference)
-                status, t_solve, iters = self._run(comp.problem)
+                status, t_solve, iters = self._run(comp.program)
                 solver_time += t_solve
                 iterations += iters
                 statuses.append(status)
@@ -578,13 +623,13 @@ class ConicFormulation(ABC):
                 cp.Maximize(s),
                 [hs.slack(u) >= s, u >= np.array(st.lower), u <= np.array(st.upper)],
             )
-            self._fallback = (prob, u, hs)
-        prob, u, hs = self._fallback
+            self._fallback = (_Program(prob), u, hs)
+        program, u, hs = self._fallback
         for p_src, p_dst in ((comp.pairs.g0, hs.g0), (comp.pairs.g1, hs.g1),
                              (comp.pairs.W0, hs.W0), (comp.pairs.W1, hs.W1)):
             if p_src is not None and p_dst is not None:
                 p_dst.value = p_src.value
-        status, _, _ = self._run(prob)
+        status, _, _ = self._run(program)
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and u.value is not None:
             return box.clip(np.asarray(u.value, dtype=float)), "max_clearance"
         return box.clip(problem.reference_u), "previous"

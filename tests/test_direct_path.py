@@ -1,0 +1,119 @@
+"""The direct Clarabel path equals ``Problem.solve`` through every recompilation.
+
+Regression for a crash where the direct cache was keyed by ``id(problem)``: a new
+compiled problem that reused a freed problem's address inherited stale cones
+(``Bad input data: Constraint dimensions inconsistent with size of cones``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+from robust_myopic import make_solver
+from robust_myopic.instances import InstanceSpec, random_problem
+from robust_myopic.scenarios import Example1Config, run_example1
+
+CONIC = ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"]
+
+#: Specs whose compiled structures differ (inputs, uncertain scalars, obstacle count, sets).
+SPECS = [
+    InstanceSpec(set_kind="box"),
+    InstanceSpec(set_kind="box", uncertain_velocity=True),
+    InstanceSpec(set_kind="ellipsoid", obstacles=2),
+    InstanceSpec(m=3, set_kind="box", velocity_samples=1),
+    InstanceSpec(set_kind="bias", path_samples=2),
+    InstanceSpec(set_kind="box", obstacles=3),
+]
+
+
+def reference_solution(prob: cp.Problem, u: cp.Variable) -> tuple[str, np.ndarray | None]:
+    """cvxpy's own Clarabel solve of the same problem with the same parameter values."""
+    prob.solve(solver="CLARABEL")
+    return prob.status, None if u.value is None else np.array(u.value, dtype=float)
+
+
+@pytest.mark.parametrize("name", CONIC)
+def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
+    formulation = make_solver(name)
+    compared = fallbacks = 0
+    for round_ in range(3):
+        for k, spec in enumerate(SPECS):
+            problem = random_problem(1000 + 10 * round_ + k, spec)
+            formulation.solve(problem)  # recompiles: the structure changed
+            comp = formulation._compiled
+            formulation._assign(problem, problem.decision_set.clip(problem.reference_u))
+            status, _, _ = formulation._run(comp.program)
+            assert not status.startswith("solver_error"), status
+            direct = None if comp.u.value is None else np.array(comp.u.value, dtype=float)
+            ref_status, ref_u = reference_solution(comp.problem, comp.u)
+            assert status == ref_status
+            if ref_u is not None:
+                np.testing.assert_allclose(direct, ref_u, atol=1e-6)
+                compared += 1
+            if comp.pairs is not None:  # the fallback problem: its own program and cache
+                formulation._fallback_input(problem)
+                prog, u_fb, _ = formulation._fallback
+                status_fb, _, _ = formulation._run(prog)
+                direct_fb = None if u_fb.value is None else float(prog.problem.objective.value)
+                ref_status_fb, ref_fb = reference_solution(prog.problem, u_fb)
+                assert status_fb == ref_status_fb
+                if ref_fb is not None:
+                    # the max-clearance problem may have several maximisers: compare values
+                    assert direct_fb == pytest.approx(float(prog.problem.value), abs=1e-6)
+                    fallbacks += 1
+    assert formulation.compilations == 3 * len(SPECS)
+    assert compared >= 2 * len(SPECS) and fallbacks >= len(SPECS)
+
+
+def test_fallback_values_of_direct_and_cvxpy_paths_agree():
+    for k, spec in enumerate(SPECS):
+        problem = random_problem(2000 + k, spec)
+        values = []
+        for direct in (True, False):
+            formulation = make_solver("box-socp", {"direct": direct})
+            formulation.solve(problem)
+            if formulation._compiled.pairs is None:
+                break
+            _, how = formulation._fallback_input(problem)
+            prog = formulation._fallback[0]
+            values.append((how, prog.problem.objective.value))
+        if len(values) == 2:
+            assert values[0][0] == values[1][0]
+            assert values[0][1] == pytest.approx(values[1][1], abs=1e-6)
+
+
+@pytest.mark.parametrize("name", ["box-socp", "ellipsoid-sdp"])
+def test_direct_and_cvxpy_paths_give_the_same_example1_decisions(name):
+    cfg = replace(Example1Config(), cycles=12)
+    runs = {}
+    for direct in (True, False):
+        c = replace(cfg, solver_options={"direct": direct})
+        runs[direct] = run_example1(c, controller="robust", error=1.5, delta=2.25,
+                                    formulation=name)
+    a, b = runs[True].cycles, runs[False].cycles
+    assert len(a) == len(b) == 12
+    for ca, cb in zip(a, b, strict=True):
+        assert ca.status == cb.status and ca.fallback == cb.fallback
+        np.testing.assert_allclose(ca.u, cb.u, atol=1e-5)  # solver tolerance
+        if np.isfinite(ca.value):
+            assert ca.value == pytest.approx(cb.value, rel=1e-7, abs=1e-6)
+
+
+def test_a_solver_exception_inside_a_decision_becomes_a_recorded_fallback(monkeypatch):
+    """Clarabel raises a bare ``Exception`` on bad data: the decision falls back."""
+    from robust_myopic.solvers.conic import common
+
+    def explode(self, data, options):
+        raise Exception("Bad input data: Constraint dimensions inconsistent with size of cones")
+
+    monkeypatch.setattr(common._DirectCache, "solve", explode)
+    problem = random_problem(3, InstanceSpec(set_kind="box"))
+    decision = make_solver("box-socp").solve(problem)
+    assert decision.status == "solver_error"
+    assert decision.fallback == "previous"
+    assert "Bad input data" in decision.details["fallback_reason"]
+    np.testing.assert_allclose(decision.u, problem.decision_set.clip(problem.reference_u))
