@@ -1,11 +1,17 @@
-"""Atomic file writes (write to a temporary file in the same folder, then rename)."""
+"""Atomic file writes (write to a temporary file in the same folder, then rename).
+
+The temporary file is created with ``os.open(..., 0o666)``, so the kernel applies
+the user's umask exactly as for any new file (``0o644`` under the usual umask
+``022``); :func:`tempfile.mkstemp` would create it ``0o600`` and the rename would
+keep that private mode.
+"""
 
 from __future__ import annotations
 
 import io
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Any
 
@@ -14,11 +20,26 @@ import numpy as np
 __all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_npz", "json_ready"]
 
 
+def _create_temporary(target: Path) -> tuple[int, str]:
+    """Create a new, empty temporary file beside ``target``; the umask sets its mode."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        tmp = str(target.parent / f".{target.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:  # pragma: no cover - 48 random bits collided
+            continue
+    raise FileExistsError(f"could not create a temporary file beside {target}")  # pragma: no cover
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (no partial file is ever visible)."""
+    """Write ``data`` to ``path`` atomically (no partial file is ever visible).
+
+    The file gets the permissions the user's umask gives any new file.
+    """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    fd, tmp = _create_temporary(target)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)

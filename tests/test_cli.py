@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -16,7 +17,15 @@ RUN_FIELDS = {
 
 
 def test_example1_cli_writes_summary_and_meets_acceptance(tmp_path, capsys):
-    assert main(["example1", "--out", str(tmp_path)]) == 0
+    previous = os.umask(0o022)
+    try:
+        assert main(["example1", "--out", str(tmp_path)]) == 0
+    finally:
+        os.umask(previous)
+    # every result file is readable by group and others, as any new file under umask 022
+    files = [p for p in tmp_path.rglob("*") if p.is_file()]
+    assert len(files) >= 4  # summary, figure, run record json + npz
+    assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(0o644)}
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["command"] == "example1"
     assert {"command", "version", "parameters", "runs"} <= set(summary)
@@ -162,5 +171,5 @@ def test_bench_on_a_tiny_configuration_writes_every_field(tmp_path):
         for name in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
             fit = report["scaling"][family][name]
             assert {"sizes", "wall_median_s", "exponent", "exp_rate"} <= set(fit)
-    assert report["machine"]["cores"] >= 1
+    assert report["machine"]["cores"] == os.cpu_count()
     assert (tmp_path / "bench_growth.png").exists() and (tmp_path / "bench.md").exists()
