@@ -105,11 +105,13 @@ def test_paper_landing_site_is_on_the_nolan_surface(bennu):
     assert bennu.volume == pytest.approx(6.2266e7, rel=1e-4)
 
 
-@needs_bennu
-def test_agrees_with_polyhedral_gravity_package(bennu):
-    pg = pytest.importorskip("polyhedral_gravity")  # GPL-3: test-time cross-check only
-    gravity = PolyhedronGravity(bennu, GM=BENNU_GM)
-    poly = pg.Polyhedron((bennu.vertices, bennu.faces), density=gravity.density,
+@pytest.mark.extras
+def test_agrees_with_polyhedral_gravity_package(body):
+    pg = pytest.importorskip("polyhedral_gravity",
+                             reason="the optional cross-check polyhedral-gravity (GPL-3, "
+                             "test-time only) is not installed")
+    gravity = PolyhedronGravity(body, GM=BENNU_GM)
+    poly = pg.Polyhedron((body.vertices, body.faces), density=gravity.density,
                          integrity_check=pg.PolyhedronIntegrity.DISABLE)
     rng = np.random.default_rng(3)
     d = rng.normal(size=(50, 3))

@@ -6,6 +6,8 @@ parameter.
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -197,9 +199,11 @@ CLI_CASES = [
     (["validate", "--formulations", "sampling"], "formulations"),
     (["bench", "--formulations", "lp"], "formulation"),
     (["campaign", "--scenario", "example1", "--runs", "-1"], "runs"),
-    (["campaign", "--scenario", "example1", "--runs", "1", "--executor", "dask",
-      "--scheduler", "tcp://127.0.0.1:1"], "scheduler"),
 ]
+
+HAS_DASK = importlib.util.find_spec("distributed") is not None
+DASK_CASE = ["campaign", "--scenario", "example1", "--runs", "1", "--executor", "dask",
+             "--scheduler", "tcp://127.0.0.1:1"]
 
 
 @pytest.mark.parametrize("args, name", CLI_CASES, ids=[" ".join(a) for a, _ in CLI_CASES])
@@ -207,6 +211,20 @@ def test_cli_entries_report_bad_values(args, name, tmp_path, capsys):
     code = main([*args, "--out", str(tmp_path)])
     assert code == 2
     assert name.lower() in capsys.readouterr().err.lower()
+
+
+@pytest.mark.extras
+@pytest.mark.skipif(not HAS_DASK, reason="needs the optional [dask] extra")
+def test_cli_names_an_unreachable_dask_scheduler(tmp_path, capsys):
+    assert main([*DASK_CASE, "--out", str(tmp_path)]) == 2
+    assert "scheduler" in capsys.readouterr().err.lower()
+
+
+@pytest.mark.skipif(HAS_DASK, reason="checks the message given when Dask is not installed")
+def test_cli_names_the_missing_dask_extra(tmp_path, capsys):
+    assert main([*DASK_CASE, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "executor" in err and "pip install" in err and "[dask]" in err
 
 
 def test_cli_rejects_unknown_flags(capsys):
