@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,8 +31,9 @@ def test_draws_are_seeded_per_run():
     assert all(draw("example1", i, 0).delta >= draw("example1", i, 0).error for i in range(20))
 
 
+@pytest.mark.extras
 def test_serial_process_and_dask_executors_give_identical_results(tmp_path):
-    pytest.importorskip("dask.distributed")
+    pytest.importorskip("dask.distributed", reason="needs the optional [dask] extra")
     got = {}
     for kind in ("serial", "process", "dask"):
         with make_executor(kind, workers=2) as pool:
@@ -67,14 +67,14 @@ def test_a_killed_campaign_resumes_to_exactly_n_results(tmp_path):
     assert len(report["runs"]) == 6 and len({r["index"] for r in report["runs"]}) == 6
 
 
-def test_injected_faults_become_recorded_fallbacks(tmp_path):
+def test_injected_faults_become_recorded_fallbacks(tmp_path, monkeypatch):
     from dataclasses import replace
 
+    from robust_myopic import solvers
     from robust_myopic.plant import DoubleIntegrator
     from robust_myopic.scenarios import Example1Config, example1_controller
     from robust_myopic.sensing.observation import ObservationModel
     from robust_myopic.simulate import run_closed_loop
-    from robust_myopic.solvers import register_formulation
     from robust_myopic.solvers.sampling import SamplingSolver
 
     class Flaky(SamplingSolver):
@@ -92,7 +92,8 @@ def test_injected_faults_become_recorded_fallbacks(tmp_path):
                 raise SolverError("injected solver failure")
             return super().solve(problem)
 
-    register_formulation("flaky-test", lambda options, solver: Flaky())
+    # registered for this test only (monkeypatch removes it afterwards)
+    monkeypatch.setitem(solvers._REGISTRY, "flaky-test", lambda options, solver: Flaky())
 
     class NanSensor(ObservationModel):
         name = "nan-sensor"
@@ -153,4 +154,5 @@ def test_campaign_cli_bad_input(tmp_path, capsys):
     assert main(["campaign", "--scenario", "example1", "--runs", "2", "--formulation",
                  "magic", "--out", str(tmp_path)]) == 2
     assert "formulation" in capsys.readouterr().err
-    assert Path(tmp_path).exists()
+    # bad input is refused before any work: no run started, nothing written
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "campaign.json").exists()

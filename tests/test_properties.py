@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -42,8 +42,7 @@ def test_learning_is_exact_on_affine_systems(m, n, size, eps, data):
 def test_conic_values_are_conservative_and_safe(seed, name):
     problem = random_problem(seed)
     decision = make_solver(name).solve(problem)
-    if decision.status != "optimal":
-        return
+    assume(decision.status == "optimal")
     exact, _, _ = SamplingSolver().evaluate(problem, decision.u)
     assert np.isfinite(exact)  # no consistent trajectory collides
     assert decision.value <= exact + 1e-6 * max(1.0, abs(exact))

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import cvxpy as cp
 import numpy as np
 import pytest
 
 from robust_myopic import (
     Ball,
+    Bias,
     Box,
     ConvexObstacle,
     Ellipsoid,
@@ -84,8 +86,32 @@ def sample_box(rng, K, count):
     return z
 
 
+def cvxpy_clearance(c, E, piece, rho, blocks):
+    """Independent ``dist({c + E z}, piece) - rho`` (the test's own cvxpy model, SCS)."""
+    z = cp.Variable(E.shape[1])
+    q = cp.Variable(c.size)
+    cons = [cp.norm(z[s : s + b], 2) <= 1 for s, b in zip(np.cumsum((0, *blocks[:-1])), blocks,
+                                                          strict=True)]
+    cons += [cp.norm(q - center) <= radius for center, radius in piece.balls]
+    cons += [normal @ q >= offset for normal, offset in piece.halfspaces]
+    prob = cp.Problem(cp.Minimize(cp.norm(c + E @ z - q)), cons)
+    prob.solve(solver="SCS", eps_abs=1e-10, eps_rel=1e-10, max_iters=200_000)
+    assert prob.status == cp.OPTIMAL
+    return float(prob.value) - rho
+
+
+def distance_to_piece(p, piece):
+    """Independent ``dist(p, piece)`` (cvxpy projection, SCS)."""
+    q = cp.Variable(p.size)
+    cons = [cp.norm(q - center) <= radius for center, radius in piece.balls]
+    cons += [normal @ q >= offset for normal, offset in piece.halfspaces]
+    prob = cp.Problem(cp.Minimize(cp.norm(p - q)), cons)
+    prob.solve(solver="SCS", eps_abs=1e-10, eps_rel=1e-10, max_iters=200_000)
+    return float(prob.value)
+
+
 @pytest.mark.parametrize("seed", range(40))
-def test_exact_safety_never_says_safe_when_a_sample_collides(seed):
+def test_exact_safety_equals_an_independent_distance_and_sampled_collisions(seed):
     rng = np.random.default_rng(seed)
     dim = 2 if seed % 2 else 3
     K = int(rng.integers(1, 5))
@@ -100,13 +126,15 @@ def test_exact_safety_never_says_safe_when_a_sample_collides(seed):
     blocks = (1,) * K
     s_star, z_star, ok = exact_piece_clearance(c, E, piece, rho, blocks)
     assert ok
+    # the value: dist(S, O) - rho from an independent model and solver
+    assert s_star == pytest.approx(cvxpy_clearance(c, E, piece, rho, blocks), abs=1e-5)
+    # the minimiser: a consistent perturbation whose point is that close to the piece
+    assert np.all(np.abs(z_star) <= 1 + 1e-6)
+    assert distance_to_piece(c + E @ z_star, piece) - rho == pytest.approx(s_star, abs=1e-5)
+    # a sampled consistent point inside the inflated piece is never called safe
     Z = sample_box(rng, K, 20000)
     inside = piece.contains(c + Z @ E.T, inflate=rho)
-    if inside.any():
-        assert s_star <= 1e-7
-    if s_star < -1e-6:
-        assert np.all(np.abs(z_star) <= 1 + 1e-6)
-        assert piece.contains(c + E @ z_star, inflate=rho + 1e-6)
+    assert not inside.any() or s_star <= 1e-7
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -115,14 +143,17 @@ def test_exact_safety_with_ellipsoid_blocks(seed):
     c = rng.normal(size=2) * 1.5
     E = rng.normal(size=(2, 4)) * 0.7
     piece = Ball([0.0, 0.0], 1.0)
-    s_star, _, ok = exact_piece_clearance(c, E, piece, 0.0, (2, 2))
+    s_star, z_star, ok = exact_piece_clearance(c, E, piece, 0.0, (2, 2))
     assert ok
+    assert s_star == pytest.approx(cvxpy_clearance(c, E, piece, 0.0, (2, 2)), abs=1e-5)
+    assert np.linalg.norm(z_star[:2]) <= 1 + 1e-6 and np.linalg.norm(z_star[2:]) <= 1 + 1e-6
     th = rng.uniform(0, 2 * np.pi, size=(20000, 2))
     r = np.sqrt(rng.uniform(0, 1, size=(20000, 2)))
     Z = np.c_[r[:, 0] * np.cos(th[:, 0]), r[:, 0] * np.sin(th[:, 0]),
               r[:, 1] * np.cos(th[:, 1]), r[:, 1] * np.sin(th[:, 1])]
-    if piece.contains(c + Z @ E.T).any():
-        assert s_star <= 1e-7
+    # analytic distance of each sampled point to the unit ball: never below the exact minimum
+    sampled = np.linalg.norm(c + Z @ E.T, axis=1) - 1.0
+    assert s_star <= max(sampled.min(), 0.0) + 1e-7
 
 
 def test_screen_certificates_agree_with_the_exact_socp(rng):
@@ -133,6 +164,8 @@ def test_screen_certificates_agree_with_the_exact_socp(rng):
     problem = build(goodness, probes, W, Y, Box([0.4, 0.4, 0.05, 0.05]))
     U = problem.decision_set.grid(9)
     scr = screen(problem, U)
+    # both certificates occur on this grid, so both directions are checked
+    assert np.sum(scr.status == SAFE) >= 5 and np.sum(scr.status == UNSAFE) >= 5
     for i, u in enumerate(U):
         exact = exact_clearance(problem, u)
         if scr.status[i] == SAFE:
@@ -154,9 +187,31 @@ def test_robust_value_is_never_above_nominal_and_nominal_equals_delta_zero(rng):
     assert robust.exhaustive["vertices"] and robust.exhaustive["safety"]
 
 
-def test_ellipsoid_and_bias_sets_run_through_the_solver(rng):
+def test_bias_and_ellipsoid_sets_match_independent_worst_cases(rng):
+    """Bias: the worst case at the decision equals learning from each bias vertex (exact for a
+    target term, whose negated squared distance is concave in the bias). Ellipsoid: never above
+    learning from sampled perturbations of the ellipsoid."""
     probes, W, Y = random_cycle(rng)
     goodness = Goodness([TargetDistance([1.0, 2.0])], horizon=3.0)
-    for unc in (Ellipsoid.ball(0.2, 4, components=[0, 1]), Box([0.2, 0.2, 0, 0])):
-        d = make_solver("sampling").solve(build(goodness, probes, W, Y, unc))
-        assert d.status == "optimal" and np.isfinite(d.value)
+    radii = np.array([0.2, 0.3, 0.0, 0.0])
+    d = make_solver("sampling").solve(build(goodness, probes, W, Y, Bias(radii)))
+    assert d.status == "optimal" and d.exhaustive["vertices"]
+    vertices = [np.array([sx * radii[0], sy * radii[1], 0.0, 0.0])
+                for sx in (-1, 1) for sy in (-1, 1)]
+    brute = min(build(goodness, probes, W, Y + b, None).nominal_value(d.u[None])[0]
+                for b in vertices)
+    assert d.value == pytest.approx(brute, rel=1e-9, abs=1e-9)
+
+    ball = Ellipsoid.ball(0.2, 4, components=[0, 1])
+    e = make_solver("sampling").solve(build(goodness, probes, W, Y, ball))
+    assert e.status == "optimal"
+    samples = []
+    for _ in range(300):
+        dz = rng.normal(size=(Y.shape[0], 2))
+        dz *= 0.2 * rng.uniform(0.9, 1.0, size=(Y.shape[0], 1)) / np.linalg.norm(
+            dz, axis=1, keepdims=True)
+        dY = np.zeros_like(Y)
+        dY[:, :2] = dz
+        samples.append(build(goodness, probes, W, Y + dY, None).nominal_value(e.u[None])[0])
+    assert e.value <= min(samples) + 1e-9
+    assert e.value < build(goodness, probes, W, Y, None).nominal_value(e.u[None])[0]
