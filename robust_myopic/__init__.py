@@ -13,6 +13,7 @@ from .controller import MyopicController
 from .decision import Decision
 from .errors import (
     DimensionError,
+    GuaranteeWarning,
     IllConditionedProbesError,
     InvalidParameterError,
     MeshError,
@@ -70,6 +71,7 @@ __all__ = [
     "Ellipsoid",
     "FirstOrderPredictor",
     "Goodness",
+    "GuaranteeWarning",
     "HalfBall",
     "HalfSpace",
     "IllConditionedProbesError",

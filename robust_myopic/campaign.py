@@ -308,6 +308,7 @@ def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "formulation": formulation, "runs": len(rows), "collisions": collisions,
             "collision_rate": collisions / len(ok) if ok else None,
             "errored_runs": len(rows) - len(ok),
+            "runs_without_guarantee": sum(r.get("delta_covers_error") is False for r in rows),
             "final_distance": _quantiles([r["final_distance"] for r in ok]),
             "landing_error": _quantiles(landed),
             "landed_runs": len(landed),

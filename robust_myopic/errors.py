@@ -11,6 +11,7 @@ from __future__ import annotations
 
 __all__ = [
     "DimensionError",
+    "GuaranteeWarning",
     "IllConditionedProbesError",
     "InvalidParameterError",
     "MeshError",
@@ -56,3 +57,13 @@ class MeshError(RobustMyopicError, ValueError):
 
 class SolverError(RobustMyopicError, RuntimeError):
     """A numerical solver failed in a way that cannot be recovered locally."""
+
+
+class GuaranteeWarning(UserWarning):
+    """A robust run whose bound Δ is below the true observation-error bound e.
+
+    The paper's guarantee (no consistent trajectory violates a hard constraint)
+    holds only when every true error is inside the controller's uncertainty
+    set, i.e. Δ >= e. The run still executes; the warning says the guarantee
+    does not apply, and run summaries record it (``delta_covers_error``).
+    """

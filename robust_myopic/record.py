@@ -14,6 +14,9 @@ Summary fields (the ``runs`` rows of ``summary.json``; a public contract):
 ``error_model``               observation-error model name
 ``error``                     size ``e`` of the observation error (m) or null
 ``delta``                     bound Δ given to the robust controller (m) or null
+``delta_covers_error``        robust run with Δ >= e (the paper's guarantee
+                              applies); false when Δ < e; null for nominal
+                              runs or an unknown e
 ``collided``                  true path entered the obstacle (bool)
 ``first_collision_time_s``    time of first entry (s) or null
 ``min_clearance``             min signed distance of the true path to B (m)
@@ -152,6 +155,13 @@ class RunRecord:
         """Observed positions, shape ``(O, dim)``."""
         return self.observations[:, self.position_index]
 
+    @property
+    def delta_covers_error(self) -> bool | None:
+        """Whether a robust run's bound covers the true error (Δ >= e); None if not applicable."""
+        if self.controller != "robust" or self.error is None or self.delta is None:
+            return None
+        return bool(self.delta >= self.error)
+
     def decision_times(self) -> FloatArray:
         """Wall time of each decision (s)."""
         return np.array([c.wall_time_s for c in self.cycles])
@@ -167,6 +177,7 @@ class RunRecord:
                 "error_model": self.error_model,
                 "error": self.error,
                 "delta": self.delta,
+                "delta_covers_error": self.delta_covers_error,
                 "collided": bool(self.collided),
                 "first_collision_time_s": self.first_collision_time,
                 "min_clearance": float(self.min_clearance),

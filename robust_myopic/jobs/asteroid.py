@@ -15,7 +15,7 @@ from ..record import RunRecord
 from ..scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..sensing.observation import check_error_model
 from ..solvers import check_formulation
-from .common import format_table, write_summary
+from .common import format_table, guarantee_warnings, write_summary
 
 __all__ = ["TABLE_COLUMNS", "asteroid_job"]
 
@@ -59,7 +59,8 @@ def asteroid_job(
     jobs = [(f, kind, e) for f in formulations
             for kind, e in [("nominal", 0.0)] + [(k, e) for e in errs for k in ("nominal",
                                                                                "robust")]]
-    with tqdm(total=len(jobs), desc="asteroid", disable=not echo, leave=False) as bar:
+    with tqdm(total=len(jobs), desc="asteroid", disable=not echo, leave=False) as bar, \
+            guarantee_warnings(echo) as notes:
         for f, kind, e in jobs:
             rec = run_asteroid(cfg, scene=scene, controller=kind, error=e,
                                delta=ratio * e if kind == "robust" else None,
@@ -88,7 +89,7 @@ def asteroid_job(
         "obstacle_center_used": scene.obstacle.center.tolist(),
         "site_normal": scene.site_normal.tolist(),
     }
-    body = {"runs": rows, "figures": figures}
+    body = {"runs": rows, "figures": figures, "warnings": notes}
     write_summary(out, "summary.json", command, parameters, body)
     if echo:
         print(format_table(rows, TABLE_COLUMNS))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,12 @@ def campaign_job(
                   "formulations": list(formulations), "executor": executor,
                   "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs,
                   "sampling_options": sampling_options or {}}
+    lost = sum(g["runs_without_guarantee"] for g in rows)
+    if lost:
+        body["warnings"] = [f"{lost} robust runs had delta < e: the paper's guarantee does not "
+                            "apply to them"]
+        if echo:
+            print(f"warning: {body['warnings'][0]}", file=sys.stderr)
     write_summary(out, "campaign.json", "campaign", parameters, body)
     table = format_table(rows, TABLE_COLUMNS)
     atomic_write_bytes(out / "campaign.md", (table + "\n").encode())

@@ -2,13 +2,46 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import sys
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_json
+from ..errors import GuaranteeWarning
 
-__all__ = ["format_table", "write_summary"]
+__all__ = ["format_table", "guarantee_warnings", "write_summary"]
+
+
+@contextmanager
+def guarantee_warnings(echo: bool = True) -> Iterator[list[str]]:
+    """Collect the :class:`~robust_myopic.errors.GuaranteeWarning` messages of the runs inside.
+
+    Yields the list the messages are appended to (each distinct message once,
+    in order); with ``echo`` each is printed to standard error as
+    ``warning: ...``. Other warnings pass through unchanged.
+    """
+    notes: list[str] = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", GuaranteeWarning)
+        try:
+            yield notes
+        finally:
+            others = []
+            for item in caught:
+                if issubclass(item.category, GuaranteeWarning):
+                    text = str(item.message)
+                    if text not in notes:
+                        notes.append(text)
+                else:
+                    others.append(item)
+    for item in others:
+        warnings.warn_explicit(item.message, item.category, item.filename, item.lineno)
+    if echo:
+        for text in notes:
+            print(f"warning: {text}", file=sys.stderr)
 
 
 def write_summary(

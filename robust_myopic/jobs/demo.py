@@ -35,8 +35,11 @@ def demo_job(out: Path, echo: bool = True) -> dict[str, Any]:
     figures = [f"example1/{f}" for f in ex1["figures"]] + [f"asteroid/{f}" for f in ast["figures"]]
     parameters = {"formulation": DEMO_FORMULATION, "example1": ex1["parameters"],
                   "asteroid": ast["parameters"]}
-    write_summary(out, "summary.json", "demo", parameters, {"runs": runs, "figures": figures})
+    notes = ex1["warnings"] + ast["warnings"]
+    write_summary(out, "summary.json", "demo", parameters,
+                  {"runs": runs, "figures": figures, "warnings": notes})
     if echo:
         print(format_table(runs, _COLUMNS))
         print(f"wrote {out / 'summary.json'} and {len(figures)} figures")
-    return {"command": "demo", "parameters": parameters, "runs": runs, "figures": figures}
+    return {"command": "demo", "parameters": parameters, "runs": runs, "figures": figures,
+            "warnings": notes}

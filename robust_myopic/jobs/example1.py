@@ -12,7 +12,7 @@ from ..record import RunRecord
 from ..scenarios.example1 import Example1Config, run_example1
 from ..sensing.observation import check_error_model
 from ..solvers import check_formulation
-from .common import format_table, write_summary
+from .common import format_table, guarantee_warnings, write_summary
 
 __all__ = ["TABLE_COLUMNS", "example1_job"]
 
@@ -40,7 +40,9 @@ def example1_job(
 
     Writes ``out/summary.json``, ``out/example1_s1.png`` (perfect observations),
     ``out/example1_s2.png`` (when errors are given) and per-run records in
-    ``out/runs/``. Returns the summary dictionary.
+    ``out/runs/``. Returns the summary dictionary. A ``delta_ratio`` below 1
+    runs, but the robust runs lose the paper's guarantee: each is said on
+    standard error and listed in the summary's ``warnings``.
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
@@ -53,12 +55,14 @@ def example1_job(
     ]
     nominal: list[RunRecord] = []
     robust: list[RunRecord] = []
-    for e in errs:
-        nominal.append(run_example1(cfg, controller="nominal", error=e, error_model=error_model,
-                                    formulation=formulation, solver=solver, seed=seed))
-        robust.append(run_example1(cfg, controller="robust", error=e, delta=ratio * e,
-                                   error_model=error_model, formulation=formulation,
-                                   solver=solver, seed=seed))
+    with guarantee_warnings(echo) as notes:
+        for e in errs:
+            nominal.append(run_example1(cfg, controller="nominal", error=e,
+                                        error_model=error_model, formulation=formulation,
+                                        solver=solver, seed=seed))
+            robust.append(run_example1(cfg, controller="robust", error=e, delta=ratio * e,
+                                       error_model=error_model, formulation=formulation,
+                                       solver=solver, seed=seed))
     runs += [r for pair in zip(nominal, robust, strict=True) for r in pair]
     for i, rec in enumerate(runs):
         rec.save(out / "runs", f"{i:02d}_{rec.controller}_e{rec.error or 0:g}")
@@ -71,7 +75,7 @@ def example1_job(
         **cfg.to_dict(), "errors": errs, "delta_ratio": ratio, "error_model": error_model,
         "formulation": formulation, "solver": solver, "seed": seed,
     }
-    summary = {"runs": rows, "figures": [f.name for f in figures]}
+    summary = {"runs": rows, "figures": [f.name for f in figures], "warnings": notes}
     write_summary(out, "summary.json", command, parameters, summary)
     if echo:
         print(format_table(rows, TABLE_COLUMNS))

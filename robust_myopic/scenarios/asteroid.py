@@ -47,7 +47,7 @@ from ..prediction import MechanicalPredictor
 from ..probing import ProbeDesign
 from ..record import RunRecord
 from ..simulate import run_closed_loop
-from .common import controller_uncertainty, scenario_observation
+from .common import controller_uncertainty, scenario_observation, warn_guarantee
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",
            "run_asteroid"]
@@ -238,6 +238,7 @@ def run_asteroid(
     scn = scene or build_scene(cfg)
     ctrl = asteroid_controller(cfg, scn, controller, delta, formulation, solver)
     plant = AsteroidLander(scn.gravity, scn.omega, rtol=cfg.rtol, atol=1e-9)
+    warn_guarantee(controller, float(error), delta)
     model = scenario_observation(error, error_model, 6, cfg.error_component,
                                  scn.obstacle.center, [0, 1, 2], seed)
     return run_closed_loop(

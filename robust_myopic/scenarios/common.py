@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import InvalidParameterError
+from ..errors import GuaranteeWarning, InvalidParameterError
 from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
 from ..sensing.uncertainty import Box
 
-__all__ = ["controller_uncertainty", "scenario_observation"]
+__all__ = ["controller_uncertainty", "guarantee_note", "scenario_observation", "warn_guarantee"]
 
 
 def controller_uncertainty(
@@ -68,3 +69,26 @@ def scenario_observation(
     bound[component] = float(error)
     return make_error_model(error_model, bound, seed=seed, center=center,
                             components=position_index)
+
+
+def guarantee_note(controller: str, error: float | None, delta: float | None) -> str | None:
+    """The reason the paper's guarantee does not apply to a run, or None when it does.
+
+    A robust run is guaranteed safe only when its bound covers the true error
+    bound, ``delta >= error``; nominal runs and runs with no known error bound
+    have no such guarantee to lose (None).
+    """
+    if controller != "robust" or error is None or delta is None or delta >= error:
+        return None
+    return (
+        f"robust bound delta = {delta:g} m is below the true error bound e = {error:g} m: the "
+        "paper's guarantee (no consistent trajectory violates a hard constraint) needs "
+        "delta >= e; give delta >= error (--delta-ratio >= 1)"
+    )
+
+
+def warn_guarantee(controller: str, error: float | None, delta: float | None) -> None:
+    """Issue a :class:`~robust_myopic.errors.GuaranteeWarning` when ``delta < error``."""
+    note = guarantee_note(controller, error, delta)
+    if note is not None:
+        warnings.warn(note, GuaranteeWarning, stacklevel=3)

@@ -43,7 +43,7 @@ from ..prediction import MechanicalPredictor
 from ..probing import ProbeDesign
 from ..record import RunRecord
 from ..simulate import run_closed_loop
-from .common import controller_uncertainty, scenario_observation
+from .common import controller_uncertainty, scenario_observation, warn_guarantee
 
 __all__ = ["Example1Config", "example1_controller", "run_example1"]
 
@@ -158,6 +158,7 @@ def run_example1(
     cfg = config or Example1Config()
     ctrl = example1_controller(cfg, controller, delta, formulation, solver)
     obstacle = cfg.obstacle()
+    warn_guarantee(controller, float(error), delta)
     model = scenario_observation(error, error_model, 4, cfg.error_component,
                                  cfg.obstacle_center, [0, 1], seed)
     return run_closed_loop(
