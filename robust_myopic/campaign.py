@@ -14,6 +14,8 @@ restarted campaign skips the runs already on disk.
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import (
@@ -185,6 +187,48 @@ class SerialExecutor(Executor):
         return future
 
 
+#: How often (s) a process-pool worker checks that the campaign that started it is alive.
+PARENT_CHECK_INTERVAL = 0.5
+
+
+def _watch_parent(parent_pid: int, interval: float) -> None:
+    """End this worker as soon as its parent is gone (it is then re-parented)."""
+    while True:
+        if os.getppid() != parent_pid:
+            os._exit(1)
+        time.sleep(interval)
+
+
+def _worker_init(parent_pid: int, interval: float) -> None:
+    """Process-pool worker start-up: Ctrl-C is the parent's, and the worker dies with it.
+
+    A worker ignores SIGINT (the campaign process handles Ctrl-C and ends the
+    pool itself) and runs a daemon thread that exits the worker when its parent
+    process has died, e.g. after ``kill -9``: no orphan keeps computing runs
+    that nobody will write.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent_pid, interval), daemon=True,
+                     name="robust-myopic-parent-watch").start()
+
+
+def _end_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel queued runs and end the running workers now (runs already written are kept)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+        if process.is_alive():  # pragma: no cover - SIGTERM ignored
+            process.kill()
+
+
 @contextmanager
 def make_executor(kind: str, workers: int | None = None,
                   scheduler: str | None = None) -> Iterator[Executor]:
@@ -192,6 +236,11 @@ def make_executor(kind: str, workers: int | None = None,
 
     ``scheduler`` is a Dask scheduler address; without it a ``LocalCluster`` of
     ``workers`` single-threaded worker processes is started and stopped.
+
+    Process-pool workers end when the campaign process dies (checked every
+    :data:`PARENT_CHECK_INTERVAL` seconds) and ignore Ctrl-C; if the body raises
+    (``KeyboardInterrupt`` included), queued runs are cancelled and running
+    workers terminated at once instead of being waited for.
     """
     n = workers or os.cpu_count() or 1
     if kind == "serial":
@@ -199,9 +248,16 @@ def make_executor(kind: str, workers: int | None = None,
     elif kind == "process":
         import multiprocessing
 
-        with ProcessPoolExecutor(max_workers=n,
-                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool = ProcessPoolExecutor(max_workers=n,
+                                   mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_init,
+                                   initargs=(os.getpid(), PARENT_CHECK_INTERVAL))
+        try:
             yield pool
+        except BaseException:
+            _end_pool(pool)
+            raise
+        pool.shutdown(wait=True)
     elif kind == "dask":
         try:
             from dask.distributed import Client, LocalCluster

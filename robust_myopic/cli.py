@@ -149,6 +149,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RobustMyopicError as exc:
         print(f"robust-myopic {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        note = ""
+        if args.command == "campaign":
+            kept = len(list((Path(args.out) / "runs").glob(f"{args.scenario}-*.json")))
+            note = (f"; {kept} finished runs are kept in {Path(args.out) / 'runs'}: run the same "
+                    "command again to resume")
+        print(f"robust-myopic {args.command}: interrupted{note}", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -156,3 +157,73 @@ def test_campaign_cli_bad_input(tmp_path, capsys):
     assert "formulation" in capsys.readouterr().err
     # bad input is refused before any work: no run started, nothing written
     assert not (tmp_path / "runs").exists() and not (tmp_path / "campaign.json").exists()
+
+
+def _children(pid: int) -> set[int]:
+    """Child processes of ``pid`` (Linux /proc)."""
+    out: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out |= {int(c) for c in (task / "children").read_text().split()}
+        except OSError:
+            continue
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """Running (not gone, not a zombie waiting for a reaper)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+
+
+def _busy_campaign(out: Path) -> tuple[subprocess.Popen, set[int]]:
+    """A 2-worker process-pool campaign, returned once its workers are computing runs."""
+    cmd = [sys.executable, "-m", "robust_myopic.cli", "campaign", "--scenario", "example1",
+           "--runs", "40", "--cycles", "10", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "runs").glob("*.json")):
+        time.sleep(0.1)
+    assert list((out / "runs").glob("*.json")), "the campaign never finished a run"
+    workers = {c for c in _children(proc.pid) if _alive(c)}
+    assert len(workers) >= 2  # two pool workers (and the spawn resource tracker)
+    return proc, workers
+
+
+needs_proc = pytest.mark.skipif(not Path("/proc/self/task").exists(),
+                                reason="lists child processes through Linux /proc")
+
+
+@needs_proc
+def test_workers_end_when_the_campaign_is_killed(tmp_path):
+    proc, workers = _busy_campaign(tmp_path)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 5.0
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)], "orphaned workers are still running"
+
+
+@needs_proc
+def test_ctrl_c_ends_the_pool_and_keeps_the_finished_runs(tmp_path):
+    proc, workers = _busy_campaign(tmp_path)
+    started = time.time()
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    assert time.time() - started < 15  # running runs are not waited for
+    assert "interrupted" in err and "resume" in err and "Traceback" not in err
+    kept = sorted((tmp_path / "runs").glob("*.json"))
+    assert 1 <= len(kept) < 40 and f"{len(kept)} finished runs" in err
+    for path in kept:  # every kept result is complete
+        assert json.loads(path.read_text())["results"]
+    assert not list((tmp_path / "runs").glob(".*.tmp"))
+    deadline = time.time() + 5.0
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)]
