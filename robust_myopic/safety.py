@@ -330,12 +330,19 @@ def _settings() -> clarabel.DefaultSettings:
 def _solve_socp(
     q: FloatArray, A_blocks: list[FloatArray], b_blocks: list[FloatArray], cones: list[object]
 ) -> tuple[FloatArray, bool]:
-    """Solve ``min qᵀx`` s.t. ``b - A x ∈ cones`` with Clarabel (direct call)."""
+    """Solve ``min qᵀx`` s.t. ``b - A x ∈ cones`` with Clarabel (direct call).
+
+    Returns ``(x, solved)``; any exception Clarabel raises (bad data, for
+    example) is ``solved=False``, which every caller treats as unsafe.
+    """
     n = q.size
     A = sp.csc_matrix(np.vstack(A_blocks))
     b = np.concatenate(b_blocks)
-    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), q, A, b, cones, _settings())
-    sol = solver.solve()
+    try:
+        solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), q, A, b, cones, _settings())
+        sol = solver.solve()
+    except Exception:  # a failed solve is "not certified", never a crash
+        return np.zeros(n), False
     x = np.asarray(sol.x, dtype=float)
     ok = str(sol.status) in ("Solved", "AlmostSolved") and bool(np.all(np.isfinite(x)))
     return x, ok

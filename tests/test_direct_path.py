@@ -117,3 +117,19 @@ def test_a_solver_exception_inside_a_decision_becomes_a_recorded_fallback(monkey
     assert decision.fallback == "previous"
     assert "Bad input data" in decision.details["fallback_reason"]
     np.testing.assert_allclose(decision.u, problem.decision_set.clip(problem.reference_u))
+
+
+def test_a_clarabel_exception_in_the_exact_safety_test_counts_as_unsafe(monkeypatch):
+    import clarabel
+
+    from robust_myopic import Ball
+    from robust_myopic.safety import exact_piece_clearance
+
+    class Broken:
+        def __init__(self, *args):
+            raise Exception("Bad input data: Constraint dimensions inconsistent with size of cones")
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", Broken)
+    s_star, _, ok = exact_piece_clearance(np.array([5.0, 0.0]), np.eye(2) * 0.1,
+                                          Ball([0.0, 0.0], 1.0), 0.0, (1, 1))
+    assert not ok and s_star == -np.inf
