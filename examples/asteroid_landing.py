@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from robust_myopic.plotting import plot_landing
-from robust_myopic.scenarios import AsteroidConfig, build_scene, run_asteroid
+from robust_myopic.studies.scenarios import AsteroidConfig, build_scene, run_asteroid
 
 
 def main(out: Path, shape: str | None) -> None:

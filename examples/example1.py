@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from robust_myopic.plotting import plot_comparison, plot_plane
-from robust_myopic.scenarios import run_example1
+from robust_myopic.studies.scenarios import run_example1
 
 
 def main(out: Path) -> None:

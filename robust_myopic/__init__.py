@@ -38,23 +38,20 @@ from .prediction import (
 )
 from .probing import ProbeDesign
 from .problem import Problem, build_problem
-from .record import RunRecord, load_run
-from .sensing import (
+from .sim.observation import (
     Adversarial,
-    Bias,
-    Box,
     ConstantBias,
-    Ellipsoid,
     ObservationModel,
     PerfectObservation,
     RandomWalk,
-    UncertaintySet,
     UniformNoise,
     make_error_model,
 )
-from .simulate import run_closed_loop
+from .sim.record import RunRecord, load_run
+from .sim.simulate import run_closed_loop
 from .solvers import available_formulations, make_solver
-from .theory import theorem1_bound
+from .studies.theory import theorem1_bound
+from .uncertainty import Bias, Box, Ellipsoid, UncertaintySet
 
 __version__ = "0.1.0"
 

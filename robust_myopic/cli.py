@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .errors import RobustMyopicError
-from .sensing.observation import ERROR_MODELS
+from .sim.observation import ERROR_MODELS
 from .solvers import available_formulations
 
 __all__ = ["build_parser", "main"]

@@ -30,8 +30,8 @@ from .learning import LearnedModel, learn
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem
-from .sensing.uncertainty import UncertaintySet
 from .solvers import Solver, make_solver
+from .uncertainty import UncertaintySet
 
 __all__ = ["MyopicController"]
 

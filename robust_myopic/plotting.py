@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ._io import atomic_write_bytes
-from .record import RunRecord
+from .sim.record import RunRecord
 
 __all__ = [
     "obstacle_outline",

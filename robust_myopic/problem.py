@@ -26,7 +26,7 @@ from .inputs import InputBox
 from .learning import LearnedModel
 from .prediction import AffinePoints, Predictor, Schedule, predict_points
 from .probing import ProbeDesign
-from .sensing.uncertainty import Generator, UncertaintySet
+from .uncertainty import Generator, UncertaintySet
 
 __all__ = ["Problem", "build_problem"]
 

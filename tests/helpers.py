@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robust_myopic.plant import ControlAffineSystem
+from robust_myopic.sim.plant import ControlAffineSystem
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 BENNU = SHARED / "data" / "bennu" / "bennu_nolan2013_km.obj"

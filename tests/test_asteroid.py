@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robust_myopic import InvalidParameterError, MeshError
-from robust_myopic.plant import (
+from robust_myopic.sim.plant import (
     BENNU_GM,
     BENNU_OMEGA,
     AsteroidLander,
@@ -18,7 +18,7 @@ from robust_myopic.plant import (
     load_obj,
     spin_rate,
 )
-from robust_myopic.scenarios import AsteroidConfig, build_scene
+from robust_myopic.studies.scenarios import AsteroidConfig, build_scene
 
 from .helpers import BENNU
 
@@ -133,8 +133,8 @@ def test_touchdown_is_detected_between_integration_steps(ellipsoid):
     assert index == 0 and frac == pytest.approx(0.5, abs=0.01)
     assert np.linalg.norm(point - top) < 0.05
     # and through the simulator: a constant-input drop lands with the touchdown point
-    from robust_myopic.scenarios import asteroid_controller
-    from robust_myopic.simulate import run_closed_loop
+    from robust_myopic.sim.simulate import run_closed_loop
+    from robust_myopic.studies.scenarios import asteroid_controller
 
     cfg = AsteroidConfig(cycles=40)
     scene = build_scene(cfg)

@@ -134,7 +134,7 @@ def test_sampling_solver_rejects_a_numerical_solver_name():
 
 
 def test_delta_for_a_nominal_controller_is_rejected():
-    from robust_myopic.scenarios import Example1Config, example1_controller
+    from robust_myopic.studies.scenarios import Example1Config, example1_controller
 
     with pytest.raises(InvalidParameterError, match="delta"):
         example1_controller(Example1Config(), "nominal", delta=1.0)

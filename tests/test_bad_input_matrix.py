@@ -22,7 +22,7 @@ from robust_myopic import (
     UnknownOptionError,
 )
 from robust_myopic.cli import main
-from robust_myopic.plant import (
+from robust_myopic.sim.plant import (
     AsteroidLander,
     DoubleIntegrator,
     LinearSystem,
@@ -34,7 +34,7 @@ from robust_myopic.plant import (
     spin_rate,
 )
 from robust_myopic.solvers.sampling import SamplingSolver
-from robust_myopic.theory import theorem1_bound
+from robust_myopic.studies.theory import theorem1_bound
 
 NAN = float("nan")
 INF = float("inf")

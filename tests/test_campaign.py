@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robust_myopic.campaign import draw, make_executor, run_campaign
+from robust_myopic.studies.campaign import draw, make_executor, run_campaign
 
 OUTCOME = ("controller", "formulation", "error_model", "error", "delta", "collided",
            "min_clearance", "final_distance", "cycles", "fallback_cycles", "status")
@@ -72,11 +72,11 @@ def test_injected_faults_become_recorded_fallbacks(tmp_path, monkeypatch):
     from dataclasses import replace
 
     from robust_myopic import solvers
-    from robust_myopic.plant import DoubleIntegrator
-    from robust_myopic.scenarios import Example1Config, example1_controller
-    from robust_myopic.sensing.observation import ObservationModel
-    from robust_myopic.simulate import run_closed_loop
+    from robust_myopic.sim.observation import ObservationModel
+    from robust_myopic.sim.plant import DoubleIntegrator
+    from robust_myopic.sim.simulate import run_closed_loop
     from robust_myopic.solvers.sampling import SamplingSolver
+    from robust_myopic.studies.scenarios import Example1Config, example1_controller
 
     class Flaky(SamplingSolver):
         name = "flaky-test"

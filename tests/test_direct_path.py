@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from robust_myopic import make_solver
-from robust_myopic.instances import InstanceSpec, random_problem
-from robust_myopic.scenarios import Example1Config, run_example1
+from robust_myopic.studies.instances import InstanceSpec, random_problem
+from robust_myopic.studies.scenarios import Example1Config, run_example1
 
 CONIC = ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"]
 
@@ -123,7 +123,7 @@ def test_a_clarabel_exception_in_the_exact_safety_test_counts_as_unsafe(monkeypa
     import clarabel
 
     from robust_myopic import Ball
-    from robust_myopic.safety import exact_piece_clearance
+    from robust_myopic.solvers.exact.safety import exact_piece_clearance
 
     class Broken:
         def __init__(self, *args):

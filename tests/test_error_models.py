@@ -15,7 +15,7 @@ from robust_myopic import (
     UniformNoise,
     make_error_model,
 )
-from robust_myopic.sensing.observation import ObservationModel
+from robust_myopic.sim.observation import ObservationModel
 
 bounds = st.lists(st.floats(0.0, 5.0), min_size=2, max_size=4)
 

@@ -9,10 +9,10 @@ from dataclasses import replace
 import pytest
 
 from robust_myopic import GuaranteeWarning
-from robust_myopic.campaign import aggregate
 from robust_myopic.cli import main
-from robust_myopic.scenarios import Example1Config, run_example1
-from robust_myopic.scenarios.common import guarantee_note
+from robust_myopic.studies.campaign import aggregate
+from robust_myopic.studies.scenarios import Example1Config, run_example1
+from robust_myopic.studies.scenarios.common import guarantee_note
 
 SHORT = replace(Example1Config(), cycles=3)
 

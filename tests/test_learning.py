@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robust_myopic import ProbeDesign, learn
-from robust_myopic.plant import ControlAffineSystem
+from robust_myopic.sim.plant import ControlAffineSystem
 
 from .helpers import collect, constant_system
 

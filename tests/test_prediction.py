@@ -12,7 +12,7 @@ from robust_myopic import (
     learn,
     predict_points,
 )
-from robust_myopic.plant import DoubleIntegrator, LinearSystem
+from robust_myopic.sim.plant import DoubleIntegrator, LinearSystem
 
 from .helpers import collect
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from robust_myopic import RobustMyopicError
-from robust_myopic.theory import theorem1_bound
+from robust_myopic.studies.theory import theorem1_bound
 
 
 def test_hand_computed_values():

@@ -11,10 +11,10 @@ from tqdm import tqdm
 
 from .._validate import positive_float
 from ..plotting import plot_landing
-from ..record import RunRecord
-from ..scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
-from ..sensing.observation import check_error_model
+from ..sim.observation import check_error_model
+from ..sim.record import RunRecord
 from ..solvers import check_formulation
+from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from .common import format_table, guarantee_warnings, write_summary
 
 __all__ = ["TABLE_COLUMNS", "asteroid_job"]

@@ -1,4 +1,4 @@
-"""Job ``robust-myopic bench``: solver timing (definitions in :mod:`robust_myopic.bench`)."""
+"""Job ``robust-myopic bench``: solver timing (see :mod:`robust_myopic.studies.bench`)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,12 @@ import numpy as np
 from tqdm import tqdm
 
 from .._io import atomic_write_bytes
-from ..bench import (
+from ..controller import MyopicController
+from ..decision import Decision
+from ..plotting import plot_growth
+from ..problem import Problem
+from ..solvers import check_formulation, make_solver
+from ..studies.bench import (
     machine_info,
     matched_sampling_time,
     peak_memory,
@@ -20,14 +25,9 @@ from ..bench import (
     time_conic,
     time_sampling,
 )
-from ..controller import MyopicController
-from ..decision import Decision
-from ..instances import InstanceSpec, random_problem
-from ..plotting import plot_growth
-from ..problem import Problem
-from ..scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
-from ..scenarios.example1 import Example1Config, run_example1
-from ..solvers import check_formulation, make_solver
+from ..studies.instances import InstanceSpec, random_problem
+from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
+from ..studies.scenarios.example1 import Example1Config, run_example1
 from .common import format_table, write_summary
 
 __all__ = ["FORMULATIONS", "BenchConfig", "bench_job"]

@@ -1,4 +1,4 @@
-"""Job ``robust-myopic campaign``: Monte Carlo safety campaigns (:mod:`robust_myopic.campaign`)."""
+"""Job ``robust-myopic campaign``: Monte Carlo campaigns (:mod:`robust_myopic.studies.campaign`)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ from tqdm import tqdm
 
 from .._io import atomic_write_bytes
 from .._validate import positive_int
-from ..campaign import SCENARIOS, aggregate, make_executor, run_campaign, theorem1_check
 from ..errors import InvalidParameterError
 from ..solvers import check_formulation
 from ..solvers.sampling import SamplingSolver
+from ..studies.campaign import SCENARIOS, aggregate, make_executor, run_campaign, theorem1_check
 from .common import format_table, write_summary
 
 __all__ = ["TABLE_COLUMNS", "campaign_job"]

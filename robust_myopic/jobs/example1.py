@@ -8,10 +8,10 @@ from typing import Any
 
 from .._validate import positive_float
 from ..plotting import plot_comparison, plot_plane
-from ..record import RunRecord
-from ..scenarios.example1 import Example1Config, run_example1
-from ..sensing.observation import check_error_model
+from ..sim.observation import check_error_model
+from ..sim.record import RunRecord
 from ..solvers import check_formulation
+from ..studies.scenarios.example1 import Example1Config, run_example1
 from .common import format_table, guarantee_warnings, write_summary
 
 __all__ = ["TABLE_COLUMNS", "example1_job"]

@@ -15,12 +15,12 @@ from .._validate import positive_int
 from ..controller import MyopicController
 from ..decision import Decision
 from ..errors import InvalidParameterError
-from ..instances import random_problem
 from ..plotting import plot_validation
 from ..problem import Problem
-from ..scenarios.example1 import Example1Config, run_example1
 from ..solvers import available_formulations
-from ..validation import summarize, validate_problems
+from ..studies.instances import random_problem
+from ..studies.scenarios.example1 import Example1Config, run_example1
+from ..studies.validation import summarize, validate_problems
 from .common import format_table, write_summary
 
 __all__ = ["CONIC", "TABLE_COLUMNS", "validate_job"]

@@ -39,7 +39,7 @@ from ...decision import Decision
 from ...errors import UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
-from ...safety import UNSAFE, robust_halfspaces, screen
+from ..exact.safety import UNSAFE, robust_halfspaces, screen
 
 __all__ = ["ConicFormulation", "HalfspaceBlock", "Structure", "TargetBlock", "block_norms"]
 

@@ -11,7 +11,7 @@ the Nolan 2013 radar model), obstacle ball centre ``[14, -23, 250]`` m with
 ``R = 15`` m, ``ε = 2`` s, ``m = 3`` inputs with 4 probes (8 s cycle), ``τ = 15000``,
 collision check at ``t' = t + 2(m+1)ε``. On the default body (a generated
 triaxial ellipsoid with Bennu's size, see
-:func:`~robust_myopic.plant.shape.ellipsoid_mesh`) the landing site is the
+:func:`~robust_myopic.sim.plant.shape.ellipsoid_mesh`) the landing site is the
 surface point in the direction of the paper's ``r_f`` and the obstacle centre
 the surface point in the direction of the paper's centre, moved 4.7 m below
 the surface — as the paper's centre lies 4.7 m below the real surface.
@@ -33,20 +33,20 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import positive_float
-from ..controller import MyopicController
-from ..decision import Decision
-from ..errors import InvalidParameterError
-from ..goodness import Goodness, LandingTerm, ObstacleRepulsion
-from ..inputs import InputBox
-from ..obstacles import Ball
-from ..plant.gravity import PolyhedronGravity
-from ..plant.lander import AsteroidLander, spin_rate
-from ..plant.shape import ShapeModel, ellipsoid_mesh, load_obj
-from ..prediction import MechanicalPredictor
-from ..probing import ProbeDesign
-from ..record import RunRecord
-from ..simulate import run_closed_loop
+from ..._validate import positive_float
+from ...controller import MyopicController
+from ...decision import Decision
+from ...errors import InvalidParameterError
+from ...goodness import Goodness, LandingTerm, ObstacleRepulsion
+from ...inputs import InputBox
+from ...obstacles import Ball
+from ...prediction import MechanicalPredictor
+from ...probing import ProbeDesign
+from ...sim.plant.gravity import PolyhedronGravity
+from ...sim.plant.lander import AsteroidLander, spin_rate
+from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
+from ...sim.record import RunRecord
+from ...sim.simulate import run_closed_loop
 from .common import controller_uncertainty, scenario_observation, warn_guarantee
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",

@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validate import FloatArray, positive_float
-from ..errors import InvalidParameterError
+from ..._validate import FloatArray, positive_float
+from ...errors import InvalidParameterError
 from .shape import ShapeModel
 
 __all__ = ["BENNU_GM", "G", "PointMassGravity", "PolyhedronGravity"]

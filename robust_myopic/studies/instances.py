@@ -13,14 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .goodness import Goodness, ObstacleRepulsion, TargetDistance
-from .inputs import InputBox
-from .learning import learn
-from .obstacles import Ball, HalfBall, Obstacle, Union
-from .prediction import FirstOrderPredictor, MechanicalPredictor
-from .probing import ProbeDesign
-from .problem import Problem, build_problem
-from .sensing.uncertainty import Bias, Box, Ellipsoid, UncertaintySet
+from ..goodness import Goodness, ObstacleRepulsion, TargetDistance
+from ..inputs import InputBox
+from ..learning import learn
+from ..obstacles import Ball, HalfBall, Obstacle, Union
+from ..prediction import FirstOrderPredictor, MechanicalPredictor
+from ..probing import ProbeDesign
+from ..problem import Problem, build_problem
+from ..uncertainty import Bias, Box, Ellipsoid, UncertaintySet
 
 __all__ = ["InstanceSpec", "random_problem"]
 

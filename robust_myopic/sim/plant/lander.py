@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from .._validate import FloatArray, as_vector, positive_float, positive_int
-from ..errors import NonFiniteError
+from ..._validate import FloatArray, as_vector, positive_float, positive_int
+from ...errors import NonFiniteError
 
 __all__ = ["BENNU_OMEGA", "BENNU_SPIN_PERIOD_H", "AsteroidLander", "Gravity", "spin_rate"]
 

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ._validate import FloatArray
-from .goodness import LandingTerm, ObstacleRepulsion, TargetDistance
-from .problem import Problem
+from ..._validate import FloatArray
+from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
+from ...problem import Problem
 from .safety import min_distance
 
 __all__ = ["InnerMinimizer", "InnerResult", "max_norm_on_ball"]

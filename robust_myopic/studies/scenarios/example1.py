@@ -33,16 +33,16 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import MyopicController
-from ..decision import Decision
-from ..goodness import Goodness, ObstacleRepulsion, TargetDistance
-from ..inputs import InputBox
-from ..obstacles import HalfBall
-from ..plant.systems import DoubleIntegrator
-from ..prediction import MechanicalPredictor
-from ..probing import ProbeDesign
-from ..record import RunRecord
-from ..simulate import run_closed_loop
+from ...controller import MyopicController
+from ...decision import Decision
+from ...goodness import Goodness, ObstacleRepulsion, TargetDistance
+from ...inputs import InputBox
+from ...obstacles import HalfBall
+from ...prediction import MechanicalPredictor
+from ...probing import ProbeDesign
+from ...sim.plant.systems import DoubleIntegrator
+from ...sim.record import RunRecord
+from ...sim.simulate import run_closed_loop
 from .common import controller_uncertainty, scenario_observation, warn_guarantee
 
 __all__ = ["Example1Config", "example1_controller", "run_example1"]
@@ -153,7 +153,7 @@ def run_example1(
     seed : int
         Seed of random error models.
     on_cycle, on_truth : callable, optional
-        Passed to :func:`~robust_myopic.simulate.run_closed_loop`.
+        Passed to :func:`~robust_myopic.sim.simulate.run_closed_loop`.
     """
     cfg = config or Example1Config()
     ctrl = example1_controller(cfg, controller, delta, formulation, solver)

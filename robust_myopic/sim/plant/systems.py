@@ -2,7 +2,7 @@
 
 A plant is a control-affine system ``x' = f(x) + g(x) u``. The controller never
 sees ``f`` or ``g``: it only receives observations produced by
-:mod:`robust_myopic.simulate`.
+:mod:`robust_myopic.sim.simulate`.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from .._validate import FloatArray, as_matrix, as_vector, positive_float, positive_int
-from ..errors import DimensionError, NonFiniteError
+from ..._validate import FloatArray, as_matrix, as_vector, positive_float, positive_int
+from ...errors import DimensionError, NonFiniteError
 
 __all__ = [
     "ControlAffineSystem",

@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import FloatArray
-from .problem import Problem
-from .solvers import Solver, make_solver
-from .solvers.sampling import SamplingSolver
+from .._validate import FloatArray
+from ..problem import Problem
+from ..solvers import Solver, make_solver
+from ..solvers.sampling import SamplingSolver
 
 __all__ = ["FormulationOutcome", "InstanceResult", "summarize", "validate_problems"]
 

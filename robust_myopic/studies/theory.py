@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._validate import positive_float, positive_int
+from .._validate import positive_float, positive_int
 
 __all__ = ["theorem1_bound"]
 

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validate import FloatArray, as_array, positive_float, positive_int
-from ..errors import DimensionError, InvalidParameterError, NonFiniteError
+from ._validate import FloatArray, as_array, positive_float, positive_int
+from .errors import DimensionError, InvalidParameterError, NonFiniteError
 
 __all__ = ["Bias", "Box", "Ellipsoid", "Generator", "UncertaintySet"]
 

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validate import FloatArray, positive_float, positive_int
-from ..errors import InvalidParameterError, MeshError
+from ..._validate import FloatArray, positive_float, positive_int
+from ...errors import InvalidParameterError, MeshError
 
 __all__ = ["BENNU_SEMI_AXES_M", "ShapeModel", "ellipsoid_mesh", "load_obj"]
 

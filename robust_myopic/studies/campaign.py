@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_write_json
-from .errors import InvalidParameterError, RobustMyopicError
-from .sensing.observation import ERROR_MODELS
+from .._io import atomic_write_json
+from ..errors import InvalidParameterError, RobustMyopicError
+from ..sim.observation import ERROR_MODELS
 
 __all__ = [
     "SCENARIOS",
@@ -383,7 +383,7 @@ def true_model(plant: Any, x: np.ndarray, probe_inputs: np.ndarray, eps: float) 
     Its difference quotients are the true derivatives ``f(x) + g(x) w_j`` at the
     probe inputs, so ``v(u) = f(x) + g(x) u`` exactly and its latest state is ``x``.
     """
-    from .learning import LearnedModel, affine_weights
+    from ..learning import LearnedModel, affine_weights
 
     W = np.asarray(probe_inputs, dtype=float)
     m = W.shape[1]
@@ -406,11 +406,11 @@ def theorem1_check(runs: int = 2, seed: int = 0, cycles: int = 40,
     of G_true with respect to the latest state and the derivative at ``u+``
     (central differences). Cycles with ``G = -inf`` are counted, not measured.
     """
-    from .learning import LearnedModel
-    from .plant.systems import DoubleIntegrator
-    from .problem import build_problem
+    from ..learning import LearnedModel
+    from ..problem import build_problem
+    from ..sim.plant.systems import DoubleIntegrator
+    from ..solvers.sampling import SamplingSolver
     from .scenarios.example1 import Example1Config, run_example1
-    from .solvers.sampling import SamplingSolver
     from .theory import theorem1_bound
 
     exact = SamplingSolver()

@@ -31,10 +31,10 @@ from typing import Any
 import clarabel
 import numpy as np
 
-from .problem import Problem
-from .solvers import make_solver
-from .solvers.conic.common import ConicFormulation, _DirectCache
-from .solvers.sampling import SamplingSolver
+from ..problem import Problem
+from ..solvers import make_solver
+from ..solvers.conic.common import ConicFormulation, _DirectCache
+from ..solvers.sampling import SamplingSolver
 
 __all__ = [
     "FormulationTiming",

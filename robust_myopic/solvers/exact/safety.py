@@ -33,9 +33,9 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from ._validate import FloatArray
-from .obstacles import ConvexObstacle
-from .problem import Problem
+from ..._validate import FloatArray
+from ...obstacles import ConvexObstacle
+from ...problem import Problem
 
 __all__ = [
     "AMBIGUOUS",

@@ -8,9 +8,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import GuaranteeWarning, InvalidParameterError
-from ..sensing.observation import ObservationModel, PerfectObservation, make_error_model
-from ..sensing.uncertainty import Box
+from ...errors import GuaranteeWarning, InvalidParameterError
+from ...sim.observation import ObservationModel, PerfectObservation, make_error_model
+from ...uncertainty import Box
 
 __all__ = ["controller_uncertainty", "guarantee_note", "scenario_observation", "warn_guarantee"]
 
@@ -55,7 +55,7 @@ def scenario_observation(
     error : float
         Error bound ``e`` on state ``component`` (0: perfect observations).
     error_model : str
-        One of :data:`~robust_myopic.sensing.observation.ERROR_MODELS`.
+        One of :data:`~robust_myopic.sim.observation.ERROR_MODELS`.
     n_states, component : int
         State dimension and the observed-with-error state index.
     center, position_index

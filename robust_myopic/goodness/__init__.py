@@ -38,11 +38,11 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_vector, check_options, positive_float, positive_int
-from .errors import DimensionError, InvalidParameterError
-from .obstacles import Obstacle
-from .prediction import Predictor, Schedule
-from .probing import ProbeDesign
+from .._validate import FloatArray, as_vector, check_options, positive_float, positive_int
+from ..errors import DimensionError, InvalidParameterError
+from ..obstacles import Obstacle
+from ..prediction import Predictor, Schedule
+from ..probing import ProbeDesign
 
 __all__ = [
     "CheckSpec",

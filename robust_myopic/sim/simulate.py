@@ -3,7 +3,7 @@
 The simulator is the only place where the truth (the plant) and the
 controller meet. It records the true path at fine resolution, detects
 collisions on the true path *between* samples (exact minimum signed distance
-along each fine segment), and returns a :class:`~robust_myopic.record.RunRecord`.
+along each fine segment), and returns a :class:`~robust_myopic.sim.record.RunRecord`.
 
 Faults never escape as exceptions: a non-finite observation, or a package
 error raised while deciding, makes that cycle keep the previous input
@@ -21,14 +21,14 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_vector, positive_int
-from .controller import MyopicController
-from .decision import Decision
-from .errors import DimensionError, NonFiniteError, RobustMyopicError
-from .obstacles import Obstacle
+from .._validate import FloatArray, as_vector, positive_int
+from ..controller import MyopicController
+from ..decision import Decision
+from ..errors import DimensionError, NonFiniteError, RobustMyopicError
+from ..obstacles import Obstacle
+from .observation import ObservationModel, PerfectObservation
 from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
-from .sensing.observation import ObservationModel, PerfectObservation
 
 __all__ = ["Surface", "path_clearance", "run_closed_loop"]
 
@@ -113,7 +113,7 @@ def run_closed_loop(
         Called as ``on_cycle(controller, decision)`` after every decision (the
         controller's ``last_problem`` is that decision's problem).
     surface : Surface, optional
-        Body surface (e.g. a :class:`~robust_myopic.plant.shape.ShapeModel`):
+        Body surface (e.g. a :class:`~robust_myopic.sim.plant.shape.ShapeModel`):
         the run ends when the true path crosses it (``status="landed"``), and
         ``landing_error`` is the distance from the touchdown point to ``target``.
     on_truth : callable, optional

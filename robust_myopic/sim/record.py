@@ -41,8 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_write_json, atomic_write_npz, json_ready
-from ._validate import FloatArray
+from .._io import atomic_write_json, atomic_write_npz, json_ready
+from .._validate import FloatArray
 
 __all__ = ["CycleRecord", "RunRecord", "load_run"]
 
