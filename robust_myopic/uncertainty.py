@@ -29,7 +29,50 @@ from numpy.typing import ArrayLike
 from ._validate import FloatArray, as_array, positive_float, positive_int
 from .errors import DimensionError, InvalidParameterError, NonFiniteError
 
-__all__ = ["Bias", "Box", "Ellipsoid", "Generator", "UncertaintySet"]
+__all__ = [
+    "Bias",
+    "Box",
+    "Ellipsoid",
+    "Generator",
+    "UncertaintySet",
+    "block_slices",
+    "support",
+    "support_frobenius",
+    "worst_direction",
+]
+
+
+def block_slices(blocks: Sequence[int]) -> list[slice]:
+    """Slices of ``z`` for each unit-ball block of sizes ``blocks``."""
+    edges = np.concatenate([[0], np.cumsum(blocks)]).astype(int)
+    return [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+
+
+def support(w: FloatArray, slices: list[slice]) -> FloatArray:
+    """Support function of the unit-ball product at ``w`` (last axis = z)."""
+    if not slices:
+        return np.zeros(w.shape[:-1])
+    return np.sum(np.stack([np.linalg.norm(w[..., s], axis=-1) for s in slices]), axis=0)
+
+
+def worst_direction(w: FloatArray, slices: list[slice]) -> FloatArray:
+    """``argmax_z w·z`` over the unit-ball product (last axis = z)."""
+    z = np.zeros_like(w)
+    for s in slices:
+        norm = np.linalg.norm(w[..., s], axis=-1, keepdims=True)
+        z[..., s] = np.where(norm > 0, w[..., s] / np.where(norm > 0, norm, 1.0), 0.0)
+    return z
+
+
+def support_frobenius(E: FloatArray, slices: list[slice]) -> FloatArray:
+    """``Σ_blocks ‖E_block‖_F`` over the last two axes (an upper bound of ``max_z ‖E z‖``)."""
+    if not slices:
+        return np.zeros(E.shape[:-2])
+    return np.sum(
+        np.stack([np.sqrt(np.einsum("...dk,...dk->...", E[..., s], E[..., s])) for s in slices]),
+        axis=0,
+    )
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,8 +94,7 @@ class Generator:
 
     def block_slices(self) -> list[slice]:
         """Slices of ``z`` for each block."""
-        edges = np.concatenate([[0], np.cumsum(self.blocks)]).astype(int)
-        return [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+        return block_slices(self.blocks)
 
 
 def _radii(value: ArrayLike, name: str) -> FloatArray:
@@ -94,8 +136,7 @@ class UncertaintySet(ABC):
         a = as_array(direction, "direction").reshape(-1)
         if a.size != gen.T.shape[0]:
             raise DimensionError(f"direction must have length {gen.T.shape[0]}, got {a.size}")
-        w = gen.T.T @ a
-        return float(sum(np.linalg.norm(w[s]) for s in gen.block_slices()))
+        return float(support(gen.T.T @ a, gen.block_slices()))
 
     def vertices(self, n_states: int, n_samples: int) -> FloatArray:
         """All ``2^K`` vertices ``d`` (rows) of a box-type set.

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from robust_myopic import Ball, Goodness, TargetDistance, build_problem, learn, make_solver
-from robust_myopic.solvers.conic.common import SAFETY_TOL, TargetBlock
+from robust_myopic.solvers.conic.base import SAFETY_TOL
 from robust_myopic.solvers.conic.ellipsoid_sdp import EllipsoidSDP
+from robust_myopic.solvers.conic.parameters import TargetBlock
 from robust_myopic.solvers.sampling import SamplingSolver
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios import Example1Config, run_example1

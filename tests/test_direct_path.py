@@ -105,12 +105,12 @@ def test_direct_and_cvxpy_paths_give_the_same_example1_decisions(name):
 
 def test_a_solver_exception_inside_a_decision_becomes_a_recorded_fallback(monkeypatch):
     """Clarabel raises a bare ``Exception`` on bad data: the decision falls back."""
-    from robust_myopic.solvers.conic import common
+    from robust_myopic.solvers.conic import direct
 
     def explode(self, data, options):
         raise Exception("Bad input data: Constraint dimensions inconsistent with size of cones")
 
-    monkeypatch.setattr(common._DirectCache, "solve", explode)
+    monkeypatch.setattr(direct.DirectCache, "solve", explode)
     problem = random_problem(3, InstanceSpec(set_kind="box"))
     decision = make_solver("box-socp").solve(problem)
     assert decision.status == "solver_error"
@@ -123,7 +123,7 @@ def test_a_clarabel_exception_in_the_exact_safety_test_counts_as_unsafe(monkeypa
     import clarabel
 
     from robust_myopic import Ball
-    from robust_myopic.solvers.exact.safety import exact_piece_clearance
+    from robust_myopic.solvers.exact import exact_piece_clearance
 
     class Broken:
         def __init__(self, *args):

@@ -102,7 +102,7 @@ def test_support_value_bounds_every_point_of_the_piece(seed):
 
 @pytest.mark.parametrize("seed", range(8))
 def test_robust_separators_are_disjoint_from_the_piece(seed):
-    from robust_myopic.solvers.exact.safety import robust_halfspaces
+    from robust_myopic.solvers.exact import robust_halfspaces
 
     rng = np.random.default_rng(50 + seed)
     piece = HalfBall(rng.normal(size=2), float(rng.uniform(0.5, 2)), rng.normal(size=2))

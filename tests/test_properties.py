@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from robust_myopic import ProbeDesign, learn, make_solver
-from robust_myopic.solvers.conic.common import HalfspaceBlock
+from robust_myopic.solvers.conic.parameters import HalfspaceBlock
 from robust_myopic.solvers.sampling import SamplingSolver
 from robust_myopic.studies.instances import random_problem
 

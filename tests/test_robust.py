@@ -22,14 +22,14 @@ from robust_myopic import (
     learn,
     make_solver,
 )
-from robust_myopic.solvers.exact.inner import InnerMinimizer, max_norm_on_ball
-from robust_myopic.solvers.exact.safety import (
+from robust_myopic.solvers.exact import (
     SAFE,
     UNSAFE,
     exact_clearance,
     exact_piece_clearance,
     screen,
 )
+from robust_myopic.solvers.exact.inner import InnerMinimizer, max_norm_on_ball
 
 
 def random_cycle(rng, n=4, m=2):

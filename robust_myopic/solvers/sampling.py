@@ -4,7 +4,7 @@ Outer maximisation over the decision set by a dense tensor grid, then a local
 pattern search around the best point and a final scipy SLSQP polish on a smooth
 local model (re-verified exactly). At each
 candidate the worst case over the uncertainty set is exact where possible
-(:mod:`robust_myopic.solvers.exact.inner`, :mod:`robust_myopic.solvers.exact.safety`).
+(:mod:`robust_myopic.solvers.exact.inner`, :mod:`robust_myopic.solvers.exact`).
 
 Candidates are processed best-first by a cheap *upper bound* of their worst
 case (the minimum over box vertices, or the nominal value), and the exact
@@ -25,8 +25,7 @@ from scipy.optimize import minimize
 from .._validate import FloatArray, check_options, positive_float, positive_int
 from ..decision import Decision
 from ..problem import Problem
-from .exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
-from .exact.safety import (
+from .exact import (
     AMBIGUOUS,
     UNSAFE,
     UNSAFE_TOL,
@@ -35,6 +34,7 @@ from .exact.safety import (
     exact_piece_clearance,
     screen,
 )
+from .exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
 
 __all__ = ["SamplingSolver"]
 

@@ -33,7 +33,8 @@ import numpy as np
 
 from ..problem import Problem
 from ..solvers import make_solver
-from ..solvers.conic.common import ConicFormulation, _DirectCache
+from ..solvers.conic.base import ConicFormulation
+from ..solvers.conic.direct import DirectCache
 from ..solvers.sampling import SamplingSolver
 
 __all__ = [
@@ -125,7 +126,7 @@ def time_conic(
 def clarabel_floor(prob: Any) -> float:
     """Clarabel setup + solve on the problem's current canonical data (preparation untimed)."""
     data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
-    cache = _DirectCache.of(prob, data)
+    cache = DirectCache.of(prob, data)
     if cache is None:
         return float("nan")
     P, q, A, b = cache.canonical(data)

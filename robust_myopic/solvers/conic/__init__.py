@@ -1,7 +1,7 @@
 """Conic formulations of the robust step, compiled once with cvxpy and re-solved per cycle."""
 
+from .base import ConicFormulation
 from .box_socp import BoxSOCP
-from .common import ConicFormulation
 from .ellipsoid_sdp import EllipsoidSDP
 from .ellipsoid_socp import EllipsoidSOCP
 

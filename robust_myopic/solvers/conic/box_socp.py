@@ -10,10 +10,10 @@ from __future__ import annotations
 from typing import Any
 
 import cvxpy as cp
-import numpy as np
 
 from ..._validate import FloatArray
-from .common import ConicFormulation, TargetBlock
+from .base import ConicFormulation
+from .parameters import TargetBlock, block_frobenius, triangle_bound
 
 __all__ = ["BoxSOCP"]
 
@@ -27,13 +27,11 @@ class BoxSOCP(ConicFormulation):
         self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
     ) -> tuple[Any, list[Any], dict[str, Any]]:
         """``square(‖a(u)‖ + Σ_j ‖column_j(u)‖)``."""
-        if block.K == 0:
-            return cp.sum_squares(block.a(u)), [], {}
-        q = cp.norm(block.a(u), 2) + cp.sum(cp.norm(block.columns(u), 2, axis=1))
-        return cp.square(q), [], {}
+        spread = block_frobenius(block.columns(u), (1,) * block.K)
+        return cp.square(cp.norm(block.a(u), 2) + spread), [], {}
 
     def certify_target(
         self, a: FloatArray, B: FloatArray, blocks: tuple[int, ...], extra: dict[str, Any]
     ) -> float:
         """``(‖a‖ + Σ_j ‖B_j‖)²``."""
-        return float((np.linalg.norm(a) + np.linalg.norm(B, axis=0).sum()) ** 2)
+        return triangle_bound(a, B)

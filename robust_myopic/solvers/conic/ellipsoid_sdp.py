@@ -20,7 +20,8 @@ import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray
-from .common import ConicFormulation, TargetBlock
+from .base import ConicFormulation
+from .parameters import TargetBlock, triangle_bound
 
 __all__ = ["EllipsoidSDP", "s_procedure_bound"]
 
@@ -60,8 +61,6 @@ class EllipsoidSDP(ConicFormulation):
         self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
     ) -> tuple[Any, list[Any], dict[str, Any]]:
         """The LMI above, with one multiplier per block."""
-        if block.K == 0:
-            return cp.sum_squares(block.a(u)), [], {}
         d, K = block.dim, block.K
         t = cp.Variable()
         mu = cp.Variable(len(blocks))  # no attribute: keeps a column in the canonical x
@@ -83,7 +82,7 @@ class EllipsoidSDP(ConicFormulation):
         ``μ >= 0`` gives one; with one block it is tight up to solver tolerance) and
         the triangle bound. The trust-region maximum is not used: computed
         inexactly it would be *below* the true maximum, i.e. not a certificate."""
-        bounds = [float((np.linalg.norm(a) + np.linalg.norm(B, axis=0).sum()) ** 2)]
+        bounds = [triangle_bound(a, B)]
         mu = extra.get("mu")
         if mu is not None:
             for scale in (1.0, 1.0 + 1e-6, 1.0 + 1e-3):

@@ -11,10 +11,10 @@ from __future__ import annotations
 from typing import Any
 
 import cvxpy as cp
-import numpy as np
 
 from ..._validate import FloatArray
-from .common import ConicFormulation, TargetBlock
+from .base import ConicFormulation
+from .parameters import TargetBlock, block_frobenius, frobenius_bound
 
 __all__ = ["EllipsoidSOCP"]
 
@@ -28,27 +28,11 @@ class EllipsoidSOCP(ConicFormulation):
         self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
     ) -> tuple[Any, list[Any], dict[str, Any]]:
         """``square(‖a(u)‖ + Σ_blocks ‖B_block(u)‖_F)``."""
-        if block.K == 0:
-            return cp.sum_squares(block.a(u)), [], {}
-        cols = block.columns(u)
-        if all(b == 1 for b in blocks):
-            spread = cp.sum(cp.norm(cols, 2, axis=1))
-        else:
-            parts = []
-            start = 0
-            for size in blocks:
-                parts.append(cp.norm(cp.vec(cols[start : start + size, :], order="C"), 2))
-                start += size
-            spread = sum(parts[1:], parts[0])
+        spread = block_frobenius(block.columns(u), blocks)
         return cp.square(cp.norm(block.a(u), 2) + spread), [], {}
 
     def certify_target(
         self, a: FloatArray, B: FloatArray, blocks: tuple[int, ...], extra: dict[str, Any]
     ) -> float:
         """``(‖a‖ + Σ_blocks ‖B_block‖_F)²``."""
-        total = float(np.linalg.norm(a))
-        start = 0
-        for size in blocks:
-            total += float(np.linalg.norm(B[:, start : start + size]))
-            start += size
-        return total**2
+        return frobenius_bound(a, B, blocks)

@@ -31,7 +31,7 @@ from scipy.optimize import brentq
 from ..._validate import FloatArray
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
-from .safety import min_distance
+from .socp import min_distance
 
 __all__ = ["InnerMinimizer", "InnerResult", "max_norm_on_ball"]
 

@@ -1,100 +1,19 @@
-"""Obstacle sets B: balls, half-spaces, half-balls (half-disks) and unions.
-
-Every obstacle is a union of convex *pieces*; each piece is an intersection of
-balls ``‖p - c‖ <= R`` and half-spaces ``n·p >= b`` (``n`` a unit vector). That
-one representation serves the simulator (exact signed distance, segment tests),
-the exact robust solver (a convex feasibility problem per piece) and the conic
-formulations (a separating half-space per piece).
-"""
+"""Convex obstacle pieces: intersections of balls and half-spaces, and the named shapes."""
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_vector, positive_float
-from .errors import DimensionError, InvalidParameterError
+from .._validate import FloatArray, as_vector, positive_float
+from ..errors import DimensionError, InvalidParameterError
+from ..geometry import cap_distance, golden_section, inplane_unit, rim, unit_vector
+from .base import Obstacle
 
-__all__ = [
-    "Ball",
-    "ConvexObstacle",
-    "HalfBall",
-    "HalfSpace",
-    "Obstacle",
-    "Union",
-    "obstacle_from_dict",
-]
-
-
-def _unit(vector: ArrayLike, name: str) -> FloatArray:
-    v = as_vector(vector, name)
-    norm = float(np.linalg.norm(v))
-    if norm == 0.0:
-        raise InvalidParameterError(f"{name} must be a non-zero vector")
-    return v / norm
-
-
-def _inplane_unit(v: FloatArray, n: FloatArray, spare_weight: float) -> FloatArray:
-    """Unit vectors of the components of ``v`` orthogonal to the unit normal ``n``.
-
-    Where that component is below floating-point noise (``v`` along ``n``),
-    returns a fixed unit vector orthogonal to ``n`` times ``spare_weight``
-    (any rim point is then equally close or extreme).
-    """
-    inplane = v - (v @ n)[..., None] * n
-    norm = np.linalg.norm(inplane, axis=-1, keepdims=True)
-    scale = np.linalg.norm(v, axis=-1, keepdims=True)
-    spare = np.zeros_like(n)
-    spare[np.argmin(np.abs(n))] = 1.0
-    spare -= (spare @ n) * n
-    spare /= np.linalg.norm(spare)
-    ok = norm > 1e-9 * np.maximum(scale, 1e-300)
-    unit = inplane / np.where(ok, norm, 1.0)
-    unit = unit - (unit @ n)[..., None] * n
-    unit = unit / np.maximum(np.linalg.norm(unit, axis=-1, keepdims=True), 1e-300)
-    return np.where(ok, unit, spare_weight * spare)
-
-
-class Obstacle(ABC):
-    """A closed obstacle set in position space (abstract)."""
-
-    @property
-    @abstractmethod
-    def pieces(self) -> tuple[ConvexObstacle, ...]:
-        """The convex pieces whose union is the obstacle."""
-
-    @property
-    def dim(self) -> int:
-        """Dimension of the position space."""
-        return self.pieces[0].dim
-
-    def signed_distance(self, points: ArrayLike) -> FloatArray:
-        """Signed Euclidean distance to the set: positive outside, negative inside."""
-        p = np.asarray(points, dtype=float)
-        return np.min(np.stack([piece.signed_distance(p) for piece in self.pieces]), axis=0)
-
-    def contains(self, points: ArrayLike, inflate: float | FloatArray = 0.0) -> FloatArray:
-        """Boolean array: is each point within distance ``inflate`` of the obstacle.
-
-        ``inflate`` (broadcast against the points) is a true Minkowski
-        inflation: a point is inside iff its signed distance is ``<= inflate``.
-        """
-        p = np.asarray(points, dtype=float)
-        return np.any(np.stack([piece.contains(p, inflate) for piece in self.pieces]), axis=0)
-
-    def segment_distance(self, start: ArrayLike, end: ArrayLike) -> FloatArray:
-        """Minimum signed distance over each segment ``start[i] -> end[i]`` (exact)."""
-        a = np.asarray(start, dtype=float)
-        b = np.asarray(end, dtype=float)
-        return np.min(np.stack([piece.segment_distance(a, b) for piece in self.pieces]), axis=0)
-
-    @abstractmethod
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready description (round-trips through :func:`obstacle_from_dict`)."""
+__all__ = ["Ball", "ConvexObstacle", "HalfBall", "HalfSpace"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,31 +99,10 @@ class ConvexObstacle(Obstacle):
         if len(parts) == 1:
             return lower
         if len(self.balls) == 1 and len(self.halfspaces) == 1:
-            return np.where(lower <= 0.0, lower, self._cap_distance(p))
+            (c, r), (n, b) = self.balls[0], self.halfspaces[0]
+            return np.where(lower <= 0.0, lower, cap_distance(c, r, n, b, p))
         outside = np.linalg.norm(p - self.project(p), axis=-1)
         return np.where(lower <= 0.0, lower, outside)
-
-    def _cap_distance(self, p: FloatArray) -> FloatArray:
-        """Distance from outside points to ball ∩ half-space, in meridian coordinates.
-
-        The set is symmetric about the axis through the centre along the
-        normal, so with height ``h = n·(p - c)`` and radial distance ``r`` it is
-        ``{r² + h² <= R², h >= h0}``; the closest point is on the sphere, on the
-        plane, or on the rim ``(r0, h0)``.
-        """
-        (c, R), (n, b) = self.balls[0], self.halfspaces[0]
-        rel = p - c
-        h = rel @ n
-        r = np.sqrt(np.maximum(np.einsum("...i,...i->...", rel, rel) - h * h, 0.0))
-        h0 = b - float(c @ n)
-        r0 = np.sqrt(max(R * R - h0 * h0, 0.0))
-        dist_c = np.hypot(r, h)
-        rim = np.hypot(r - r0, h - h0)
-        tol = 1e-12 * (1.0 + R)
-        on_sphere = (dist_c >= R - tol) & (h * R >= h0 * dist_c - tol)
-        on_plane = (h <= h0 + tol) & (r <= r0 + tol)
-        best = np.where(on_sphere, np.minimum(rim, np.maximum(dist_c - R, 0.0)), rim)
-        return np.where(on_plane, np.minimum(best, np.maximum(h0 - h, 0.0)), best)
 
     def project(self, points: ArrayLike) -> FloatArray:
         """Closest point of the obstacle to each point (the point itself if inside).
@@ -231,10 +129,8 @@ class ConvexObstacle(Obstacle):
         if len(cands) == 1:
             return cands[0]
         (c, r), (n, b) = self.balls[0], self.halfspaces[0]
-        h = b - float(c @ n)
-        rim_c = c + h * n
-        rim_r = np.sqrt(max(r * r - h * h, 0.0))
-        cands.append(rim_c + rim_r * _inplane_unit(p - rim_c, n, 1.0))
+        rim_c, rim_r = rim(c, r, n, b)
+        cands.append(rim_c + rim_r * inplane_unit(p - rim_c, n, 1.0))
         stack = np.stack(cands)
         valid = np.stack([self._in_constituents(q, 1e-9) for q in stack])
         dist = np.where(valid, np.linalg.norm(stack - p, axis=-1), np.inf)
@@ -280,11 +176,9 @@ class ConvexObstacle(Obstacle):
         if not self.halfspaces:
             return y
         n, b = self.halfspaces[0]
-        h = b - float(c @ n)
-        rim_c = c + h * n
-        rim_r = np.sqrt(max(r * r - h * h, 0.0))
-        rim = rim_c + rim_r * _inplane_unit(a, n, 0.0)
-        return np.where((y @ n >= b)[..., None], y, rim)
+        rim_c, rim_r = rim(c, r, n, b)
+        on_rim = rim_c + rim_r * inplane_unit(a, n, 0.0)
+        return np.where((y @ n >= b)[..., None], y, on_rim)
 
     def support_value(self, directions: FloatArray) -> FloatArray:
         """``max_{y in piece} a·y`` (the support function) for bounded pieces."""
@@ -335,25 +229,12 @@ class ConvexObstacle(Obstacle):
             return np.linalg.norm(a + t[..., None] * d - c, axis=-1) - r
         if len(self.halfspaces) == 1 and not self.balls:
             return np.minimum(self.signed_distance(a), self.signed_distance(b))
-        ratio = (np.sqrt(5.0) - 1.0) / 2.0
-        lo = np.zeros(a.shape[:-1])
-        hi = np.ones(a.shape[:-1])
         d = b - a
 
         def f(t: FloatArray) -> FloatArray:
             return self.signed_distance(a + t[..., None] * d)
 
-        x1 = hi - ratio * (hi - lo)
-        x2 = lo + ratio * (hi - lo)
-        f1, f2 = f(x1), f(x2)
-        for _ in range(60):
-            left = f1 <= f2
-            hi = np.where(left, x2, hi)
-            lo = np.where(left, lo, x1)
-            x2n = np.where(left, x1, lo + ratio * (hi - lo))
-            x1n = np.where(left, hi - ratio * (hi - lo), x2)
-            x1, x2 = x1n, x2n
-            f1, f2 = f(x1), f(x2)
+        *_, f1, f2 = golden_section(f, np.zeros(a.shape[:-1]), np.ones(a.shape[:-1]), 60)
         return np.minimum.reduce([f1, f2, self.signed_distance(a), self.signed_distance(b)])
 
     def to_dict(self) -> dict[str, object]:
@@ -407,7 +288,7 @@ class HalfBall(ConvexObstacle):
 
     def __init__(self, center: ArrayLike, radius: float, normal: ArrayLike) -> None:
         c = as_vector(center, "center")
-        n = _unit(normal, "normal")
+        n = unit_vector(normal, "normal")
         if n.size != c.size:
             raise DimensionError(
                 f"normal has dimension {n.size} but center has dimension {c.size}"
@@ -437,56 +318,3 @@ class HalfBall(ConvexObstacle):
             "radius": self.radius,
             "normal": self.normal.tolist(),
         }
-
-
-class Union(Obstacle):
-    """Union of obstacles (flattened into convex pieces)."""
-
-    def __init__(self, members: Sequence[Obstacle]) -> None:
-        if not members:
-            raise InvalidParameterError("a Union of obstacles needs at least one member")
-        pieces: list[ConvexObstacle] = []
-        for member in members:
-            if not isinstance(member, Obstacle):
-                raise InvalidParameterError(
-                    f"Union members must be obstacles, got {type(member).__name__}"
-                )
-            pieces.extend(member.pieces)
-        if len({p.dim for p in pieces}) != 1:
-            raise DimensionError("all members of a Union must have the same dimension")
-        self._members = tuple(members)
-        self._pieces = tuple(pieces)
-
-    @property
-    def pieces(self) -> tuple[ConvexObstacle, ...]:
-        """The convex pieces of all members."""
-        return self._pieces
-
-    @property
-    def members(self) -> tuple[Obstacle, ...]:
-        """The members as given."""
-        return self._members
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready description."""
-        return {"type": "union", "members": [m.to_dict() for m in self._members]}
-
-
-def obstacle_from_dict(data: dict[str, object]) -> Obstacle:
-    """Rebuild an obstacle from :meth:`Obstacle.to_dict` output."""
-    kind = data.get("type")
-    if kind == "ball":
-        return Ball(data["center"], data["radius"])  # type: ignore[arg-type]
-    if kind == "halfball":
-        return HalfBall(data["center"], data["radius"], data["normal"])  # type: ignore[arg-type]
-    if kind == "halfspace":
-        return HalfSpace(data["normal"], data["offset"])  # type: ignore[arg-type]
-    if kind == "union":
-        return Union([obstacle_from_dict(m) for m in data["members"]])  # type: ignore[attr-defined]
-    if kind == "convex":
-        balls = [(b["center"], b["radius"]) for b in data["balls"]]  # type: ignore[attr-defined]
-        hs = [(h["normal"], h["offset"]) for h in data["halfspaces"]]  # type: ignore[attr-defined]
-        return ConvexObstacle(balls, hs)
-    raise InvalidParameterError(
-        f"unknown obstacle type {kind!r}; valid types are ball, halfball, halfspace, union, convex"
-    )

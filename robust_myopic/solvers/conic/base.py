@@ -26,22 +26,21 @@ from __future__ import annotations
 import time
 import warnings
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 from typing import Any
 
-import clarabel
 import cvxpy as cp
 import numpy as np
-import scipy.sparse as sp
 
 from ..._validate import FloatArray, check_options, positive_float, positive_int
 from ...decision import Decision
 from ...errors import UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
-from ..exact.safety import UNSAFE, robust_halfspaces, screen
+from ..exact import UNSAFE, robust_halfspaces, screen
+from .direct import CLARABEL_STATUS, Program
+from .parameters import HalfspaceBlock, Structure, TargetBlock
 
-__all__ = ["ConicFormulation", "HalfspaceBlock", "Structure", "TargetBlock", "block_norms"]
+__all__ = ["SAFETY_TOL", "SOLVERS", "ConicFormulation"]
 
 #: Numerical solvers accepted (must support SOC, and PSD for the SDP formulation).
 SOLVERS = ("CLARABEL", "SCS")
@@ -49,244 +48,6 @@ SOLVERS = ("CLARABEL", "SCS")
 #: Extra slack (m) required of every robust half-space, so a solution that meets it to solver
 #: tolerance is still strictly safe in the exact test.
 SAFETY_TOL = 1e-6
-
-
-def block_norms(W: Any, blocks: tuple[int, ...]) -> Any:
-    """Support function rows ``Σ_blocks ‖W[:, block]‖`` of a cvxpy matrix expression."""
-    if all(b == 1 for b in blocks):
-        return cp.sum(cp.abs(W), axis=1)
-    parts = []
-    start = 0
-    for size in blocks:
-        parts.append(cp.norm(W[:, start : start + size], 2, axis=1))
-        start += size
-    return sum(parts[1:], parts[0])
-
-
-def numpy_support(W: FloatArray, blocks: tuple[int, ...]) -> FloatArray:
-    """Numpy twin of :func:`block_norms` (rows of ``W``)."""
-    if not blocks:
-        return np.zeros(W.shape[0])
-    out = np.zeros(W.shape[0])
-    start = 0
-    for size in blocks:
-        out += np.linalg.norm(W[:, start : start + size], axis=1)
-        start += size
-    return out
-
-
-@dataclass(frozen=True)
-class Structure:
-    """What a compiled problem depends on; a change forces a recompilation."""
-
-    m: int
-    dim: int
-    blocks: tuple[int, ...]
-    terms: tuple[str, ...]
-    n_checks: int
-    pieces: int
-    lower: tuple[float, ...]
-    upper: tuple[float, ...]
-
-    @classmethod
-    def of(cls, problem: Problem) -> Structure:
-        """The structure of ``problem``."""
-        obstacle = problem.goodness.obstacle
-        kinds = tuple(
-            "target" if isinstance(t, (TargetDistance, LandingTerm)) else
-            ("repulsion" if t.tau > 0 else "none")
-            for t in problem.goodness.terms
-        )
-        return cls(
-            m=problem.n_inputs,
-            dim=problem.term_points.dim,
-            blocks=problem.blocks,
-            terms=kinds,
-            n_checks=problem.check_points.n_points,
-            pieces=0 if obstacle is None else len(obstacle.pieces),
-            lower=tuple(problem.decision_set.lower.tolist()),
-            upper=tuple(problem.decision_set.upper.tolist()),
-        )
-
-
-class TargetBlock:
-    """Parameters of one target term: ``a(u) = a0 + A1 u`` and ``B(u) = B0 + Σ u_i B1_i``.
-
-    ``B`` is stored column-major as a ``(dim K,)`` vector and a ``(dim K, m)``
-    matrix, so ``cp.reshape(..., (dim, K), order="F")`` recovers it.
-    """
-
-    def __init__(self, dim: int, K: int, m: int) -> None:
-        self.dim, self.K, self.m = dim, K, m
-        self.a0 = cp.Parameter(dim)
-        self.A1 = cp.Parameter((dim, m))
-        self.B0 = cp.Parameter(dim * K) if K else None
-        self.B1 = cp.Parameter((dim * K, m)) if K else None
-
-    def a(self, u: cp.Variable) -> Any:
-        """``a(u)``."""
-        return self.a0 + self.A1 @ u
-
-    def B(self, u: cp.Variable) -> Any:
-        """``B(u)`` as a ``(dim, K)`` expression (None when K = 0)."""
-        if self.B0 is None or self.B1 is None:
-            return None
-        return cp.reshape(self.B0 + self.B1 @ u, (self.dim, self.K), order="F")
-
-    def columns(self, u: cp.Variable) -> Any:
-        """``B(u)ᵀ`` as a ``(K, dim)`` expression (rows are the columns of B)."""
-        if self.B0 is None or self.B1 is None:
-            return None
-        return cp.reshape(self.B0 + self.B1 @ u, (self.K, self.dim), order="C")
-
-    def assign(self, a0: FloatArray, A1: FloatArray, E0: FloatArray, E1: FloatArray) -> None:
-        """Write the values: ``E0`` ``(dim, K)``, ``E1`` ``(dim, K, m)``."""
-        self.a0.value = a0
-        self.A1.value = A1
-        if self.B0 is not None and self.B1 is not None:
-            self.B0.value = E0.reshape(-1, order="F")
-            self.B1.value = np.transpose(E1, (1, 0, 2)).reshape(self.K * self.dim, self.m)
-
-    @staticmethod
-    def evaluate(
-        a0: FloatArray, A1: FloatArray, E0: FloatArray, E1: FloatArray, u: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Numpy ``(a(u), B(u))``."""
-        return a0 + A1 @ u, E0 + np.einsum("dkm,m->dk", E1, u)
-
-
-class HalfspaceBlock:
-    """Robust half-space slacks ``g0 + g1 u - h_Z(W0 + W1 u)`` for ``n`` rows."""
-
-    def __init__(self, n: int, K: int, m: int, blocks: tuple[int, ...]) -> None:
-        self.n, self.K, self.m, self.blocks = n, K, m, blocks
-        self.g0 = cp.Parameter(n)
-        self.g1 = cp.Parameter((n, m))
-        self.W0 = cp.Parameter(n * K) if K else None
-        self.W1 = cp.Parameter((n * K, m)) if K else None
-
-    def slack(self, u: cp.Variable) -> Any:
-        """The slack expression (concave in u)."""
-        expr = self.g0 + self.g1 @ u
-        if self.W0 is not None and self.W1 is not None:
-            W = cp.reshape(self.W0 + self.W1 @ u, (self.n, self.K), order="C")
-            expr = expr - block_norms(W, self.blocks)
-        return expr
-
-    def assign(
-        self, a: FloatArray, b: FloatArray, c0: FloatArray, C: FloatArray, E0: FloatArray,
-        E1: FloatArray,
-    ) -> None:
-        """Fold ``a·c(u) - b - h_Z(E(u)ᵀa)`` into the parameters (``n`` rows)."""
-        self.g0.value = np.einsum("nd,nd->n", a, c0) - b
-        self.g1.value = np.einsum("nd,ndm->nm", a, C)
-        if self.W0 is not None and self.W1 is not None:
-            self.W0.value = np.einsum("nd,ndk->nk", a, E0).reshape(-1)
-            self.W1.value = np.einsum("nd,ndkm->nkm", a, E1).reshape(self.n * self.K, self.m)
-
-    def evaluate(self, u: FloatArray) -> FloatArray:
-        """Numpy value of the slacks at ``u`` from the current parameter values."""
-        val = np.asarray(self.g0.value) + np.asarray(self.g1.value) @ u
-        if self.W0 is not None and self.W1 is not None:
-            W = (np.asarray(self.W0.value) + np.asarray(self.W1.value) @ u).reshape(self.n, self.K)
-            val = val - numpy_support(W, self.blocks)
-        return np.asarray(val)
-
-
-_CLARABEL_STATUS = {
-    "Solved": cp.OPTIMAL,
-    "AlmostSolved": cp.OPTIMAL_INACCURATE,
-    "PrimalInfeasible": cp.INFEASIBLE,
-    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
-    "DualInfeasible": cp.UNBOUNDED,
-    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
-}
-
-
-class _DirectCache:
-    """Cones and variable columns of one canonicalisation of one cvxpy problem.
-
-    Built from the data of the problem it belongs to and kept by that problem's
-    :class:`_Program`, so it lives and dies with the compiled problem; every
-    solve checks the data's shape against the cones before calling Clarabel.
-    """
-
-    def __init__(self, cones: list[Any], columns: list[tuple[cp.Variable, int]],
-                 rows: int, cols: int) -> None:
-        self.cones = cones
-        self.columns = columns
-        self.rows = rows
-        self.cols = cols
-
-    @classmethod
-    def of(cls, prob: cp.Problem, data: dict[str, Any]) -> _DirectCache | None:
-        """The cache, or None if a variable has no column (then use ``Problem.solve``)."""
-        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
-
-        param_prog = data["param_prob"]
-        cols = param_prog.var_id_to_col
-        if any(v.id not in cols for v in prob.variables()):
-            return None
-        columns = [(v, int(cols[v.id])) for v in prob.variables()]
-        A = data["A"]
-        return cls(dims_to_solver_cones(data["dims"]), columns, int(A.shape[0]),
-                   int(A.shape[1]))
-
-    def canonical(self, data: dict[str, Any]) -> tuple[Any, FloatArray, Any, FloatArray]:
-        """``(P (upper triangle, CSC), q, A, b)`` of the current data."""
-        q = np.asarray(data["c"], dtype=float)
-        P = data.get("P")
-        P = sp.csc_matrix((q.size, q.size)) if P is None else sp.triu(P).tocsc()
-        A = sp.csc_matrix(data["A"])
-        if A.shape != (self.rows, self.cols) or q.size != self.cols:
-            raise cp.SolverError(
-                f"canonical data of shape {A.shape} does not match the cached cones "
-                f"({self.rows}, {self.cols}); the direct cache is stale"
-            )
-        return P, q, A, np.asarray(data["b"], dtype=float)
-
-    def solve(self, data: dict[str, Any], options: dict[str, Any]) -> Any:
-        """Clarabel on the current data with the cached cones."""
-        P, q, A, b = self.canonical(data)
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        for key, value in options.items():
-            setattr(settings, key, value)
-        return clarabel.DefaultSolver(P, q, A, b, self.cones, settings).solve()
-
-    def write_values(self, x: FloatArray) -> None:
-        """Write the primal solution into the cvxpy variables."""
-        for var, col in self.columns:
-            size = int(np.prod(var.shape)) if var.shape else 1
-            chunk = x[col : col + size]
-            var.value = chunk.reshape(var.shape, order="F") if var.shape else float(chunk[0])
-
-    def clear_values(self) -> None:
-        """Forget the variables' values (no solution)."""
-        for var, _ in self.columns:
-            var.value = None
-
-
-_UNBUILT = object()
-
-
-class _Program:
-    """One compiled cvxpy problem and the direct-Clarabel cache of that same problem.
-
-    The cache is an attribute of the program, not an entry of a table keyed by
-    ``id(problem)``: a new compilation makes a new program with an empty cache,
-    so a later problem can never reuse the cones of a freed one.
-    """
-
-    def __init__(self, problem: cp.Problem) -> None:
-        self.problem = problem
-        self._cache: Any = _UNBUILT
-
-    def cache(self, data: dict[str, Any]) -> _DirectCache | None:
-        """The direct cache, built from this problem's own data on first use."""
-        if self._cache is _UNBUILT:
-            self._cache = _DirectCache.of(self.problem, data)
-        return self._cache
 
 
 class _Compiled:
@@ -308,7 +69,12 @@ class _Compiled:
             if kind == "target":
                 assert isinstance(term, (TargetDistance, LandingTerm))
                 block = TargetBlock(st.dim, K, st.m)
-                bound, cons, extra = formulation.target_bound(block, u, st.blocks)
+                cons: list[Any] = []
+                extra: dict[str, Any] = {}
+                if K == 0:  # nominal: the term is its squared distance, for every formulation
+                    bound = cp.sum_squares(block.a(u))
+                else:
+                    bound, cons, extra = formulation.target_bound(block, u, st.blocks)
                 self.targets[t] = block
                 self.target_vars[t] = extra
                 objective.append(term.weight * bound)
@@ -328,7 +94,7 @@ class _Compiled:
             constraints.append(self.pairs.slack(u) >= 0)
         total = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
         self.problem = cp.Problem(cp.Minimize(total), constraints)
-        self.program = _Program(self.problem)
+        self.program = Program(self.problem)
         if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
             raise AssertionError(f"{formulation.name} is not DPP")
 
@@ -378,7 +144,7 @@ class ConicFormulation(ABC):
         self.direct = bool(opts.get("direct", True))
         self.last_solver_time = 0.0
         self._compiled: _Compiled | None = None
-        self._fallback: tuple[_Program, cp.Variable, HalfspaceBlock] | None = None
+        self._fallback: tuple[Program, cp.Variable, HalfspaceBlock] | None = None
         self.compilations = 0
         self.solves = 0
 
@@ -387,7 +153,11 @@ class ConicFormulation(ABC):
     def target_bound(
         self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
     ) -> tuple[Any, list[Any], dict[str, Any]]:
-        """Return (expression U ≥ max_z ‖a(u) + B(u) z‖², constraints, named variables)."""
+        """Return (expression U ≥ max_z ‖a(u) + B(u) z‖², constraints, named variables).
+
+        Called only with uncertain scalars (``block.K > 0``); the nominal case
+        is the squared distance for every formulation.
+        """
 
     @abstractmethod
     def certify_target(
@@ -481,7 +251,7 @@ class ConicFormulation(ABC):
         return value, safe
 
     # -- solve ------------------------------------------------------------------------------
-    def _run(self, program: _Program) -> tuple[str, float, int]:
+    def _run(self, program: Program) -> tuple[str, float, int]:
         """Solve a compiled problem: (status, solver time, iterations).
 
         Any exception of the modelling layer or the numerical solver becomes a
@@ -497,13 +267,13 @@ class ConicFormulation(ABC):
                 var.value = None
             return f"solver_error: {type(exc).__name__}: {exc}", 0.0, 0
 
-    def _run_direct(self, program: _Program) -> tuple[str, float, int]:
+    def _run_direct(self, program: Program) -> tuple[str, float, int]:
         """DPP parameter update on cvxpy's cached parametric program, then Clarabel directly.
 
         ``get_problem_data`` re-applies the current parameter values to the
         cached canonical program (no recompilation); Clarabel is called on that
         data exactly as cvxpy's interface would, with the cones of this same
-        program (:class:`_Program`), and the primal values are read back by the
+        program (:class:`Program`), and the primal values are read back by the
         variables' column offsets. Saves cvxpy's per-solve chain/solution
         overhead (see the benchmark's overhead ratio).
         """
@@ -514,7 +284,7 @@ class ConicFormulation(ABC):
             return self._run_cvxpy(prob)
         sol = cache.solve(data, self.solver_options)
         self.solves += 1
-        status = _CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
+        status = CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             cache.write_values(np.asarray(sol.x, dtype=float))
         else:
@@ -623,7 +393,7 @@ class ConicFormulation(ABC):
                 cp.Maximize(s),
                 [hs.slack(u) >= s, u >= np.array(st.lower), u <= np.array(st.upper)],
             )
-            self._fallback = (_Program(prob), u, hs)
+            self._fallback = (Program(prob), u, hs)
         program, u, hs = self._fallback
         for p_src, p_dst in ((comp.pairs.g0, hs.g0), (comp.pairs.g1, hs.g1),
                              (comp.pairs.W0, hs.W0), (comp.pairs.W1, hs.W1)):

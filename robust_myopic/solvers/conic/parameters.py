@@ -1,0 +1,180 @@
+"""The parameters of a compiled conic problem: what each cycle writes, and its numpy twins.
+
+Every product of data is folded into a cvxpy Parameter in numpy, so the problem
+is DPP: a target term is ``a(u) = a0 + A1 u``, ``B(u) = B0 + Σ u_i B1_i``
+(:class:`TargetBlock`); robust half-space slacks are
+``g0 + g1 u - h_Z(W0 + W1 u)`` (:class:`HalfspaceBlock`), with ``h_Z`` the
+support function of the unit-ball product (:func:`block_norms`, numpy twin
+:func:`~robust_myopic.uncertainty.support`). :class:`Structure` is what a
+compiled problem depends on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..._validate import FloatArray
+from ...goodness import LandingTerm, TargetDistance
+from ...problem import Problem
+from ...uncertainty import block_slices, support
+
+__all__ = ["HalfspaceBlock", "Structure", "TargetBlock", "block_frobenius", "block_norms",
+           "frobenius_bound", "triangle_bound"]
+
+
+def block_norms(W: Any, blocks: tuple[int, ...]) -> Any:
+    """Support function rows ``Σ_blocks ‖W[:, block]‖`` of a cvxpy matrix expression."""
+    if all(b == 1 for b in blocks):
+        return cp.sum(cp.abs(W), axis=1)
+    parts = []
+    start = 0
+    for size in blocks:
+        parts.append(cp.norm(W[:, start : start + size], 2, axis=1))
+        start += size
+    return sum(parts[1:], parts[0])
+
+
+def block_frobenius(rows: Any, blocks: tuple[int, ...]) -> Any:
+    """``Σ_blocks ‖rows[block, :]‖_F`` of a cvxpy ``(K, d)`` expression (rows are columns of B).
+
+    With interval blocks this is the sum of the column norms (the triangle bound's spread).
+    """
+    if all(b == 1 for b in blocks):
+        return cp.sum(cp.norm(rows, 2, axis=1))
+    parts = [cp.norm(cp.vec(rows[s, :], order="C"), 2) for s in block_slices(blocks)]
+    return sum(parts[1:], parts[0])
+
+
+def frobenius_bound(a: FloatArray, B: FloatArray, blocks: tuple[int, ...]) -> float:
+    """``(‖a‖ + Σ_blocks ‖B_block‖_F)² >= max_z ‖a + B z‖²`` over the unit-ball product."""
+    total = float(np.linalg.norm(a))
+    for s in block_slices(blocks):
+        total += float(np.linalg.norm(B[:, s]))
+    return total**2
+
+
+def triangle_bound(a: FloatArray, B: FloatArray) -> float:
+    """``(‖a‖ + Σ_j ‖B_j‖)² >= max_z ‖a + B z‖²`` over the box (and any ball product inside it)."""
+    return float((np.linalg.norm(a) + np.linalg.norm(B, axis=0).sum()) ** 2)
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What a compiled problem depends on; a change forces a recompilation."""
+
+    m: int
+    dim: int
+    blocks: tuple[int, ...]
+    terms: tuple[str, ...]
+    n_checks: int
+    pieces: int
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+
+    @classmethod
+    def of(cls, problem: Problem) -> Structure:
+        """The structure of ``problem``."""
+        obstacle = problem.goodness.obstacle
+        kinds = tuple(
+            "target" if isinstance(t, (TargetDistance, LandingTerm)) else
+            ("repulsion" if t.tau > 0 else "none")
+            for t in problem.goodness.terms
+        )
+        return cls(
+            m=problem.n_inputs,
+            dim=problem.term_points.dim,
+            blocks=problem.blocks,
+            terms=kinds,
+            n_checks=problem.check_points.n_points,
+            pieces=0 if obstacle is None else len(obstacle.pieces),
+            lower=tuple(problem.decision_set.lower.tolist()),
+            upper=tuple(problem.decision_set.upper.tolist()),
+        )
+
+
+class TargetBlock:
+    """Parameters of one target term: ``a(u) = a0 + A1 u`` and ``B(u) = B0 + Σ u_i B1_i``.
+
+    ``B`` is stored column-major as a ``(dim K,)`` vector and a ``(dim K, m)``
+    matrix, so ``cp.reshape(..., (dim, K), order="F")`` recovers it.
+    """
+
+    def __init__(self, dim: int, K: int, m: int) -> None:
+        self.dim, self.K, self.m = dim, K, m
+        self.a0 = cp.Parameter(dim)
+        self.A1 = cp.Parameter((dim, m))
+        self.B0 = cp.Parameter(dim * K) if K else None
+        self.B1 = cp.Parameter((dim * K, m)) if K else None
+
+    def a(self, u: cp.Variable) -> Any:
+        """``a(u)``."""
+        return self.a0 + self.A1 @ u
+
+    def B(self, u: cp.Variable) -> Any:
+        """``B(u)`` as a ``(dim, K)`` expression (None when K = 0)."""
+        if self.B0 is None or self.B1 is None:
+            return None
+        return cp.reshape(self.B0 + self.B1 @ u, (self.dim, self.K), order="F")
+
+    def columns(self, u: cp.Variable) -> Any:
+        """``B(u)ᵀ`` as a ``(K, dim)`` expression (rows are the columns of B)."""
+        if self.B0 is None or self.B1 is None:
+            return None
+        return cp.reshape(self.B0 + self.B1 @ u, (self.K, self.dim), order="C")
+
+    def assign(self, a0: FloatArray, A1: FloatArray, E0: FloatArray, E1: FloatArray) -> None:
+        """Write the values: ``E0`` ``(dim, K)``, ``E1`` ``(dim, K, m)``."""
+        self.a0.value = a0
+        self.A1.value = A1
+        if self.B0 is not None and self.B1 is not None:
+            self.B0.value = E0.reshape(-1, order="F")
+            self.B1.value = np.transpose(E1, (1, 0, 2)).reshape(self.K * self.dim, self.m)
+
+    @staticmethod
+    def evaluate(
+        a0: FloatArray, A1: FloatArray, E0: FloatArray, E1: FloatArray, u: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Numpy ``(a(u), B(u))``."""
+        return a0 + A1 @ u, E0 + np.einsum("dkm,m->dk", E1, u)
+
+
+class HalfspaceBlock:
+    """Robust half-space slacks ``g0 + g1 u - h_Z(W0 + W1 u)`` for ``n`` rows."""
+
+    def __init__(self, n: int, K: int, m: int, blocks: tuple[int, ...]) -> None:
+        self.n, self.K, self.m, self.blocks = n, K, m, blocks
+        self.g0 = cp.Parameter(n)
+        self.g1 = cp.Parameter((n, m))
+        self.W0 = cp.Parameter(n * K) if K else None
+        self.W1 = cp.Parameter((n * K, m)) if K else None
+
+    def slack(self, u: cp.Variable) -> Any:
+        """The slack expression (concave in u)."""
+        expr = self.g0 + self.g1 @ u
+        if self.W0 is not None and self.W1 is not None:
+            W = cp.reshape(self.W0 + self.W1 @ u, (self.n, self.K), order="C")
+            expr = expr - block_norms(W, self.blocks)
+        return expr
+
+    def assign(
+        self, a: FloatArray, b: FloatArray, c0: FloatArray, C: FloatArray, E0: FloatArray,
+        E1: FloatArray,
+    ) -> None:
+        """Fold ``a·c(u) - b - h_Z(E(u)ᵀa)`` into the parameters (``n`` rows)."""
+        self.g0.value = np.einsum("nd,nd->n", a, c0) - b
+        self.g1.value = np.einsum("nd,ndm->nm", a, C)
+        if self.W0 is not None and self.W1 is not None:
+            self.W0.value = np.einsum("nd,ndk->nk", a, E0).reshape(-1)
+            self.W1.value = np.einsum("nd,ndkm->nkm", a, E1).reshape(self.n * self.K, self.m)
+
+    def evaluate(self, u: FloatArray) -> FloatArray:
+        """Numpy value of the slacks at ``u`` from the current parameter values."""
+        val = np.asarray(self.g0.value) + np.asarray(self.g1.value) @ u
+        if self.W0 is not None and self.W1 is not None:
+            W = (np.asarray(self.W0.value) + np.asarray(self.W1.value) @ u).reshape(self.n, self.K)
+            val = val - support(W, block_slices(self.blocks))
+        return np.asarray(val)

@@ -1,0 +1,136 @@
+"""Robust separating half-spaces of an obstacle piece from a consistent-point image.
+
+For a check point's image ``S = {c + E z : z ∈ Z}`` and a convex piece, a
+half-space ``a·p >= b`` containing ``S`` and disjoint from the piece proves the
+pair safe; its robust slack is ``a·c - h_Z(Eᵀa) - b``. The conic formulations
+use these as their hard constraints; the reference solver uses their slack to
+rank fallbacks. Candidates are the piece's geometric half-spaces, improved by
+the exact closest points (golden section on a segment image, Frank–Wolfe
+otherwise, the exact SOCP where that has not converged near activity).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..._validate import FloatArray
+from ...geometry import golden_section
+from ...obstacles import ConvexObstacle
+from ...uncertainty import support, support_frobenius, worst_direction
+from .socp import closest_points
+
+__all__ = ["robust_halfspaces"]
+
+
+def _lmo(c: FloatArray, E: FloatArray, g: FloatArray, slices: list[slice]) -> FloatArray:
+    """``argmin_{p ∈ S} g·p`` over the image ``S = {c + E z}`` (vectorised over points)."""
+    w = np.einsum("pdk,pd->pk", E, g)
+    return c - np.einsum("pdk,pk->pd", E, worst_direction(w, slices))
+
+
+def robust_halfspaces(
+    piece: ConvexObstacle, c: FloatArray, E: FloatArray, slices: list[slice],
+    iterations: int = 30, refine_below: float | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The best separating half-space of each image ``S_k = {c_k + E_k z}`` from the piece.
+
+    Candidates: the geometric ones of :meth:`ConvexObstacle.candidate_halfspaces`
+    at the nominal points, plus the direction between the closest points of
+    ``S_k`` and the piece (Frank–Wolfe with exact line search on
+    ``min ‖x - y‖²`` over ``S_k × piece``) with ``b`` the piece's support in that
+    direction. Where Frank–Wolfe has not converged (duality gap above 1e-4 of
+    the squared distance) and the pair is near-active (distance minus spread
+    below ``refine_below``), the exact closest points from the SOCP replace it.
+    Every candidate is disjoint from the piece, so any choice is valid; the one
+    with the largest robust slack ``a·c - h_Z(Eᵀa) - b`` is returned.
+
+    Returns
+    -------
+    a : ndarray, shape (P, d)
+    b : ndarray, shape (P,)
+    slack : ndarray, shape (P,)
+        The robust slack of the chosen half-space.
+    """
+    A, B = piece.candidate_halfspaces(c)
+    w = np.einsum("cpd,pdk->cpk", A, E)
+    slack = np.einsum("cpd,pd->cp", A, c) - support(w, slices) - B
+    slack = np.where(np.isfinite(B), slack, -np.inf)
+    best = np.argmax(slack, axis=0)
+    idx = np.arange(c.shape[0])
+    a_out, b_out, s_out = A[best, idx].copy(), B[best, idx].copy(), slack[best, idx].copy()
+    if not (slices and piece.balls):
+        return a_out, b_out, s_out
+    # pairs a better direction could matter for: the best geometric separator is within twice
+    # the uncertainty spread of the activity threshold (its conservatism is at most that)
+    spread = support_frobenius(E, slices)
+    limit = (0.0 if refine_below is None else refine_below) + 2.0 * spread
+    sub = np.flatnonzero(s_out < limit)
+    if sub.size == 0:
+        return a_out, b_out, s_out
+    cs, Es = c[sub], E[sub]
+    if E.shape[-1] == 1 and len(slices) == 1:
+        # one uncertain scalar: S_k is a segment; the signed distance is convex along it, so
+        # its minimiser (the closest point) is found exactly by golden section
+        x = _segment_closest(piece, cs, Es[:, :, 0])
+        return _keep_better(piece, a_out, b_out, s_out, sub, x - piece.project(x), cs, Es,
+                            slices)
+    # Frank–Wolfe on f = ½‖x - y‖² over x ∈ S_k, y ∈ piece (both LMOs closed form);
+    # the direction y -> x gives the half-space a·p >= max_{y in piece} a·y
+    x = cs.copy()
+    y = piece.project(cs)
+    fw_gap = np.zeros(sub.size)
+    for _ in range(iterations):
+        g = x - y
+        sx = _lmo(cs, Es, g, slices)
+        sy = piece.extreme_point(g)
+        dx, dy = sx - x, sy - y
+        fw_gap = -np.einsum("pd,pd->p", g, dx - dy)
+        dd = np.einsum("pd,pd->p", dx - dy, dx - dy)
+        gamma = np.clip(fw_gap / np.where(dd > 0, dd, 1.0), 0, 1)
+        x = x + gamma[:, None] * dx
+        y = y + gamma[:, None] * dy
+        if np.all(fw_gap <= 1e-6 * np.maximum(np.einsum("pd,pd->p", g, g), 1e-300)):
+            break
+    rel = x - y
+    dist2 = np.einsum("pd,pd->p", rel, rel)
+    if refine_below is not None:
+        # exact closest points where FW has not converged and the pair is near-active
+        near = (np.sqrt(dist2) - spread[sub] < refine_below) & (fw_gap > 1e-4 * dist2)
+        blocks = tuple(sl.stop - sl.start for sl in slices)
+        for j in np.flatnonzero(near):
+            pair = closest_points(cs[j], Es[j], piece, blocks)
+            if pair is not None:
+                rel[j] = pair[0] - pair[1]
+    return _keep_better(piece, a_out, b_out, s_out, sub, rel, cs, Es, slices)
+
+
+def _segment_closest(piece: ConvexObstacle, c: FloatArray, e: FloatArray) -> FloatArray:
+    """Point of each segment ``c + t e``, ``|t| <= 1``, closest to the piece (golden section)."""
+
+    def f(t: FloatArray) -> FloatArray:
+        return piece.signed_distance(c + t[:, None] * e)
+
+    # bracket 2 * 0.618^26 ≈ 7e-6 of the segment: ample for a direction
+    lo, hi, *_ = golden_section(f, np.full(c.shape[0], -1.0), np.ones(c.shape[0]), 26)
+    t = 0.5 * (lo + hi)
+    ends = np.stack([np.full_like(t, -1.0), t, np.ones_like(t)])
+    vals = np.stack([f(tt) for tt in ends])
+    best = ends[np.argmin(vals, axis=0), np.arange(t.size)]
+    return np.asarray(c + best[:, None] * e)
+
+
+def _keep_better(
+    piece: ConvexObstacle, a_out: FloatArray, b_out: FloatArray, s_out: FloatArray,
+    sub: np.ndarray, rel: FloatArray, cs: FloatArray, Es: FloatArray, slices: list[slice],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Replace the chosen half-spaces of ``sub`` by direction ``rel`` where its slack is larger."""
+    norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+    a = np.where(norm > 1e-12, rel / np.where(norm > 0, norm, 1.0), a_out[sub])
+    b = piece.support_value(a)
+    s_new = (np.einsum("pd,pd->p", a, cs)
+             - support(np.einsum("pd,pdk->pk", a, Es), slices) - b)
+    better = s_new > s_out[sub]
+    a_out[sub[better]] = a[better]
+    b_out[sub[better]] = b[better]
+    s_out[sub[better]] = s_new[better]
+    return a_out, b_out, s_out
