@@ -178,12 +178,9 @@ class MyopicController:
         try:
             return self.solver.solve(problem)
         except Exception as exc:  # any failure of a solver is a recorded fallback, never a crash
-            return Decision(
-                u=self.base.copy(), value=-np.inf, lower_bound=-np.inf, status="solver_error",
-                formulation=self.formulation, fallback="previous",
-                wall_time_s=time.perf_counter() - start,
-                details={"error": f"{type(exc).__name__}: {exc}"},
-            )
+            return Decision.keep_previous(self.base, self.formulation, "solver_error",
+                                          f"{type(exc).__name__}: {exc}",
+                                          time.perf_counter() - start)
 
     def update(self, observations: ArrayLike) -> Decision:
         """Run one decision from the cycle's ``m + 2`` observations and apply it.
@@ -218,11 +215,8 @@ class MyopicController:
             decision = replace(decision, wall_time_s=time.perf_counter() - start)
         u = np.asarray(decision.u, dtype=float)
         if u.shape != (self.n_inputs,) or not np.all(np.isfinite(u)):
-            decision = Decision(
-                u=self.base.copy(), value=-np.inf, lower_bound=-np.inf, status="solver_error",
-                formulation=self.formulation, fallback="previous",
-                wall_time_s=decision.wall_time_s, details={"error": "non-finite input"},
-            )
+            decision = Decision.keep_previous(self.base, self.formulation, "solver_error",
+                                              "non-finite input", decision.wall_time_s)
             u = self.base.copy()
         self.base = self.decision_set.clip(u)
         self.last_decision = decision

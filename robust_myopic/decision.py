@@ -1,15 +1,50 @@
-"""Decision: the one record every solver returns."""
+"""Decision: the one record every solver returns, and its vocabulary.
+
+``status`` (:data:`Status`) says what the decision is; ``fallback``
+(:data:`Fallback`) says which input was applied when it is not the
+formulation's optimum; ``exhaustive`` has the same keys
+(:data:`EXHAUSTIVE_KEYS`) for every solver:
+
+============  ==================================================================
+``outer``     the search over ``u`` is a proven optimum of the solver's own
+              problem (a convex program's optimum; never for the grid search)
+``inner``     the worst case over the uncertainty set at ``u`` is exact (not a
+              bound and not sampled)
+``vertices``  every vertex of a box-type set was enumerated
+``safety``    the hard-constraint test is exact (not an inner approximation)
+============  ==================================================================
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from ._validate import FloatArray
+from .errors import InvalidParameterError
 
-__all__ = ["Decision"]
+__all__ = ["EXHAUSTIVE_KEYS", "Decision", "Fallback", "Status", "exhaustive_flags"]
+
+#: What a decision is: a certified optimum; no input satisfies the hard constraints; the
+#: numerical solver failed; the decision raised (kept the previous input); a cycle's
+#: observation was not finite (kept the previous input).
+Status = Literal["optimal", "infeasible", "solver_error", "decision_error", "observation_nan"]
+
+#: The input applied when it is not the formulation's optimum: the input maximising the
+#: worst robust clearance, or the previous cycle's input.
+Fallback = Literal["max_clearance", "previous"]
+
+#: Keys of :attr:`Decision.exhaustive`, the same for every solver (see the module docstring).
+EXHAUSTIVE_KEYS = ("outer", "inner", "vertices", "safety")
+
+
+def exhaustive_flags(*, outer: bool = False, inner: bool = False, vertices: bool = False,
+                     safety: bool = False) -> dict[str, bool]:
+    """The ``exhaustive`` dictionary with every key of :data:`EXHAUSTIVE_KEYS`."""
+    return {"outer": bool(outer), "inner": bool(inner), "vertices": bool(vertices),
+            "safety": bool(safety)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,12 +61,13 @@ class Decision:
         formulations; ``-inf`` if no admissible input was found.
     lower_bound : float
         Certified lower bound of the worst-case goodness at ``u``.
-    status : str
+    status : Status
         ``"optimal"``, ``"infeasible"`` (no input satisfies the hard
-        constraints) or ``"solver_error"``.
+        constraints), ``"solver_error"``, ``"decision_error"`` or
+        ``"observation_nan"`` (see :data:`Status`).
     formulation : str
         Registry name of the formulation.
-    fallback : str or None
+    fallback : Fallback or None
         None if ``u`` is the formulation's optimum, else the fallback used
         (``"max_clearance"``, ``"previous"``).
     wall_time_s : float
@@ -45,7 +81,7 @@ class Decision:
     iterations : int
         Solver iterations (or candidate evaluations of the sampling solver).
     exhaustive : dict of str to bool
-        Which parts of the search were exhaustive (see the formulation docs).
+        Which parts of the search were exhaustive; keys :data:`EXHAUSTIVE_KEYS`.
     details : dict
         Formulation-specific counters (grid points, QP solves, solver status).
     """
@@ -53,15 +89,38 @@ class Decision:
     u: FloatArray
     value: float
     lower_bound: float
-    status: str
+    status: Status
     formulation: str
-    fallback: str | None = None
+    fallback: Fallback | None = None
     wall_time_s: float = 0.0
     compile_time_s: float = 0.0
     solve_time_s: float = 0.0
     iterations: int = 0
-    exhaustive: dict[str, bool] = field(default_factory=dict)
+    exhaustive: dict[str, bool] = field(default_factory=exhaustive_flags)
     details: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.status not in get_args(Status):
+            raise InvalidParameterError(
+                f"unknown decision status {self.status!r}; valid: {list(get_args(Status))}")
+        if self.fallback is not None and self.fallback not in get_args(Fallback):
+            raise InvalidParameterError(
+                f"unknown fallback {self.fallback!r}; valid: {list(get_args(Fallback))} or None")
+        if set(self.exhaustive) != set(EXHAUSTIVE_KEYS):
+            raise InvalidParameterError(
+                f"exhaustive keys must be {list(EXHAUSTIVE_KEYS)}, got {sorted(self.exhaustive)}; "
+                "build them with exhaustive_flags()")
+
+    @classmethod
+    def keep_previous(
+        cls, previous: FloatArray, formulation: str, status: Status, reason: str,
+        wall_time_s: float = 0.0,
+    ) -> Decision:
+        """The decision that keeps the previous input (``fallback="previous"``, value ``-inf``)."""
+        return cls(u=np.array(previous, dtype=float, copy=True), value=-np.inf,
+                   lower_bound=-np.inf, status=status, formulation=formulation,
+                   fallback="previous", wall_time_s=wall_time_s,
+                   exhaustive=exhaustive_flags(), details={"error": reason})
 
     @property
     def feasible(self) -> bool:

@@ -5,6 +5,8 @@
 * :func:`rim` and :func:`cap_distance` — a ball cut by one half-space (the
   half-disk of Example 1, a cap in 3-D): its rim circle and the exact distance
   from outside points;
+* :class:`Surface` — what a path can touch down on (the truth's mesh in the
+  simulator, the map in the landing term);
 * :func:`golden_section` — a vectorised golden-section search for the minimum
   of a unimodal (e.g. convex) function on intervals.
 """
@@ -12,6 +14,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -19,7 +22,17 @@ from numpy.typing import ArrayLike
 from ._validate import FloatArray, as_vector
 from .errors import InvalidParameterError
 
-__all__ = ["cap_distance", "golden_section", "inplane_unit", "rim", "unit_vector"]
+__all__ = ["Surface", "cap_distance", "golden_section", "inplane_unit", "rim", "unit_vector"]
+
+
+class Surface(Protocol):
+    """A surface that paths can cross (a body's mesh: the truth's, or the controller's map)."""
+
+    def first_intersection(
+        self, start: FloatArray, end: FloatArray
+    ) -> tuple[int | None, float, FloatArray | None]:
+        """First segment crossing: (index, parameter in [0, 1], point) or (None, nan, None)."""
+        ...
 
 #: The golden ratio's fractional part, ``(√5 - 1) / 2``.
 GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0

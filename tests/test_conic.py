@@ -71,9 +71,9 @@ def test_s_lemma_sdp_is_exact_for_a_single_ellipsoid(rng):
 def test_problem_is_dpp_and_compiled_once_across_cycles(name):
     seen = []
 
-    def keep(controller, decision):
-        seen.append((controller.solver.compiled_problem, decision.compile_time_s,
-                     decision.details["compilations"]))
+    def keep(event):
+        seen.append((event.controller.solver.compiled_problem, event.decision.compile_time_s,
+                     event.decision.details["compilations"]))
 
     from dataclasses import replace
 

@@ -12,10 +12,9 @@ import numpy as np
 from tqdm import tqdm
 
 from .._io import atomic_write_bytes
-from ..controller import MyopicController
-from ..decision import Decision
 from ..plotting import plot_growth
 from ..problem import Problem
+from ..sim.simulate import CycleEvent
 from ..solvers import check_formulation, make_solver
 from ..studies.bench import (
     machine_info,
@@ -66,9 +65,9 @@ class BenchConfig:
 def _capture(run: Any) -> list[Problem]:
     problems: list[Problem] = []
 
-    def keep(controller: MyopicController, decision: Decision) -> None:
-        assert controller.last_problem is not None
-        problems.append(controller.last_problem)
+    def keep(event: CycleEvent) -> None:
+        assert event.controller.last_problem is not None
+        problems.append(event.controller.last_problem)
 
     run(keep)
     return problems

@@ -12,11 +12,10 @@ from tqdm import tqdm
 
 from .._io import atomic_write_bytes
 from .._validate import positive_int
-from ..controller import MyopicController
-from ..decision import Decision
 from ..errors import InvalidParameterError
 from ..plotting import plot_validation
 from ..problem import Problem
+from ..sim.simulate import CycleEvent
 from ..solvers import available_formulations
 from ..studies.instances import random_problem
 from ..studies.scenarios.example1 import Example1Config, run_example1
@@ -45,9 +44,9 @@ def example1_problems(
     cfg = Example1Config() if cycles is None else replace(Example1Config(), cycles=cycles)
     captured: list[tuple[str, int, Problem]] = []
 
-    def keep(controller: MyopicController, decision: Decision) -> None:
-        assert controller.last_problem is not None
-        captured.append((f"example1:e={err:g}", len(captured), controller.last_problem))
+    def keep(event: CycleEvent) -> None:
+        assert event.controller.last_problem is not None
+        captured.append((f"example1:e={err:g}", len(captured), event.controller.last_problem))
 
     for err in errors:
         if err == 0:

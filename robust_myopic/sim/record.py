@@ -43,6 +43,7 @@ import numpy as np
 
 from .._io import atomic_write_json, atomic_write_npz, json_ready
 from .._validate import FloatArray
+from ..decision import Decision
 
 __all__ = ["CycleRecord", "RunRecord", "load_run"]
 
@@ -64,6 +65,21 @@ class CycleRecord:
     iterations: int
     exhaustive: dict[str, bool] = field(default_factory=dict)
     details: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_decision(
+        cls, decision: Decision, t: float, probe_inputs: FloatArray, applied: FloatArray
+    ) -> CycleRecord:
+        """The record of ``decision`` taken at time ``t``; ``applied`` is the input that was
+        applied (the decision's input clipped to the decision set, or the previous one)."""
+        return cls(
+            t=t, probe_inputs=probe_inputs, u=np.array(applied, dtype=float, copy=True),
+            value=decision.value, lower_bound=decision.lower_bound, status=decision.status,
+            fallback=decision.fallback, wall_time_s=decision.wall_time_s,
+            solve_time_s=decision.solve_time_s, compile_time_s=decision.compile_time_s,
+            iterations=decision.iterations, exhaustive=dict(decision.exhaustive),
+            details=dict(decision.details),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,29 +26,13 @@ from .._validate import FloatArray, as_vector, positive_int
 from ..controller import MyopicController
 from ..decision import Decision
 from ..errors import DimensionError, NonFiniteError, RobustMyopicError
+from ..geometry import Surface
 from ..obstacles import Obstacle
 from .observation import ObservationModel, PerfectObservation
 from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
 
-__all__ = ["Surface", "path_clearance", "run_closed_loop"]
-
-
-class Surface(Protocol):
-    """A surface the true path can touch down on."""
-
-    def first_intersection(
-        self, start: FloatArray, end: FloatArray
-    ) -> tuple[int | None, float, FloatArray | None]:
-        """First segment crossing: (index, parameter in [0, 1], point) or (None, nan, None)."""
-        ...
-
-
-def _fallback_decision(controller: MyopicController, status: str, reason: str) -> Decision:
-    """A decision that keeps the previous input (``fallback="previous"``)."""
-    return Decision(u=controller.base.copy(), value=-np.inf, lower_bound=-np.inf, status=status,
-                    formulation=controller.formulation, fallback="previous",
-                    details={"error": reason})
+__all__ = ["CycleEvent", "Surface", "path_clearance", "run_closed_loop"]
 
 
 def path_clearance(obstacle: Obstacle | None, positions: FloatArray) -> tuple[float, int | None]:
@@ -66,6 +51,116 @@ def path_clearance(obstacle: Obstacle | None, positions: FloatArray) -> tuple[fl
     return float(seg.min()), (int(hits[0]) if hits.size else None)
 
 
+@dataclass(frozen=True, eq=False)
+class CycleEvent:
+    """What the cycle callback of :func:`run_closed_loop` receives after every decision.
+
+    Attributes
+    ----------
+    index : int
+        Cycle number (0-based).
+    t : float
+        Time of the decision (s).
+    controller : MyopicController
+        The controller (its ``last_problem`` is this decision's problem).
+    decision : Decision
+        The decision.
+    truth : ndarray
+        The true state at the decision — for studies that need the truth (e.g.
+        the Theorem 1 check); never shown to the controller.
+    """
+
+    index: int
+    t: float
+    controller: MyopicController
+    decision: Decision
+    truth: FloatArray
+
+
+@dataclass
+class _Trace:
+    """The fine true path and the observations of a run, as it is simulated."""
+
+    times: list[float] = field(default_factory=list)
+    states: list[FloatArray] = field(default_factory=list)
+    obs_t: list[float] = field(default_factory=list)
+    obs_y: list[FloatArray] = field(default_factory=list)
+    obs_e: list[FloatArray] = field(default_factory=list)
+
+    def observe(self, model: ObservationModel, t: float, x: FloatArray) -> FloatArray:
+        """Observe the true state ``x`` at ``t``; returns the observation."""
+        y, e = model.observe(t, x)
+        self.obs_t.append(t)
+        self.obs_y.append(y)
+        self.obs_e.append(e)
+        return y
+
+
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    """What does not change during a run."""
+
+    plant: Plant
+    model: ObservationModel
+    steps: int
+    pos: list[int]
+    obstacle: Obstacle | None
+    surface: Surface | None
+    stop_on_collision: bool
+
+
+def _probe_step(
+    setup: _Setup, inputs: FloatArray, eps: float, x: FloatArray, t: float, trace: _Trace,
+) -> tuple[str, FloatArray, float, list[FloatArray], FloatArray | None]:
+    """Apply the probe inputs for ``eps`` each: ``(status, x, t, observations, touchdown)``.
+
+    ``status`` is ``"completed"`` unless the plant could not be integrated
+    (``"simulator_nan"``), the path touched down on the surface (``"landed"``,
+    the path kept up to the touchdown point) or entered the obstacle with
+    ``stop_on_collision`` (``"collided"``).
+    """
+    steps, pos = setup.steps, setup.pos
+    cycle_obs = [trace.obs_y[-1]]
+    for u in inputs:
+        try:
+            path = setup.plant.propagate(x, u, eps, steps)
+        except NonFiniteError:
+            return "simulator_nan", x, t, cycle_obs, None
+        seg_times = t + np.arange(1, steps + 1) * (eps / steps)
+        if setup.surface is not None:
+            index, frac, point = setup.surface.first_intersection(path[:-1, pos], path[1:, pos])
+            if index is not None and point is not None:
+                # keep the path up to the touchdown point (state interpolated)
+                trace.times.extend(seg_times[:index].tolist())
+                trace.states.extend(path[1 : index + 1])
+                trace.times.append(float(t + (index + frac) * eps / steps))
+                trace.states.append(path[index] + frac * (path[index + 1] - path[index]))
+                return "landed", x, t, cycle_obs, point
+        trace.times.extend(seg_times.tolist())
+        trace.states.extend(path[1:])
+        if setup.stop_on_collision and setup.obstacle is not None:
+            _, hit = path_clearance(setup.obstacle, path[:, pos])
+            if hit is not None:
+                return "collided", x, t, cycle_obs, None
+        x = path[-1].copy()
+        t += eps
+        cycle_obs.append(trace.observe(setup.model, t, x))
+    return "completed", x, t, cycle_obs, None
+
+
+def _decide(controller: MyopicController, observed: FloatArray) -> Decision:
+    """The controller's decision, or a recorded fallback (never an exception)."""
+    if not np.all(np.isfinite(observed)):
+        # a sensor fault: keep the previous input for the next cycle (documented fallback)
+        return Decision.keep_previous(controller.base, controller.formulation,
+                                      "observation_nan", "non-finite observation in this cycle")
+    try:
+        return controller.update(observed)
+    except RobustMyopicError as exc:
+        return Decision.keep_previous(controller.base, controller.formulation,
+                                      "decision_error", str(exc))
+
+
 def run_closed_loop(
     plant: Plant,
     controller: MyopicController,
@@ -79,9 +174,8 @@ def run_closed_loop(
     fine_steps: int = 16,
     stop_on_collision: bool = False,
     labels: dict[str, Any] | None = None,
-    on_cycle: Callable[[MyopicController, Decision], None] | None = None,
+    on_cycle: Callable[[CycleEvent], None] | None = None,
     surface: Surface | None = None,
-    on_truth: Callable[[MyopicController, Decision, FloatArray], None] | None = None,
 ) -> RunRecord:
     """Simulate ``cycles`` probing cycles of ``controller`` on ``plant``.
 
@@ -110,15 +204,12 @@ def run_closed_loop(
         ``scenario``, ``controller``, ``formulation``, ``error``, ``delta``,
         ``parameters`` for the record.
     on_cycle : callable, optional
-        Called as ``on_cycle(controller, decision)`` after every decision (the
-        controller's ``last_problem`` is that decision's problem).
+        Called as ``on_cycle(event)`` with a :class:`CycleEvent` after every
+        decision.
     surface : Surface, optional
         Body surface (e.g. a :class:`~robust_myopic.sim.plant.shape.ShapeModel`):
         the run ends when the true path crosses it (``status="landed"``), and
         ``landing_error`` is the distance from the touchdown point to ``target``.
-    on_truth : callable, optional
-        Like ``on_cycle`` with the true state at the decision as third argument
-        (for studies that need the truth, e.g. the Theorem 1 check).
 
     Returns
     -------
@@ -126,7 +217,6 @@ def run_closed_loop(
     """
     start = time.perf_counter()
     n_cycles = positive_int(cycles, "cycles")
-    steps = positive_int(fine_steps, "fine_steps")
     x = as_vector(x0, "x0", plant.n_states)
     if plant.n_inputs != controller.n_inputs:
         raise DimensionError(
@@ -136,85 +226,40 @@ def run_closed_loop(
     goal = as_vector(target, "target", len(pos))
     model = observation if observation is not None else PerfectObservation(plant.n_states)
     model.reset()
-    labels = dict(labels or {})
-    eps = controller.eps
-
+    setup = _Setup(plant, model, positive_int(fine_steps, "fine_steps"), pos, obstacle, surface,
+                   stop_on_collision)
     t = 0.0
-    times: list[float] = [0.0]
-    states: list[FloatArray] = [x.copy()]
-    y, e = model.observe(t, x)
-    obs_t: list[float] = [t]
-    obs_y: list[FloatArray] = [y]
-    obs_e: list[FloatArray] = [e]
+    trace = _Trace(times=[0.0], states=[x.copy()])
+    trace.observe(model, t, x)
     records: list[CycleRecord] = []
     status = "completed"
     touchdown: FloatArray | None = None
-    for _ in range(n_cycles):
+    for index in range(n_cycles):
         inputs = controller.probe_inputs()
-        cycle_obs = [obs_y[-1]]
-        for u in inputs:
-            try:
-                path = plant.propagate(x, u, eps, steps)
-            except NonFiniteError:
-                status = "simulator_nan"
-                break
-            seg_times = t + np.arange(1, steps + 1) * (eps / steps)
-            if surface is not None:
-                index, frac, point = surface.first_intersection(path[:-1, pos], path[1:, pos])
-                if index is not None and point is not None:
-                    # keep the path up to the touchdown point (state interpolated)
-                    times.extend(seg_times[:index].tolist())
-                    states.extend(path[1 : index + 1])
-                    times.append(float(t + (index + frac) * eps / steps))
-                    states.append(path[index] + frac * (path[index + 1] - path[index]))
-                    touchdown = point
-                    status = "landed"
-                    break
-            times.extend(seg_times.tolist())
-            states.extend(path[1:])
-            if stop_on_collision and obstacle is not None:
-                _, hit = path_clearance(obstacle, path[:, pos])
-                if hit is not None:
-                    status = "collided"
-                    break
-            x = path[-1].copy()
-            t += eps
-            y, e = model.observe(t, x)
-            obs_t.append(t)
-            obs_y.append(y)
-            obs_e.append(e)
-            cycle_obs.append(y)
+        status, x, t, cycle_obs, touchdown = _probe_step(setup, inputs, controller.eps, x, t,
+                                                         trace)
         if status != "completed":
             break
-        observed = np.array(cycle_obs)
-        if np.all(np.isfinite(observed)):
-            try:
-                decision = controller.update(observed)
-            except RobustMyopicError as exc:
-                decision = _fallback_decision(controller, "decision_error", str(exc))
-        else:
-            # a sensor fault: keep the previous input for the next cycle (documented fallback)
-            decision = _fallback_decision(controller, "observation_nan",
-                                          "non-finite observation in this cycle")
+        decision = _decide(controller, np.array(cycle_obs))
         if on_cycle is not None:
-            on_cycle(controller, decision)
-        if on_truth is not None:
-            on_truth(controller, decision, x.copy())
-        records.append(
-            CycleRecord(
-                t=t, probe_inputs=inputs, u=controller.base.copy(), value=decision.value,
-                lower_bound=decision.lower_bound, status=decision.status,
-                fallback=decision.fallback, wall_time_s=decision.wall_time_s,
-                solve_time_s=decision.solve_time_s, compile_time_s=decision.compile_time_s,
-                iterations=decision.iterations, exhaustive=decision.exhaustive,
-                details=decision.details,
-            )
-        )
-    T = np.array(times)
-    X = np.array(states)
-    clearance, hit = path_clearance(obstacle, X[:, pos])
+            on_cycle(CycleEvent(index, t, controller, decision, x.copy()))
+        records.append(CycleRecord.from_decision(decision, t, inputs, controller.base))
+    return _record(setup, controller, dict(labels or {}), trace, records, status, touchdown, goal,
+                   time.perf_counter() - start)
+
+
+def _record(
+    setup: _Setup, controller: MyopicController, labels: dict[str, Any], trace: _Trace,
+    records: list[CycleRecord], status: str, touchdown: FloatArray | None, goal: FloatArray,
+    elapsed: float,
+) -> RunRecord:
+    """The :class:`RunRecord` of a finished run (metrics on the fine true path)."""
+    pos = setup.pos
+    T = np.array(trace.times)
+    X = np.array(trace.states)
+    clearance, hit = path_clearance(setup.obstacle, X[:, pos])
     collided = hit is not None
-    if collided and status in ("completed", "landed") and stop_on_collision:
+    if collided and status in ("completed", "landed") and setup.stop_on_collision:
         status = "collided"
     landing_error = None
     if touchdown is not None:
@@ -223,17 +268,17 @@ def run_closed_loop(
         scenario=str(labels.get("scenario", "custom")),
         controller=str(labels.get("controller", controller.mode)),
         formulation=str(labels.get("formulation", controller.formulation)),
-        error_model=str(labels.get("error_model", model.name)),
+        error_model=str(labels.get("error_model", setup.model.name)),
         error=labels.get("error"),
         delta=labels.get("delta"),
         times=T,
         states=X,
-        obs_times=np.array(obs_t),
-        observations=np.array(obs_y),
-        obs_errors=np.array(obs_e),
+        obs_times=np.array(trace.obs_t),
+        observations=np.array(trace.obs_y),
+        obs_errors=np.array(trace.obs_e),
         position_index=pos,
         target=goal,
-        obstacle=None if obstacle is None else obstacle.to_dict(),
+        obstacle=None if setup.obstacle is None else setup.obstacle.to_dict(),
         cycles=records,
         collided=collided,
         first_collision_time=None if hit is None else float(T[hit]),
@@ -241,6 +286,6 @@ def run_closed_loop(
         final_distance=float(np.linalg.norm(X[-1, pos] - goal)),
         landing_error=landing_error,
         status=status,
-        wall_time_s=time.perf_counter() - start,
-        parameters={**labels.get("parameters", {}), "observation": model.to_dict()},
+        wall_time_s=elapsed,
+        parameters={**labels.get("parameters", {}), "observation": setup.model.to_dict()},
     )

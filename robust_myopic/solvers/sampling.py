@@ -23,7 +23,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .._validate import FloatArray, check_options, positive_float, positive_int
-from ..decision import Decision
+from ..decision import Decision, exhaustive_flags
 from ..problem import Problem
 from .exact import (
     AMBIGUOUS,
@@ -169,8 +169,8 @@ class SamplingSolver:
                 u=u.copy(), value=-np.inf, lower_bound=-np.inf, status="infeasible",
                 formulation=self.name, fallback="max_clearance", wall_time_s=elapsed,
                 solve_time_s=elapsed, iterations=stats.evaluated,
-                exhaustive={"outer": False, "inner": True, "vertices": inner.vertices_complete,
-                            "safety": True},
+                exhaustive=exhaustive_flags(inner=True, vertices=inner.vertices_complete,
+                                            safety=True),
                 details={"grid_points": int(grid.shape[0]), "socp_solves": stats.socp_solves,
                          "max_slack": float(np.max(slack))},
             )
@@ -211,12 +211,8 @@ class SamplingSolver:
             wall_time_s=elapsed,
             solve_time_s=elapsed,
             iterations=stats.evaluated,
-            exhaustive={
-                "outer": False,
-                "inner": stats.inner_exhaustive,
-                "vertices": inner.vertices_complete,
-                "safety": True,
-            },
+            exhaustive=exhaustive_flags(inner=stats.inner_exhaustive,
+                                        vertices=inner.vertices_complete, safety=True),
             details={
                 "grid_points": int(grid.shape[0]),
                 "points_per_axis": k,

@@ -35,6 +35,7 @@ import numpy as np
 from .._io import atomic_write_json
 from ..errors import InvalidParameterError, RobustMyopicError
 from ..sim.observation import ERROR_MODELS
+from ..sim.simulate import CycleEvent
 
 __all__ = [
     "SCENARIOS",
@@ -430,8 +431,9 @@ def theorem1_check(runs: int = 2, seed: int = 0, cycles: int = 40,
             obstacle_radius=spec.obstacle_radius,
         )
 
-        def measure(controller: Any, decision: Any, x: np.ndarray) -> None:
+        def measure(event: CycleEvent) -> None:
             nonlocal skipped
+            controller, decision, x = event.controller, event.decision, event.truth
             inputs = controller.probes.inputs(decision.u)
             model = true_model(plant, x, inputs, controller.eps)
 
@@ -471,7 +473,7 @@ def theorem1_check(runs: int = 2, seed: int = 0, cycles: int = 40,
 
         run_example1(cfg, controller="robust", error=spec.error, delta=spec.delta,
                      error_model=spec.error_model, formulation=formulation, seed=spec.seed,
-                     on_truth=measure)
+                     on_cycle=measure)
         spec_rows.append({**asdict(spec), "delta": spec.delta})
     cfg0 = Example1Config()
     L = max(grads) if grads else float("nan")

@@ -32,7 +32,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray, check_options, positive_float, positive_int
-from ...decision import Decision
+from ...decision import Decision, Fallback, exhaustive_flags
 from ...errors import UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
@@ -345,7 +345,7 @@ class ConicFormulation(ABC):
                 u=u, value=value, lower_bound=value, status="optimal", formulation=self.name,
                 wall_time_s=time.perf_counter() - start, compile_time_s=compile_time,
                 solve_time_s=solver_time, iterations=iterations,
-                exhaustive={"outer": True, "inner": False, "safety": False},
+                exhaustive=exhaustive_flags(outer=True),
                 details=details,
             )
         infeasible = bool(statuses) and statuses[0] in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
@@ -356,7 +356,7 @@ class ConicFormulation(ABC):
             status="infeasible" if infeasible else "solver_error", formulation=self.name,
             fallback=how, wall_time_s=time.perf_counter() - start, compile_time_s=compile_time,
             solve_time_s=solver_time, iterations=iterations,
-            exhaustive={"outer": True, "inner": False, "safety": False}, details=details,
+            exhaustive=exhaustive_flags(outer=True), details=details,
         )
 
     def _references(self, problem: Problem) -> list[FloatArray]:
@@ -377,7 +377,7 @@ class ConicFormulation(ABC):
                 refs.append(grid[i])
         return refs
 
-    def _fallback_input(self, problem: Problem) -> tuple[FloatArray, str]:
+    def _fallback_input(self, problem: Problem) -> tuple[FloatArray, Fallback]:
         """The input maximising the worst robust half-space slack, else the previous input."""
         comp = self._compiled
         assert comp is not None

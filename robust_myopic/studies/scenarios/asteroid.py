@@ -35,7 +35,6 @@ import numpy as np
 
 from ..._validate import positive_float
 from ...controller import MyopicController
-from ...decision import Decision
 from ...errors import InvalidParameterError
 from ...goodness import Goodness, LandingTerm, ObstacleRepulsion
 from ...inputs import InputBox
@@ -46,7 +45,7 @@ from ...sim.plant.gravity import PolyhedronGravity
 from ...sim.plant.lander import AsteroidLander, spin_rate
 from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
 from ...sim.record import RunRecord
-from ...sim.simulate import run_closed_loop
+from ...sim.simulate import CycleEvent, run_closed_loop
 from .common import controller_uncertainty, scenario_observation, warn_guarantee
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",
@@ -231,7 +230,7 @@ def run_asteroid(
     formulation: str = "sampling",
     solver: str | None = None,
     seed: int = 0,
-    on_cycle: Callable[[MyopicController, Decision], None] | None = None,
+    on_cycle: Callable[[CycleEvent], None] | None = None,
 ) -> RunRecord:
     """Run one landing; ``error`` is the observation error on z (m)."""
     cfg = config or AsteroidConfig()

@@ -31,10 +31,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import numpy as np
-
 from ...controller import MyopicController
-from ...decision import Decision
 from ...goodness import Goodness, ObstacleRepulsion, TargetDistance
 from ...inputs import InputBox
 from ...obstacles import HalfBall
@@ -42,7 +39,7 @@ from ...prediction import MechanicalPredictor
 from ...probing import ProbeDesign
 from ...sim.plant.systems import DoubleIntegrator
 from ...sim.record import RunRecord
-from ...sim.simulate import run_closed_loop
+from ...sim.simulate import CycleEvent, run_closed_loop
 from .common import controller_uncertainty, scenario_observation, warn_guarantee
 
 __all__ = ["Example1Config", "example1_controller", "run_example1"]
@@ -133,8 +130,7 @@ def run_example1(
     formulation: str = "sampling",
     solver: str | None = None,
     seed: int = 0,
-    on_cycle: Callable[[MyopicController, Decision], None] | None = None,
-    on_truth: Callable[[MyopicController, Decision, np.ndarray], None] | None = None,
+    on_cycle: Callable[[CycleEvent], None] | None = None,
 ) -> RunRecord:
     """Run Example 1 once.
 
@@ -152,8 +148,8 @@ def run_example1(
     formulation, solver : str
     seed : int
         Seed of random error models.
-    on_cycle, on_truth : callable, optional
-        Passed to :func:`~robust_myopic.sim.simulate.run_closed_loop`.
+    on_cycle : callable, optional
+        Called with a :class:`~robust_myopic.sim.simulate.CycleEvent` after every decision.
     """
     cfg = config or Example1Config()
     ctrl = example1_controller(cfg, controller, delta, formulation, solver)
@@ -172,7 +168,6 @@ def run_example1(
         observation=model,
         fine_steps=cfg.fine_steps,
         on_cycle=on_cycle,
-        on_truth=on_truth,
         labels={
             "scenario": "example1",
             "controller": controller,

@@ -1,0 +1,162 @@
+"""The landing term: the landing error at the predicted touchdown time, and the map surface."""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validate import FloatArray, as_vector, positive_float
+from ..errors import InvalidParameterError
+from ..geometry import Surface
+
+__all__ = ["LandingTerm", "MapSurface"]
+
+
+#: The map surface the landing term may use (a :class:`~robust_myopic.geometry.Surface`).
+MapSurface = Surface
+
+
+@dataclass(frozen=True, eq=False)
+class LandingTerm:
+    """Landing error ``-w ‖p(t_go) - r_f‖²`` at the predicted touchdown time (paper eq. "defgood").
+
+    ``t_go`` is the first time the predicted path (base input held) crosses the
+    local surface plane ``n·(p - r_f) = 0`` at the landing site, coming from
+    above — or, with a ``surface`` (the map), the first crossing of that
+    surface. If it does not cross within ``t_max`` the term uses the time of
+    closest approach to ``r_f`` on ``[t_min, t_max]`` (the paper's
+    ``t_go > t_max`` branch; ``t_min > 0`` keeps the term dependent on the
+    input — at ``s = 0`` the predicted point is the current position). With the
+    reachability callback of :func:`~robust_myopic.problem.build_problem` the
+    landing time follows :meth:`resolve_time`. The time is resolved per
+    decision at the reference input and held fixed while solving; the
+    controller re-solves with it resolved again at the solution
+    (``horizon_passes``).
+
+    Parameters
+    ----------
+    target : array_like
+        Landing site ``r_f``.
+    normal : array_like
+        Outward normal of the local surface plane at ``r_f`` (from the map).
+    t_max : float
+        Longest predicted flight time considered (s).
+    t_min : float, optional
+        Earliest time of the closest-approach branch (s, default 1).
+    weight : float, optional
+    effort : float, optional
+        Largest input, as a fraction of the bound, of the landing schedule
+        (default 0.5; see :meth:`resolve_time`).
+    surface : MapSurface, optional
+        The map: if given, ``t_go`` is the first crossing of the predicted path
+        with this surface (e.g. the shape model's mesh) instead of the local
+        plane; ``normal`` is then only used to orient the plane fallback.
+    """
+
+    target: FloatArray
+    normal: FloatArray
+    t_max: float
+    t_min: float = 1.0
+    weight: float = 1.0
+    effort: float = 0.5
+    surface: MapSurface | None = None
+
+    def __init__(
+        self, target: ArrayLike, normal: ArrayLike, t_max: float, t_min: float = 1.0,
+        weight: float = 1.0, effort: float = 0.5, surface: MapSurface | None = None,
+    ) -> None:
+        tgt = as_vector(target, "target")
+        n = as_vector(normal, "normal", tgt.size)
+        norm = float(np.linalg.norm(n))
+        if norm == 0.0:
+            raise InvalidParameterError("normal must be a non-zero vector")
+        object.__setattr__(self, "target", tgt)
+        object.__setattr__(self, "normal", n / norm)
+        object.__setattr__(self, "t_max", positive_float(t_max, "t_max"))
+        object.__setattr__(self, "t_min", positive_float(t_min, "t_min"))
+        if self.t_min >= self.t_max:
+            raise InvalidParameterError(f"t_min ({self.t_min}) must be below t_max ({self.t_max})")
+        object.__setattr__(self, "weight", positive_float(weight, "weight"))
+        object.__setattr__(self, "surface", surface)
+        object.__setattr__(self, "effort", positive_float(effort, "effort"))
+
+    #: Concave in the point (at a fixed time).
+    concave = True
+    time = None
+
+    def value(self, points: FloatArray) -> FloatArray:
+        """Term value at ``points``."""
+        diff = points - self.target
+        return -self.weight * np.einsum("...i,...i->...", diff, diff)
+
+    def resolve_time(
+        self, p0: FloatArray, p1: FloatArray, p2: FloatArray,
+        reach: Callable[[FloatArray], tuple[FloatArray, FloatArray]] | None = None,
+    ) -> float:
+        """The landing time for the quadratic path through ``p(0), p(1), p(2)``.
+
+        Both predictors give paths of degree <= 2 in the look-ahead time under a
+        constant input, so three samples determine the reference path exactly;
+        its surface crossing (or closest approach) is ``t_ref``, used when
+        ``reach`` is not given. ``reach(T) = (distance, effort)`` gives the
+        smallest distance to ``r_f`` admissible inputs achieve at times ``T``
+        and the input's size as a fraction of the input bound (∞-norm). Then the
+        landing time is the *earliest* of 48 candidates on ``[t_min, t_max]``
+        that reaches ``r_f`` (within 1 mm of the best) with effort at most
+        ``effort``; if none does, the least-effort one. Under constant-input
+        predictions this schedule is consistent from cycle to cycle (the same
+        parabola meets it) and never demands more than the inputs can give; a
+        fixed landing time the inputs cannot meet would make every decision
+        saturate.
+        """
+        t_ref = self._reference_time(p0, p1, p2)
+        if reach is None:
+            return t_ref
+        times = np.geomspace(self.t_min, self.t_max, 48)
+        dist, effort = (np.asarray(v, dtype=float) for v in reach(times))
+        ok = dist <= dist.min() + 1e-3
+        gentle = np.flatnonzero(ok & (effort <= self.effort))
+        if gentle.size:
+            return float(times[gentle[0]])
+        cand = np.flatnonzero(ok)
+        return float(times[cand[np.argmin(effort[cand])]])
+
+    def _reference_time(self, p0: FloatArray, p1: FloatArray, p2: FloatArray) -> float:
+        """Surface crossing of the reference path, or its closest approach on [t_min, t_max]."""
+        c0 = p0
+        c2 = 0.5 * (p2 - 2.0 * p1 + p0)
+        c1 = p1 - p0 - c2
+        if self.surface is not None:
+            s = np.linspace(0.0, self.t_max, 241)
+            path = c0 + c1 * s[:, None] + c2 * (s * s)[:, None]
+            index, frac, _ = self.surface.first_intersection(path[:-1], path[1:])
+            if index is not None:
+                return max(float(s[index] + frac * (s[1] - s[0])), 1e-3)
+            return self._closest_time(c0, c1, c2)
+        n = self.normal
+        roots = np.roots([float(n @ c2), float(n @ c1), float(n @ (c0 - self.target))])
+        real = [float(r.real) for r in roots if abs(r.imag) < 1e-12 and 1e-9 < r.real]
+        crossing = [r for r in sorted(real) if r <= self.t_max
+                    and float(n @ (2 * c2 * r + c1)) <= 0.0]
+        if crossing:
+            return crossing[0]
+        return self._closest_time(c0, c1, c2)
+
+    def _closest_time(self, c0: FloatArray, c1: FloatArray, c2: FloatArray) -> float:
+        """Closest approach to r_f on [t_min, t_max]: roots of d/ds ‖p(s) - r_f‖² (a cubic)."""
+        d0 = c0 - self.target
+        cubic = [2 * float(c2 @ c2), 3 * float(c1 @ c2), float(c1 @ c1) + 2 * float(d0 @ c2),
+                 float(d0 @ c1)]
+        cands = [self.t_min, self.t_max] + [
+            float(r.real) for r in np.roots(cubic)
+            if abs(r.imag) < 1e-9 and self.t_min < r.real < self.t_max
+        ]
+        dist = [float(np.sum((c0 + c1 * s + c2 * s * s - self.target) ** 2)) for s in cands]
+        return cands[int(np.argmin(dist))]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {"type": "landing", "target": self.target.tolist(),
+                "normal": self.normal.tolist(), "t_max": self.t_max, "t_min": self.t_min,
+                "weight": self.weight, "t_go": "map" if self.surface is not None else "plane"}
