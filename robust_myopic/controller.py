@@ -15,6 +15,7 @@ Both run the same code path.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import replace
 from typing import Any
 
@@ -58,8 +59,11 @@ class MyopicController:
         this set of probe-state perturbations. None: nominal.
     solver : str, optional
         Numerical solver of a conic formulation (e.g. ``"CLARABEL"``).
+    formulation_options : dict, optional
+        Options of the formulation (see the formulation's documentation), e.g.
+        ``{"passes": 2, "solver_options": {"time_limit": 0.1}}`` for a conic one.
     solver_options : dict, optional
-        Formulation options (see the formulation's documentation).
+        Deprecated name of ``formulation_options`` (kept working; warns).
     initial_u : array_like, optional
         Base input of the first cycle (default: centre of the decision set).
     horizon_passes : int, optional
@@ -91,6 +95,7 @@ class MyopicController:
         formulation: str = "sampling",
         uncertainty: UncertaintySet | None = None,
         solver: str | None = None,
+        formulation_options: dict[str, Any] | None = None,
         solver_options: dict[str, Any] | None = None,
         initial_u: ArrayLike | None = None,
         horizon_passes: int = 2,
@@ -123,7 +128,16 @@ class MyopicController:
         self.predictor = predictor
         self.uncertainty = uncertainty
         self.formulation = formulation
-        self.solver: Solver = make_solver(formulation, solver_options, solver)
+        if solver_options is not None:
+            if formulation_options is not None:
+                raise InvalidParameterError(
+                    "give formulation_options only (solver_options is its deprecated name)")
+            warnings.warn("MyopicController(solver_options=...) is deprecated: the options "
+                          "belong to the formulation; pass formulation_options=...",
+                          DeprecationWarning, stacklevel=2)
+            formulation_options = solver_options
+        #: The formulation object that makes each decision (built from the registry by name).
+        self.formulation_object: Solver = make_solver(formulation, formulation_options, solver)
         self.decision_set = probes.decision_set(input_set)
         if initial_u is None:
             base = self.decision_set.center
@@ -135,6 +149,13 @@ class MyopicController:
         self.last_model: LearnedModel | None = None
         self.last_problem: Problem | None = None
         self.last_decision: Decision | None = None
+
+    @property
+    def solver(self) -> Solver:
+        """Deprecated name of :attr:`formulation_object` (it holds a formulation, not a solver)."""
+        warnings.warn("MyopicController.solver is deprecated; use formulation_object",
+                      DeprecationWarning, stacklevel=2)
+        return self.formulation_object
 
     @property
     def mode(self) -> str:
@@ -176,7 +197,7 @@ class MyopicController:
     def _solve(self, problem: Problem) -> Decision:
         start = time.perf_counter()
         try:
-            return self.solver.solve(problem)
+            return self.formulation_object.solve(problem)
         except Exception as exc:  # any failure of a solver is a recorded fallback, never a crash
             return Decision.keep_previous(self.base, self.formulation, "solver_error",
                                           f"{type(exc).__name__}: {exc}",

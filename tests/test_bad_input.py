@@ -52,7 +52,7 @@ def test_every_error_is_a_package_error_and_a_builtin():
         ({"eps": -1.0}, InvalidParameterError, "eps"),
         ({"eps": float("nan")}, NonFiniteError, "eps"),
         ({"formulation": "magic"}, UnknownFormulationError, "sampling"),
-        ({"solver_options": {"colour": 1}}, UnknownOptionError, "colour"),
+        ({"formulation_options": {"colour": 1}}, UnknownOptionError, "colour"),
         ({"initial_u": [0.99, 0.0]}, InvalidParameterError, "leave U"),
         ({"initial_u": [0.0, 0.0, 0.0]}, DimensionError, "initial_u"),
         ({"probes": ProbeDesign.simplex(3, 0.1)}, DimensionError, "inputs"),
@@ -150,3 +150,17 @@ def test_uncertainty_of_the_wrong_dimension_is_rejected():
     ctrl = controller(uncertainty=Box([0.1, 0.1]))
     with pytest.raises(DimensionError, match="state has 4"):
         ctrl.update(np.zeros((4, 4)))
+
+
+def test_the_old_solver_options_name_still_works_and_warns():
+    from robust_myopic import Goodness, InputBox, MyopicController, TargetDistance
+
+    args = (Goodness([TargetDistance([0.0, 0.0])], horizon=1.0), InputBox.symmetric(1.0, 2),
+            ProbeDesign.simplex(2, 0.1), 0.5, MechanicalPredictor([0, 1], [2, 3]))
+    with pytest.warns(DeprecationWarning, match="formulation_options"):
+        old = MyopicController(*args, formulation="box-socp", solver_options={"passes": 3})
+    assert old.formulation_object.passes == 3
+    with pytest.warns(DeprecationWarning, match="formulation_object"):
+        assert old.solver is old.formulation_object
+    with pytest.raises(InvalidParameterError, match="formulation_options only"):
+        MyopicController(*args, solver_options={}, formulation_options={})

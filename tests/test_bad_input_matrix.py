@@ -114,7 +114,7 @@ CASES = [
      "formulations"),
     ("controller solver", lambda: ctrl(formulation="box-socp", solver="MOSEK9"),
      UnknownFormulationError, "solver"),
-    ("controller options", lambda: ctrl(solver_options={"grid": 3}), UnknownOptionError,
+    ("controller options", lambda: ctrl(formulation_options={"grid": 3}), UnknownOptionError,
      "grid"),
     ("controller initial_u", lambda: ctrl(initial_u=[5.0, 0.0]), InvalidParameterError, "U"),
     ("controller passes", lambda: ctrl(horizon_passes=0), InvalidParameterError,

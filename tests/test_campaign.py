@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robust_myopic.studies.campaign import draw, make_executor, run_campaign
+from robust_myopic.studies.campaign import draw, run_campaign
+from robust_myopic.studies.executors import make_executor
 
 OUTCOME = ("controller", "formulation", "error_model", "error", "delta", "collided",
            "min_clearance", "final_distance", "cycles", "fallback_cycles", "status")
@@ -117,7 +118,7 @@ def test_injected_faults_become_recorded_fallbacks(tmp_path, monkeypatch):
     assert "solver_error" in statuses and "observation_nan" in statuses
     assert rec.summary()["fallback_cycles"] >= 2 and rec.status == "completed"
     # a solver time limit: Clarabel stops, the decision falls back and says so
-    limited = replace(cfg, solver_options={"solver_options": {"time_limit": 1e-9}})
+    limited = replace(cfg, formulation_options={"solver_options": {"time_limit": 1e-9}})
     ctrl = example1_controller(limited, formulation="box-socp")
     rec = run_closed_loop(DoubleIntegrator(2), ctrl, cfg.x0, 3, position_index=[0, 1],
                           target=cfg.target, obstacle=cfg.obstacle())

@@ -72,8 +72,8 @@ def test_problem_is_dpp_and_compiled_once_across_cycles(name):
     seen = []
 
     def keep(event):
-        seen.append((event.controller.solver.compiled_problem, event.decision.compile_time_s,
-                     event.decision.details["compilations"]))
+        seen.append((event.controller.formulation_object.compiled_problem,
+                     event.decision.compile_time_s, event.decision.details["compilations"]))
 
     from dataclasses import replace
 

@@ -91,7 +91,7 @@ def test_direct_and_cvxpy_paths_give_the_same_example1_decisions(name):
     cfg = replace(Example1Config(), cycles=12)
     runs = {}
     for direct in (True, False):
-        c = replace(cfg, solver_options={"direct": direct})
+        c = replace(cfg, formulation_options={"direct": direct})
         runs[direct] = run_example1(c, controller="robust", error=1.5, delta=2.25,
                                     formulation=name)
     a, b = runs[True].cycles, runs[False].cycles

@@ -15,7 +15,7 @@ from .._io import atomic_write_bytes
 from ..plotting import plot_growth
 from ..problem import Problem
 from ..sim.simulate import CycleEvent
-from ..solvers import check_formulation, make_solver
+from ..solvers import check_formulation, formulations_tagged, make_solver
 from ..studies.bench import (
     machine_info,
     matched_sampling_time,
@@ -31,7 +31,8 @@ from .common import format_table, write_summary
 
 __all__ = ["FORMULATIONS", "BenchConfig", "bench_job"]
 
-FORMULATIONS = ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp")
+#: The formulations timed by default: the exact reference, then every conic formulation.
+FORMULATIONS = (*formulations_tagged("exact"), *formulations_tagged("conic"))
 
 TABLE_COLUMNS = (
     "family", "formulation", "compile_s", "wall_median_s", "wall_p95_s", "solver_median_s",
@@ -99,29 +100,21 @@ def _scaling_specs(cfg: BenchConfig) -> dict[str, list[tuple[int, InstanceSpec]]
     }
 
 
-def bench_job(
-    out: Path, *, quick: bool = False, formulations: Sequence[str] = FORMULATIONS,
-    config: BenchConfig | None = None, echo: bool = True,
-) -> dict[str, Any]:
-    """Run the benchmarks and write ``out/bench.json``, ``bench.md`` and ``bench_growth.png``."""
-    for f in formulations:
-        check_formulation(f)
-    cfg = config or (BenchConfig.quick() if quick else BenchConfig())
-    out = Path(out)
-    conic = [f for f in formulations if f != "sampling"]
-    families = _family_problems(cfg)
-    specs = _scaling_specs(cfg)
-    steps = len(families) * (len(formulations) + 1) + sum(len(v) for v in specs.values())
+def _family_results(cfg: BenchConfig, families: dict[str, list[Problem]],
+                    formulations: Sequence[str], bar: Any) -> dict[str, dict[str, Any]]:
+    """Per-cycle timings of each formulation on the Example 1 and asteroid cycles."""
+    exact = [f for f in formulations if f in formulations_tagged("exact")]
+    conic = [f for f in formulations if f not in exact]
     results: dict[str, dict[str, Any]] = {}
-    bar = tqdm(total=steps, desc="bench", disable=not echo, leave=False)
     for family, problems in families.items():
         results[family] = {}
         for name in conic:
             results[family][name] = time_conic(name, problems, cfg.repeats).summary()
             bar.update()
-        if "sampling" in formulations:
+        for name in exact:
             picks = problems[:: max(1, len(problems) // cfg.sampling_problems)]
-            results[family]["sampling"] = time_sampling(picks[: cfg.sampling_problems]).summary()
+            results[family][name] = time_sampling(picks[: cfg.sampling_problems]).summary()
+            results[family][name]["speedup_vs_sampling"] = None
             bar.update()
         matched = [matched_sampling_time(p) for p in
                    problems[:: max(1, len(problems) // cfg.matched_problems)]
@@ -130,48 +123,44 @@ def bench_job(
         for name in conic:
             dec = results[family][name]["decision_median_s"]
             results[family][name]["speedup_vs_sampling"] = matched_time / dec if dec else None
-        if "sampling" in results[family]:
-            results[family]["sampling"]["speedup_vs_sampling"] = None
         results[family]["_matched_sampling"] = {
             "time_median_s": matched_time, "budgets": [m["budget"] for m in matched],
         }
         bar.update()
+    return results
+
+
+def _scaling_results(cfg: BenchConfig, formulations: Sequence[str],
+                     bar: Any) -> dict[str, dict[str, Any]]:
+    """Latency growth with the problem size, per family and formulation, with fitted slopes."""
+    exact = [f for f in formulations if f in formulations_tagged("exact")]
     scaling: dict[str, dict[str, Any]] = {}
-    for family, items in specs.items():
+    for family, items in _scaling_specs(cfg).items():
         per: dict[str, dict[str, list[float]]] = {f: {"sizes": [], "times": []}
                                                    for f in formulations}
         for size, spec in items:
             problems = [random_problem(1000 * size + i, spec) for i in range(cfg.scaling_instances)]
-            for name in conic:
-                t = time_conic(name, problems, cfg.repeats).summary()
+            for name in formulations:
+                t = (time_sampling(problems[:1]) if name in exact
+                     else time_conic(name, problems, cfg.repeats)).summary()
                 per[name]["sizes"].append(size)
                 per[name]["times"].append(float(t["wall_median_s"] or np.nan))
-            if "sampling" in formulations:
-                t = time_sampling(problems[:1]).summary()
-                per["sampling"]["sizes"].append(size)
-                per["sampling"]["times"].append(float(t["wall_median_s"] or np.nan))
             bar.update()
         scaling[family] = {
             name: {"sizes": v["sizes"], "wall_median_s": v["times"],
                    **scaling_fit(v["sizes"], v["times"])}
             for name, v in per.items()
         }
-    bar.close()
-    memory: dict[str, int] = {}
-    probe = families["asteroid"][-1]
-    for name in formulations:
-        solver = make_solver(name)
-        solver.solve(probe)
-        memory[name] = peak_memory(partial(solver.solve, probe))
-    for name, peak in memory.items():
-        results["asteroid"].setdefault(name, {})["peak_memory_bytes"] = peak
+    return scaling
+
+
+def _write_bench(out: Path, parameters: dict[str, Any], body: dict[str, Any],
+                 echo: bool) -> None:
+    """``bench.json``, ``bench.md`` (latency and growth tables) and ``bench_growth.png``."""
+    results, scaling = body["results"], body["scaling"]
     rows = [{"family": fam, "formulation": name, **vals}
             for fam, per_f in results.items() for name, vals in per_f.items()
             if not name.startswith("_")]
-    parameters = {"quick": quick, "formulations": list(formulations), **cfg.__dict__,
-                  "machine": machine_info()}
-    body = {"results": results, "scaling": scaling, "figures": ["bench_growth.png"],
-            "machine": machine_info()}
     write_summary(out, "bench.json", "bench", parameters, body)
     table = format_table(rows, TABLE_COLUMNS)
     fits = format_table(
@@ -187,4 +176,32 @@ def bench_job(
         print()
         print(fits)
         print(f"wrote {out / 'bench.json'}, bench.md and bench_growth.png")
+
+
+def bench_job(
+    out: Path, *, quick: bool = False, formulations: Sequence[str] = FORMULATIONS,
+    config: BenchConfig | None = None, echo: bool = True,
+) -> dict[str, Any]:
+    """Run the benchmarks and write ``out/bench.json``, ``bench.md`` and ``bench_growth.png``."""
+    for f in formulations:
+        check_formulation(f)
+    cfg = config or (BenchConfig.quick() if quick else BenchConfig())
+    out = Path(out)
+    families = _family_problems(cfg)
+    steps = (len(families) * (len(formulations) + 1)
+             + sum(len(v) for v in _scaling_specs(cfg).values()))
+    with tqdm(total=steps, desc="bench", disable=not echo, leave=False) as bar:
+        results = _family_results(cfg, families, formulations, bar)
+        scaling = _scaling_results(cfg, formulations, bar)
+    probe = families["asteroid"][-1]
+    for name in formulations:
+        solver = make_solver(name)
+        solver.solve(probe)
+        results["asteroid"].setdefault(name, {})["peak_memory_bytes"] = peak_memory(
+            partial(solver.solve, probe))
+    parameters = {"quick": quick, "formulations": list(formulations), **cfg.__dict__,
+                  "machine": machine_info()}
+    body = {"results": results, "scaling": scaling, "figures": ["bench_growth.png"],
+            "machine": machine_info()}
+    _write_bench(out, parameters, body, echo)
     return {"command": "bench", "parameters": parameters, **body}

@@ -14,7 +14,9 @@ from .._validate import positive_int
 from ..errors import InvalidParameterError
 from ..solvers import check_formulation
 from ..solvers.sampling import SamplingSolver
-from ..studies.campaign import SCENARIOS, aggregate, make_executor, run_campaign, theorem1_check
+from ..studies.campaign import SCENARIOS, aggregate, run_campaign
+from ..studies.executors import make_executor
+from ..studies.theory import theorem1_check
 from .common import format_table, write_summary
 
 __all__ = ["TABLE_COLUMNS", "campaign_job"]

@@ -16,7 +16,7 @@ from ..errors import InvalidParameterError
 from ..plotting import plot_validation
 from ..problem import Problem
 from ..sim.simulate import CycleEvent
-from ..solvers import available_formulations
+from ..solvers import formulations_tagged
 from ..studies.instances import random_problem
 from ..studies.scenarios.example1 import Example1Config, run_example1
 from ..studies.validation import summarize, validate_problems
@@ -25,7 +25,8 @@ from .common import format_table, write_summary
 __all__ = ["CONIC", "TABLE_COLUMNS", "validate_job"]
 
 #: The conic formulations validated by default.
-CONIC = ("box-socp", "ellipsoid-socp", "ellipsoid-sdp")
+#: The formulations validated by default: every conic formulation of the registry.
+CONIC = formulations_tagged("conic")
 
 TABLE_COLUMNS = (
     "formulation", "instances", "conservative_fraction", "unsafe_count", "infeasible_count",
@@ -75,7 +76,7 @@ def validate_job(
     """
     n = positive_int(instances, "instances", minimum=0)
     for f in formulations:
-        if f not in available_formulations() or f == "sampling":
+        if f not in formulations_tagged("conic"):
             raise InvalidParameterError(
                 f"formulations must be conic formulations among {list(CONIC)}, got {f!r}"
             )

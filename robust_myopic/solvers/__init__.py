@@ -1,7 +1,10 @@
-"""Solver registry: formulations are chosen by name.
+"""Solver registry: formulations are chosen by name, and grouped by tags.
 
 Every solver takes a :class:`~robust_myopic.problem.Problem` and returns a
-:class:`~robust_myopic.decision.Decision`.
+:class:`~robust_myopic.decision.Decision`. Tags say what a formulation is:
+``"exact"`` (the reference: its worst case and safety test are exact) or
+``"conic"`` (a convex program compiled once and re-solved each cycle; its value
+is a certified lower bound); ``"socp"``/``"sdp"`` the cone it needs.
 
 >>> from robust_myopic.solvers import available_formulations
 >>> "sampling" in available_formulations()
@@ -22,6 +25,7 @@ __all__ = [
     "Solver",
     "available_formulations",
     "check_formulation",
+    "formulations_tagged",
     "make_solver",
     "register_formulation",
 ]
@@ -40,11 +44,21 @@ class Solver(Protocol):
 SolverFactory = Callable[[dict[str, Any] | None, str | None], Solver]
 
 _REGISTRY: dict[str, SolverFactory] = {}
+_TAGS: dict[str, frozenset[str]] = {}
 
 
-def register_formulation(name: str, factory: SolverFactory) -> None:
-    """Register a formulation under ``name`` (``factory(options, solver) -> Solver``)."""
+def register_formulation(name: str, factory: SolverFactory, tags: tuple[str, ...] = ()) -> None:
+    """Register a formulation under ``name`` (``factory(options, solver) -> Solver``).
+
+    ``tags`` group it (e.g. ``("conic", "socp")``; see the module docstring).
+    """
     _REGISTRY[name] = factory
+    _TAGS[name] = frozenset(tags)
+
+
+def formulations_tagged(tag: str) -> tuple[str, ...]:
+    """Registered formulations carrying ``tag``, in registration order."""
+    return tuple(name for name in _REGISTRY if tag in _TAGS.get(name, frozenset()))
 
 
 def available_formulations() -> list[str]:
@@ -101,7 +115,7 @@ def _sampling(options: dict[str, Any] | None, solver: str | None) -> Solver:
     return SamplingSolver(options)
 
 
-register_formulation("sampling", _sampling)
+register_formulation("sampling", _sampling, tags=("exact",))
 
 
 def _register_conic() -> None:
@@ -113,8 +127,8 @@ def _register_conic() -> None:
 
         return make
 
-    for cls in (BoxSOCP, EllipsoidSOCP, EllipsoidSDP):
-        register_formulation(cls.name, factory(cls))
+    for cls, cone in ((BoxSOCP, "socp"), (EllipsoidSOCP, "socp"), (EllipsoidSDP, "sdp")):
+        register_formulation(cls.name, factory(cls), tags=("conic", cone))
 
 
 _register_conic()

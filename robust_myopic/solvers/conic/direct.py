@@ -14,22 +14,23 @@ from typing import Any
 
 import clarabel
 import cvxpy as cp
+import cvxpy.settings as s
 import numpy as np
 import scipy.sparse as sp
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
+    CLARABEL,
+    dims_to_solver_cones,
+)
+from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 
 from ..._validate import FloatArray
 
 __all__ = ["CLARABEL_STATUS", "DirectCache", "Program"]
 
 
-CLARABEL_STATUS = {
-    "Solved": cp.OPTIMAL,
-    "AlmostSolved": cp.OPTIMAL_INACCURATE,
-    "PrimalInfeasible": cp.INFEASIBLE,
-    "AlmostPrimalInfeasible": cp.INFEASIBLE_INACCURATE,
-    "DualInfeasible": cp.UNBOUNDED,
-    "AlmostDualInfeasible": cp.UNBOUNDED_INACCURATE,
-}
+#: Clarabel status name -> cvxpy status, exactly as cvxpy's own Clarabel interface maps it
+#: (so the direct path and ``Problem.solve`` report the same statuses).
+CLARABEL_STATUS: dict[str, str] = dict(CLARABEL.STATUS_MAP)
 
 
 class DirectCache:
@@ -50,29 +51,27 @@ class DirectCache:
     @classmethod
     def of(cls, prob: cp.Problem, data: dict[str, Any]) -> DirectCache | None:
         """The cache, or None if a variable has no column (then use ``Problem.solve``)."""
-        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
-
-        param_prog = data["param_prob"]
+        param_prog = data[s.PARAM_PROB]
         cols = param_prog.var_id_to_col
         if any(v.id not in cols for v in prob.variables()):
             return None
         columns = [(v, int(cols[v.id])) for v in prob.variables()]
-        A = data["A"]
-        return cls(dims_to_solver_cones(data["dims"]), columns, int(A.shape[0]),
+        A = data[s.A]
+        return cls(dims_to_solver_cones(data[ConicSolver.DIMS]), columns, int(A.shape[0]),
                    int(A.shape[1]))
 
     def canonical(self, data: dict[str, Any]) -> tuple[Any, FloatArray, Any, FloatArray]:
         """``(P (upper triangle, CSC), q, A, b)`` of the current data."""
-        q = np.asarray(data["c"], dtype=float)
-        P = data.get("P")
+        q = np.asarray(data[s.C], dtype=float)
+        P = data.get(s.P)
         P = sp.csc_matrix((q.size, q.size)) if P is None else sp.triu(P).tocsc()
-        A = sp.csc_matrix(data["A"])
+        A = sp.csc_matrix(data[s.A])
         if A.shape != (self.rows, self.cols) or q.size != self.cols:
             raise cp.SolverError(
                 f"canonical data of shape {A.shape} does not match the cached cones "
                 f"({self.rows}, {self.cols}); the direct cache is stale"
             )
-        return P, q, A, np.asarray(data["b"], dtype=float)
+        return P, q, A, np.asarray(data[s.B], dtype=float)
 
     def solve(self, data: dict[str, Any], options: dict[str, Any]) -> Any:
         """Clarabel on the current data with the cached cones."""

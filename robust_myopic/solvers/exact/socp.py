@@ -22,6 +22,9 @@ from ...obstacles import ConvexObstacle
 from ...problem import Problem
 from .screen import UNSAFE_TOL
 
+#: Clarabel statuses with a usable solution.
+_SOLVED = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
+
 __all__ = ["closest_points", "exact_clearance", "exact_piece_clearance", "min_distance",
            "piece_clearance"]
 
@@ -53,7 +56,7 @@ def _solve_socp(
     except Exception:  # a failed solve is "not certified", never a crash
         return np.zeros(n), False
     x = np.asarray(sol.x, dtype=float)
-    ok = str(sol.status) in ("Solved", "AlmostSolved") and bool(np.all(np.isfinite(x)))
+    ok = sol.status in _SOLVED and bool(np.all(np.isfinite(x)))
     return x, ok
 
 

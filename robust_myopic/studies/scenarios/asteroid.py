@@ -26,8 +26,8 @@ constant-input path's first crossing of that plane.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,20 +36,17 @@ import numpy as np
 from ..._validate import positive_float
 from ...controller import MyopicController
 from ...errors import InvalidParameterError
-from ...goodness import Goodness, LandingTerm, ObstacleRepulsion
-from ...inputs import InputBox
+from ...goodness import LandingTerm, ObstacleRepulsion, Term
 from ...obstacles import Ball
-from ...prediction import MechanicalPredictor
-from ...probing import ProbeDesign
 from ...sim.plant.gravity import PolyhedronGravity
 from ...sim.plant.lander import AsteroidLander, spin_rate
 from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
 from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
-from .common import controller_uncertainty, scenario_observation, warn_guarantee
+from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",
-           "run_asteroid"]
+           "perturbed_asteroid", "run_asteroid"]
 
 PAPER_R0 = (200.0, -100.0, 330.0)
 PAPER_TARGET = (-26.0, 0.0, 243.0)
@@ -102,11 +99,11 @@ class AsteroidConfig:
     site_tolerance: float = 0.5
     t_go: str = "map"
     rtol: float = 1e-10
-    solver_options: dict[str, Any] = field(default_factory=dict)
+    formulation_options: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""
-        return asdict(self)
+        return config_dict(self)
 
     @property
     def horizon(self) -> float:
@@ -191,31 +188,34 @@ def asteroid_controller(
     delta: float | None = None, formulation: str = "sampling", solver: str | None = None,
 ) -> MyopicController:
     """The nominal or robust landing controller (robust: a box of radius Δ on z)."""
-    uncertainty = controller_uncertainty(controller, delta, 6, config.error_component)
-    goodness = Goodness(
-        [
-            LandingTerm(scene.target, scene.site_normal, config.t_max, t_min=config.horizon,
-                        surface=scene.shape if config.t_go == "map" else None),
-            ObstacleRepulsion(scene.obstacle.center, config.tau, time=config.horizon),
-        ],
-        horizon=config.horizon,
-        obstacle=scene.obstacle,
-        constraint="point",
-        path_check=True,
-        path_samples=config.path_samples,
-        continuation=config.continuation,
-        margin=config.margin,
-    )
-    return MyopicController(
-        goodness,
-        InputBox.symmetric(config.u_max, 3),
-        ProbeDesign.simplex(3, config.probe_size),
-        config.eps,
-        MechanicalPredictor([0, 1, 2], [3, 4, 5]),
-        formulation=formulation,
-        uncertainty=uncertainty,
-        solver=solver,
-        solver_options=dict(config.solver_options) or None,
+    terms: list[Term] = [
+        LandingTerm(scene.target, scene.site_normal, config.t_max, t_min=config.horizon,
+                    surface=scene.shape if config.t_go == "map" else None),
+        ObstacleRepulsion(scene.obstacle.center, config.tau, time=config.horizon),
+    ]
+    return scenario_controller(config, terms, scene.obstacle, 3, controller, delta, formulation,
+                               solver)
+
+
+def perturbed_asteroid(
+    start_offset: Sequence[float], obstacle_offset: Sequence[float], obstacle_radius: float,
+    cycles: int | None = None, formulation_options: dict[str, Any] | None = None,
+) -> AsteroidConfig:
+    """The default-body landing with the paper's geometry carried to the body's site, the start
+    moved by ``start_offset`` (3-D), the obstacle centre moved horizontally by
+    ``obstacle_offset`` (2-D) and radius ``obstacle_radius`` (a campaign draw)."""
+    base = AsteroidConfig()
+    shift = build_scene(base).target - np.asarray(PAPER_TARGET)
+    center = np.asarray(PAPER_OBSTACLE) + shift
+    center[:2] += np.asarray(obstacle_offset, dtype=float)
+    r0 = np.asarray(PAPER_R0) + shift + np.asarray(start_offset, dtype=float)
+    return replace(
+        base,
+        r0=(float(r0[0]), float(r0[1]), float(r0[2])),
+        obstacle_center=(float(center[0]), float(center[1]), float(center[2])),
+        obstacle_radius=float(obstacle_radius),
+        cycles=cycles or base.cycles,
+        formulation_options=dict(formulation_options or {}),
     )
 
 

@@ -4,15 +4,97 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ...controller import MyopicController
 from ...errors import GuaranteeWarning, InvalidParameterError
+from ...goodness import Goodness, Term
+from ...inputs import InputBox
+from ...obstacles import Obstacle
+from ...prediction import MechanicalPredictor
+from ...probing import ProbeDesign
 from ...sim.observation import ObservationModel, PerfectObservation, make_error_model
 from ...uncertainty import Box
 
-__all__ = ["controller_uncertainty", "guarantee_note", "scenario_observation", "warn_guarantee"]
+__all__ = [
+    "ScenarioControl",
+    "config_dict",
+    "controller_uncertainty",
+    "guarantee_note",
+    "scenario_controller",
+    "scenario_observation",
+    "warn_guarantee",
+]
+
+
+class ScenarioControl(Protocol):
+    """The controller parameters a scenario configuration provides (read-only)."""
+
+    @property
+    def u_max(self) -> float: ...
+    @property
+    def eps(self) -> float: ...
+    @property
+    def probe_size(self) -> float: ...
+    @property
+    def horizon(self) -> float: ...
+    @property
+    def path_samples(self) -> int: ...
+    @property
+    def continuation(self) -> float: ...
+    @property
+    def margin(self) -> float: ...
+    @property
+    def error_component(self) -> int: ...
+    @property
+    def formulation_options(self) -> dict[str, Any]: ...
+
+
+def scenario_controller(
+    config: ScenarioControl, terms: Sequence[Term], obstacle: Obstacle, m: int,
+    controller: str = "nominal", delta: float | None = None, formulation: str = "sampling",
+    solver: str | None = None,
+) -> MyopicController:
+    """The nominal or robust myopic controller of a mechanical scenario with ``m`` inputs.
+
+    Positions are states ``0..m-1`` and velocities ``m..2m-1``; the goodness has
+    ``terms``, the obstacle as a hard constraint checked at the predicted point
+    and along the flown path (with the configuration's sampling, continuation and
+    margin); inputs are a symmetric box of ``u_max``; probes a simplex of
+    ``probe_size``; robust: a box of radius Δ on state ``error_component``.
+    """
+    goodness = Goodness(
+        list(terms), horizon=config.horizon, obstacle=obstacle, constraint="point",
+        path_check=True, path_samples=config.path_samples, continuation=config.continuation,
+        margin=config.margin,
+    )
+    return MyopicController(
+        goodness,
+        InputBox.symmetric(config.u_max, m),
+        ProbeDesign.simplex(m, config.probe_size),
+        config.eps,
+        MechanicalPredictor(list(range(m)), list(range(m, 2 * m))),
+        formulation=formulation,
+        uncertainty=controller_uncertainty(controller, delta, 2 * m, config.error_component),
+        solver=solver,
+        formulation_options=dict(config.formulation_options) or None,
+    )
+
+
+def config_dict(config: Any) -> dict[str, Any]:
+    """JSON-ready parameters of a scenario configuration.
+
+    ``formulation_options`` is also written as ``solver_options``, its name
+    before 0.2, so summary files keep every field they had.
+    """
+    from dataclasses import asdict
+
+    data = asdict(config)
+    data["solver_options"] = data["formulation_options"]
+    return data
 
 
 def controller_uncertainty(

@@ -27,22 +27,19 @@ nor the look-ahead. The defaults here (:class:`Example1Config`) and why:
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ...controller import MyopicController
-from ...goodness import Goodness, ObstacleRepulsion, TargetDistance
-from ...inputs import InputBox
+from ...goodness import ObstacleRepulsion, TargetDistance, Term
 from ...obstacles import HalfBall
-from ...prediction import MechanicalPredictor
-from ...probing import ProbeDesign
 from ...sim.plant.systems import DoubleIntegrator
 from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
-from .common import controller_uncertainty, scenario_observation, warn_guarantee
+from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
 
-__all__ = ["Example1Config", "example1_controller", "run_example1"]
+__all__ = ["Example1Config", "example1_controller", "perturbed_example1", "run_example1"]
 
 
 @dataclass(frozen=True)
@@ -64,28 +61,32 @@ class Example1Config:
     cycles: int = 40
     fine_steps: int = 16
     error_component: int = 1
-    solver_options: dict[str, Any] = field(default_factory=dict)
+    formulation_options: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""
-        return asdict(self)
+        return config_dict(self)
 
     def obstacle(self) -> HalfBall:
         """The half-disk B."""
         return HalfBall(self.obstacle_center, self.obstacle_radius, normal=[0.0, 1.0])
 
-    def goodness(self) -> Goodness:
-        """Target + repulsion terms with the hard constraint."""
-        return Goodness(
-            [TargetDistance(self.target), ObstacleRepulsion(self.obstacle_center, self.tau)],
-            horizon=self.horizon,
-            obstacle=self.obstacle(),
-            constraint="point",
-            path_check=True,
-            path_samples=self.path_samples,
-            continuation=self.continuation,
-            margin=self.margin,
-        )
+
+def perturbed_example1(
+    start_offset: Sequence[float], obstacle_offset: Sequence[float], obstacle_radius: float,
+    cycles: int | None = None, formulation_options: dict[str, Any] | None = None,
+) -> Example1Config:
+    """Example 1 with the start moved by ``start_offset`` (x1, x2), the obstacle centre moved
+    along x1 by ``obstacle_offset[0]`` and radius ``obstacle_radius`` (a campaign draw)."""
+    base = Example1Config()
+    return replace(
+        base,
+        x0=(base.x0[0] + start_offset[0], base.x0[1] + start_offset[1], 0.0, 0.0),
+        obstacle_center=(base.obstacle_center[0] + obstacle_offset[0], 0.0),
+        obstacle_radius=float(obstacle_radius),
+        cycles=cycles or base.cycles,
+        formulation_options=dict(formulation_options or {}),
+    )
 
 
 def example1_controller(
@@ -106,18 +107,10 @@ def example1_controller(
     formulation, solver : str
         Formulation name and numerical solver.
     """
-    uncertainty = controller_uncertainty(controller, delta, 4, config.error_component)
-    return MyopicController(
-        config.goodness(),
-        InputBox.symmetric(config.u_max, 2),
-        ProbeDesign.simplex(2, config.probe_size),
-        config.eps,
-        MechanicalPredictor([0, 1], [2, 3]),
-        formulation=formulation,
-        uncertainty=uncertainty,
-        solver=solver,
-        solver_options=dict(config.solver_options) or None,
-    )
+    terms: list[Term] = [TargetDistance(config.target),
+                         ObstacleRepulsion(config.obstacle_center, config.tau)]
+    return scenario_controller(config, terms, config.obstacle(), 2, controller, delta,
+                               formulation, solver)
 
 
 def run_example1(
