@@ -5,10 +5,13 @@ Run:  python examples/asteroid_landing.py [--shape PATH.obj] [OUT]
 What it should show: with perfect observations the lander touches down within a few metres of the
 landing site without touching the obstacle; with a constant 4 m error on z the nominal controller
 hits the obstacle, while the robust controller (Δ = 8 m) flies over it and lands.
+
+Smoke size: ROBUST_MYOPIC_EXAMPLE_SMOKE=1 flies 4 cycles instead of 120 (no landing yet).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -16,9 +19,13 @@ from pathlib import Path
 from robust_myopic.plotting import plot_landing
 from robust_myopic.studies.scenarios import AsteroidConfig, build_scene, run_asteroid
 
+SMOKE = os.environ.get("ROBUST_MYOPIC_EXAMPLE_SMOKE") == "1"
+
 
 def main(out: Path, shape: str | None) -> None:
     cfg = AsteroidConfig() if shape is None else replace(AsteroidConfig(), shape_path=shape)
+    if SMOKE:
+        cfg = replace(cfg, cycles=4)
     scene = build_scene(cfg)
     runs = [
         run_asteroid(cfg, scene=scene, controller="nominal", formulation="box-socp"),

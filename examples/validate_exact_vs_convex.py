@@ -5,17 +5,21 @@ Run:  python examples/validate_exact_vs_convex.py [N] [OUT]
 What it should show: for each of box-socp, ellipsoid-socp and ellipsoid-sdp, 100 % of certified
 values below the exact worst case at the same input, 0 unsafe decisions, and the distribution of
 the optimality gap (ellipsoid-sdp's median gap is the smallest; the SOCP bounds are looser).
+
+Smoke size: ROBUST_MYOPIC_EXAMPLE_SMOKE=1 makes N default to 3, with 2 Example 1 cycles.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 from robust_myopic.jobs import validate_job
 
 if __name__ == "__main__":
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 40
+    smoke = os.environ.get("ROBUST_MYOPIC_EXAMPLE_SMOKE") == "1"
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else (3 if smoke else 40)
     out = Path(sys.argv[2]) if len(sys.argv) > 2 else Path("results")
     # a short Example 1 run keeps the example quick; `robust-myopic validate` does the full set
-    validate_job(out, instances=n, example1_errors=(1.5,), example1_cycles=10)
+    validate_job(out, instances=n, example1_errors=(1.5,), example1_cycles=2 if smoke else 10)

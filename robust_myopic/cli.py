@@ -7,6 +7,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from .errors import RobustMyopicError
 from .sim.observation import ERROR_MODELS
@@ -27,14 +28,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"robust-myopic {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    demo = sub.add_parser("demo", help="run the main job (Example 1 and a short Bennu landing, "
-                          "nominal vs robust)")
-    demo.add_argument("--out", type=Path, default=Path("results"),
-                      help="output folder (default ./results)")
+    _scenario_commands(sub)
+    _study_commands(sub)
+    return parser
 
-    ex1 = sub.add_parser("example1", help="the paper's Example 1 (Figs. s1, s2)")
-    ex1.add_argument("--out", type=Path, default=Path("results"),
-                     help="output folder (default ./results)")
+
+def _command(sub: Any, name: str, help: str,
+             out_help: str = "output folder (default ./results)") -> argparse.ArgumentParser:
+    """A subcommand with its ``--out`` folder (every subcommand writes its files there)."""
+    command: argparse.ArgumentParser = sub.add_parser(name, help=help)
+    command.add_argument("--out", type=Path, default=Path("results"), help=out_help)
+    return command
+
+
+def _scenario_commands(sub: Any) -> None:
+    """``demo``, ``example1`` and ``asteroid``."""
+    _command(sub, "demo", help="run the main job (Example 1 and a short Bennu landing, "
+                          "nominal vs robust)")
+
+    ex1 = _command(sub, "example1", help="the paper's Example 1 (Figs. s1, s2)")
     ex1.add_argument("--errors", type=float, nargs="*", default=[], metavar="E",
                      help="observation errors e on x2 (m); each runs nominal and robust")
     ex1.add_argument("--delta-ratio", type=float, default=1.5,
@@ -45,9 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"formulation, one of {available_formulations()} (default sampling)")
     ex1.add_argument("--solver", default=None, help="numerical solver of a conic formulation")
     ex1.add_argument("--seed", type=int, default=0, help="seed of random error models")
-    ast = sub.add_parser("asteroid", help="the paper's Bennu landing (polyhedral gravity)")
-    ast.add_argument("--out", type=Path, default=Path("results"),
-                     help="output folder (default ./results)")
+    ast = _command(sub, "asteroid", help="the paper's Bennu landing (polyhedral gravity)")
     ast.add_argument("--errors", type=float, nargs="*", default=[1.0, 2.0, 3.0, 4.0],
                      metavar="E", help="observation errors e on z (m); default 1 2 3 4")
     ast.add_argument("--delta-ratio", type=float, default=2.0,
@@ -62,15 +72,17 @@ def build_parser() -> argparse.ArgumentParser:
     ast.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
                      help="observation-error model (default constant, as in the paper)")
 
-    bench = sub.add_parser("bench", help="solver-timing benchmarks")
-    bench.add_argument("--out", type=Path, default=Path("results"),
-                       help="output folder (default ./results)")
+
+def _study_commands(sub: Any) -> None:
+    """``bench``, ``campaign`` and ``validate``."""
+    bench = _command(sub, "bench", help="solver-timing benchmarks")
     bench.add_argument("--quick", action="store_true",
                        help="small configuration (under a minute on 2 cores)")
     bench.add_argument("--formulations", nargs="+", default=None, metavar="NAME",
                        help="formulations to time (default all four)")
 
-    camp = sub.add_parser("campaign", help="Monte Carlo safety campaign (resumable)")
+    camp = _command(sub, "campaign", help="Monte Carlo safety campaign (resumable)",
+                    out_help="output folder (default ./results); rerun to resume")
     camp.add_argument("--scenario", choices=["example1", "asteroid"], required=True)
     camp.add_argument("--runs", type=int, required=True, help="number of campaign runs")
     camp.add_argument("--seed", type=int, default=0, help="campaign seed")
@@ -87,12 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help='options of the exact sampling solver, e.g. \'{"grid_budget": 400}\'')
     camp.add_argument("--theorem1-runs", type=int, default=0,
                       help="Example 1 runs of the Theorem 1 check (default 0)")
-    camp.add_argument("--out", type=Path, default=Path("results"),
-                      help="output folder (default ./results); rerun to resume")
 
-    val = sub.add_parser("validate", help="validate conic formulations against the exact solver")
-    val.add_argument("--out", type=Path, default=Path("results"),
-                     help="output folder (default ./results)")
+    val = _command(sub, "validate", help="validate conic formulations against the exact solver")
     val.add_argument("--instances", type=int, default=200,
                      help="number of seeded random instances (default 200)")
     val.add_argument("--seed", type=int, default=0, help="seed of the first instance")
@@ -104,7 +112,6 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--example1-cycles", type=int, default=None,
                      help="cycles of each Example 1 run (default: the scenario's 40)")
     val.add_argument("--solver", default=None, help="numerical solver (default CLARABEL)")
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:

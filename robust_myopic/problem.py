@@ -159,6 +159,52 @@ def _reach(
     return dist, effort
 
 
+def _term_points(
+    model: LearnedModel, predictor: Predictor, goodness: Goodness, decision_set: InputBox,
+    ref: FloatArray,
+) -> tuple[AffinePoints, FloatArray]:
+    """The predicted point of every goodness term at its own time (resolved at ``ref``),
+    and those times."""
+    m = model.n_inputs
+    latest_path = None
+    reach = None
+    if goodness.has_landing:
+
+        def latest_path(s: float) -> FloatArray:
+            pts = predict_points(model, predictor, Schedule.constant(m, max(s, 1e-9)), [s])
+            return pts.center(ref)[0]
+
+        def reach(times: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray]:
+            return _reach(model, predictor, decision_set, times, target)
+
+    times = goodness.term_times(latest_path, reach)
+    return AffinePoints.concatenate([
+        predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)]) for t in times
+    ]), times
+
+
+def _check_points(
+    model: LearnedModel, predictor: Predictor, goodness: Goodness, probes: ProbeDesign,
+) -> tuple[AffinePoints, FloatArray, tuple[str, ...]]:
+    """The hard-constraint check points, their inflation radii and labels."""
+    m = model.n_inputs
+    specs = goodness.check_specs(predictor, probes, model.eps)
+    if specs:
+        checks = AffinePoints.concatenate(
+            [predict_points(model, predictor, s.schedule, s.times) for s in specs]
+        )
+        radius = np.concatenate([s.radius for s in specs])
+        labels = tuple(label for s in specs for label in [s.label] * s.times.size)
+        return checks, radius, labels
+    empty = np.zeros(0)
+    n_d = model.n_states * (m + 2)
+    checks = AffinePoints(
+        empty, np.zeros((0, goodness.dim)), np.zeros((0, goodness.dim, m)),
+        np.zeros((0, goodness.dim, n_d)), np.zeros((0, goodness.dim, n_d, m)),
+    )
+    return checks, empty, ()
+
+
 def build_problem(
     model: LearnedModel,
     predictor: Predictor,
@@ -197,38 +243,8 @@ def build_problem(
     decision_set = probes.decision_set(input_set)
     ref = decision_set.center if reference_u is None else as_vector(reference_u, "reference_u", m)
     ref = decision_set.clip(ref)
-    latest_path = None
-    reach = None
-    if goodness.has_landing:
-
-        def latest_path(s: float) -> FloatArray:
-            pts = predict_points(model, predictor, Schedule.constant(m, max(s, 1e-9)), [s])
-            return pts.center(ref)[0]
-
-        def reach(times: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray]:
-            return _reach(model, predictor, decision_set, times, target)
-
-    times = goodness.term_times(latest_path, reach)
-    term_parts = [
-        predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)]) for t in times
-    ]
-    terms = AffinePoints.concatenate(term_parts)
-    specs = goodness.check_specs(predictor, probes, model.eps)
-    if specs:
-        checks = AffinePoints.concatenate(
-            [predict_points(model, predictor, s.schedule, s.times) for s in specs]
-        )
-        radius = np.concatenate([s.radius for s in specs])
-        labels = tuple(label for s in specs for label in [s.label] * s.times.size)
-    else:
-        empty = np.zeros(0)
-        n_d = model.n_states * (m + 2)
-        checks = AffinePoints(
-            empty, np.zeros((0, goodness.dim)), np.zeros((0, goodness.dim, m)),
-            np.zeros((0, goodness.dim, n_d)), np.zeros((0, goodness.dim, n_d, m)),
-        )
-        radius = empty
-        labels = ()
+    terms, times = _term_points(model, predictor, goodness, decision_set, ref)
+    checks, radius, labels = _check_points(model, predictor, goodness, probes)
     n_samples = m + 2
     if uncertainty is None:
         gen = Generator(np.zeros((model.n_states * n_samples, 0)), ())

@@ -2,7 +2,7 @@
 
 from .asteroid import asteroid_job
 from .bench import FORMULATIONS as BENCH_FORMULATIONS
-from .bench import bench_job
+from .bench import BenchConfig, bench_job
 from .campaign import campaign_job
 from .demo import demo_job
 from .example1 import example1_job
@@ -11,6 +11,7 @@ from .validate import CONIC, validate_job
 __all__ = [
     "BENCH_FORMULATIONS",
     "CONIC",
+    "BenchConfig",
     "asteroid_job",
     "bench_job",
     "campaign_job",

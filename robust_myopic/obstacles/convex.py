@@ -246,21 +246,25 @@ class ConvexObstacle(Obstacle):
         }
 
 
-class Ball(ConvexObstacle):
-    """The ball ``‖p - center‖ <= radius``."""
-
-    def __init__(self, center: ArrayLike, radius: float) -> None:
-        super().__init__(balls=[(center, radius)])
+class _OneBall(ConvexObstacle):
+    """A piece cut from one ball: its centre and radius."""
 
     @property
     def center(self) -> FloatArray:
-        """Centre of the ball."""
+        """Centre of the (full) ball."""
         return self.balls[0][0]
 
     @property
     def radius(self) -> float:
         """Radius of the ball."""
         return self.balls[0][1]
+
+
+class Ball(_OneBall):
+    """The ball ``‖p - center‖ <= radius``."""
+
+    def __init__(self, center: ArrayLike, radius: float) -> None:
+        super().__init__(balls=[(center, radius)])
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
@@ -279,7 +283,7 @@ class HalfSpace(ConvexObstacle):
         return {"type": "halfspace", "normal": n.tolist(), "offset": b}
 
 
-class HalfBall(ConvexObstacle):
+class HalfBall(_OneBall):
     """Half of a ball: ``‖p - center‖ <= radius`` and ``normal·(p - center) >= 0``.
 
     In 2-D this is a half-disk; Example 1's obstacle is
@@ -294,16 +298,6 @@ class HalfBall(ConvexObstacle):
                 f"normal has dimension {n.size} but center has dimension {c.size}"
             )
         super().__init__(balls=[(c, radius)], halfspaces=[(n, float(n @ c))])
-
-    @property
-    def center(self) -> FloatArray:
-        """Centre of the full ball."""
-        return self.balls[0][0]
-
-    @property
-    def radius(self) -> float:
-        """Radius of the ball."""
-        return self.balls[0][1]
 
     @property
     def normal(self) -> FloatArray:

@@ -228,6 +228,17 @@ def run_closed_loop(
     model.reset()
     setup = _Setup(plant, model, positive_int(fine_steps, "fine_steps"), pos, obstacle, surface,
                    stop_on_collision)
+    records, status, touchdown, trace = _loop(setup, controller, x, n_cycles, on_cycle)
+    return _record(setup, controller, dict(labels or {}), trace, records, status, touchdown, goal,
+                   time.perf_counter() - start)
+
+
+def _loop(
+    setup: _Setup, controller: MyopicController, x: FloatArray, n_cycles: int,
+    on_cycle: Callable[[CycleEvent], None] | None,
+) -> tuple[list[CycleRecord], str, FloatArray | None, _Trace]:
+    """The closed loop: probe, observe, decide, record — until the cycles or the run end."""
+    model = setup.model
     t = 0.0
     trace = _Trace(times=[0.0], states=[x.copy()])
     trace.observe(model, t, x)
@@ -244,8 +255,7 @@ def run_closed_loop(
         if on_cycle is not None:
             on_cycle(CycleEvent(index, t, controller, decision, x.copy()))
         records.append(CycleRecord.from_decision(decision, t, inputs, controller.base))
-    return _record(setup, controller, dict(labels or {}), trace, records, status, touchdown, goal,
-                   time.perf_counter() - start)
+    return records, status, touchdown, trace
 
 
 def _record(

@@ -37,6 +37,7 @@ from ...errors import UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
 from ..exact import UNSAFE, robust_halfspaces, screen
+from .compiled import Compiled
 from .direct import CLARABEL_STATUS, Program
 from .parameters import HalfspaceBlock, Structure, TargetBlock
 
@@ -48,55 +49,6 @@ SOLVERS = ("CLARABEL", "SCS")
 #: Extra slack (m) required of every robust half-space, so a solution that meets it to solver
 #: tolerance is still strictly safe in the exact test.
 SAFETY_TOL = 1e-6
-
-
-class _Compiled:
-    """One compiled cvxpy problem and its parameter blocks."""
-
-    def __init__(self, formulation: ConicFormulation, problem: Problem) -> None:
-        self.structure = Structure.of(problem)
-        st = self.structure
-        K = int(sum(st.blocks))
-        self.u = cp.Variable(st.m)
-        u = self.u
-        self.targets: dict[int, TargetBlock] = {}
-        self.repulsions: dict[int, tuple[HalfspaceBlock, cp.Variable]] = {}
-        self.target_vars: dict[int, dict[str, Any]] = {}
-        objective = []
-        constraints = [u >= np.array(st.lower), u <= np.array(st.upper)]
-        for t, kind in enumerate(st.terms):
-            term = problem.goodness.terms[t]
-            if kind == "target":
-                assert isinstance(term, (TargetDistance, LandingTerm))
-                block = TargetBlock(st.dim, K, st.m)
-                cons: list[Any] = []
-                extra: dict[str, Any] = {}
-                if K == 0:  # nominal: the term is its squared distance, for every formulation
-                    bound = cp.sum_squares(block.a(u))
-                else:
-                    bound, cons, extra = formulation.target_bound(block, u, st.blocks)
-                self.targets[t] = block
-                self.target_vars[t] = extra
-                objective.append(term.weight * bound)
-                constraints += cons
-            elif kind == "repulsion":
-                assert isinstance(term, ObstacleRepulsion)
-                hs = HalfspaceBlock(1, K, st.m, st.blocks)
-                h = cp.Variable()
-                self.repulsions[t] = (hs, h)
-                constraints += [h <= hs.slack(u)[0], h >= formulation.h_min]
-                objective.append(term.tau * cp.power(h, -2))
-        self.pairs: HalfspaceBlock | None = None
-        #: The separating half-spaces ``(A, b)`` of the last linearisation (rows as in pairs).
-        self.pair_halfspaces: tuple[FloatArray, FloatArray] | None = None
-        if st.n_checks and st.pieces:
-            self.pairs = HalfspaceBlock(st.n_checks * st.pieces, K, st.m, st.blocks)
-            constraints.append(self.pairs.slack(u) >= 0)
-        total = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
-        self.problem = cp.Problem(cp.Minimize(total), constraints)
-        self.program = Program(self.problem)
-        if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
-            raise AssertionError(f"{formulation.name} is not DPP")
 
 
 class ConicFormulation(ABC):
@@ -143,7 +95,7 @@ class ConicFormulation(ABC):
         #: Use the direct Clarabel path (DPP update + clarabel call) instead of Problem.solve.
         self.direct = bool(opts.get("direct", True))
         self.last_solver_time = 0.0
-        self._compiled: _Compiled | None = None
+        self._compiled: Compiled | None = None
         self._fallback: tuple[Program, cp.Variable, HalfspaceBlock] | None = None
         self.compilations = 0
         self.solves = 0
@@ -173,7 +125,7 @@ class ConicFormulation(ABC):
 
     def _compile(self, problem: Problem) -> float:
         start = time.perf_counter()
-        self._compiled = _Compiled(self, problem)
+        self._compiled = Compiled(self, problem)
         self._fallback = None
         self._assign(problem, problem.reference_u)
         self._compiled.problem.get_problem_data(self.solver, enforce_dpp=True)
