@@ -29,3 +29,31 @@ def test_readme_python_example_runs(capsys):
     final = float(np.linalg.norm(record.positions[-1] - np.array([0.0, 0.0])))
     collided, distance = lines[1].split()
     assert collided == "False" and float(distance) == final
+
+
+def _module_table() -> dict[str, str]:
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text.split("## What is in the package", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| `")]
+    return {cell: row for row in rows for cell in re.findall(r"`([^`]+)`", row.split("|")[1])}
+
+
+def test_the_readme_module_table_matches_the_tree():
+    package = Path(__file__).resolve().parents[1] / "robust_myopic"
+    table = _module_table()
+    entries = {p.name + ("/" if p.is_dir() else "") for p in package.iterdir()
+               if p.name not in ("__init__.py", "py.typed", "__pycache__")}
+    entries |= {"solvers/exact/", "solvers/conic/"}  # the solver rooms have rows of their own
+    assert entries == set(table), (sorted(entries - set(table)), sorted(set(table) - entries))
+    # every module of a listed sub-package is named in its row
+    for folder in ("solvers/exact/", "solvers/conic/", "obstacles/", "goodness/", "sim/",
+                   "studies/"):
+        row = table[folder]
+        for path in (package / folder).iterdir():
+            if path.name in ("__init__.py", "__pycache__"):
+                continue
+            stem = path.stem if path.suffix == ".py" else path.name
+            if folder == "solvers/conic/" and stem in ("box_socp", "ellipsoid_socp",
+                                                        "ellipsoid_sdp"):
+                continue  # "one module per formulation"
+            assert stem in row, f"{folder}{path.name} is not described in the README table"
