@@ -26,7 +26,7 @@ from .inputs import InputBox
 from .learning import LearnedModel
 from .prediction import AffinePoints, Predictor, Schedule, predict_points
 from .probing import ProbeDesign
-from .uncertainty import Generator, UncertaintySet
+from .uncertainty import Generator, UncertaintySet, block_slices
 
 __all__ = ["Problem", "build_problem"]
 
@@ -94,7 +94,7 @@ class Problem:
 
     def block_slices(self) -> list[slice]:
         """Slices of ``z`` for each block."""
-        return Generator(np.zeros((0, self.n_uncertain)), self.blocks).block_slices()
+        return block_slices(self.blocks)
 
     def nominal_value(self, u: ArrayLike) -> FloatArray:
         """Goodness terms at ``z = 0`` (no hard constraints), for ``u`` ``(N, m)``."""
