@@ -191,3 +191,26 @@ def test_scenario_bad_input(ellipsoid):
         build_scene(AsteroidConfig(spin_period_h=0.0))
     with pytest.raises(InvalidParameterError, match="GM"):
         PolyhedronGravity(ellipsoid)
+
+
+def test_liveness_fields_say_when_and_whether_a_run_landed(tmp_path, capsys):
+    from dataclasses import replace
+
+    from robust_myopic.jobs import asteroid_job
+    from robust_myopic.studies.scenarios import AsteroidConfig, build_scene
+    from robust_myopic.studies.scenarios import run_asteroid as run
+
+    cfg = AsteroidConfig()
+    scene = build_scene(cfg)
+    landed = run(cfg, scene=scene, controller="nominal", formulation="box-socp")
+    row = landed.summary()
+    assert row["landed"] is True and row["time_to_land_s"] == pytest.approx(landed.times[-1])
+    # independent: the recorded touchdown point lies on the body's surface
+    touchdown = landed.positions[-1]
+    assert scene.shape.surface_distance(touchdown[None])[0] < 0.05
+    short = replace(cfg, cycles=2)
+    flying = run(short, scene=scene, controller="nominal", formulation="box-socp").summary()
+    assert flying["landed"] is False and flying["time_to_land_s"] is None
+    report = asteroid_job(tmp_path, errors=(), formulations=("box-socp",), config=short)
+    assert any("did not land" in w for w in report["warnings"])
+    assert "did not land" in capsys.readouterr().err

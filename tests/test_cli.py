@@ -119,6 +119,9 @@ def test_demo_writes_every_run_and_reproduces_both_effects(tmp_path):
     ast = {(r["controller"], r["error"]): r for r in runs if r["scenario"] == "asteroid"}
     assert ast[("nominal", 0.0)]["status"] == "landed"
     assert ast[("nominal", 0.0)]["landing_error"] <= 10.0
+    assert ast[("nominal", 0.0)]["landed"] is True and ast[("nominal", 0.0)]["time_to_land_s"] > 0
+    assert all(r["landed"] is None and r["time_to_land_s"] is None
+               for r in runs if r["scenario"] == "example1")
     assert ast[("nominal", 4.0)]["collided"]
     assert not ast[("robust", 4.0)]["collided"] and ast[("robust", 4.0)]["status"] == "landed"
     for name in summary["figures"]:

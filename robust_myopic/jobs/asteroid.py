@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -21,7 +22,7 @@ __all__ = ["TABLE_COLUMNS", "asteroid_job"]
 
 TABLE_COLUMNS = (
     "error", "controller", "formulation", "status", "collided", "min_clearance",
-    "landing_error", "cycles", "solve_time_median_s", "wall_time_s",
+    "landed", "landing_error", "time_to_land_s", "cycles", "solve_time_median_s", "wall_time_s",
 )
 
 
@@ -82,6 +83,13 @@ def asteroid_job(
                                     f"{scene.body}: {name} ({f})")
                 figures.append(path.name)
     rows = [r.summary() for r in runs]
+    for row in rows:  # a landing that never happened is a failure to report, not a success
+        if row["landed"] is False and not row["collided"]:
+            note = (f"{row['controller']} run e = {row['error']:g} m ({row['formulation']}) did "
+                    f"not land within its {cfg.cycles} cycles ({row['status']})")
+            notes.append(note)
+            if echo:
+                print(f"warning: {note}", file=sys.stderr)
     parameters = {
         **cfg.to_dict(), "errors": errs, "delta_ratio": ratio, "formulations": list(formulations),
         "error_model": error_model, "body": scene.body, "r0_used": scene.r0.tolist(),

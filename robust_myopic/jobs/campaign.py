@@ -22,7 +22,8 @@ from .common import format_table, write_summary
 __all__ = ["TABLE_COLUMNS", "campaign_job"]
 
 TABLE_COLUMNS = ("scenario", "error_model", "controller", "formulation", "runs", "collisions",
-                 "collision_rate", "fallback_cycles", "infeasible_cycles", "wall_time_s")
+                 "collision_rate", "landed_runs", "not_landed_runs", "fallback_cycles",
+                 "infeasible_cycles", "wall_time_s")
 
 
 

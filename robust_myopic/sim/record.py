@@ -22,6 +22,9 @@ Summary fields (the ``runs`` rows of ``summary.json``; a public contract):
 ``min_clearance``             min signed distance of the true path to B (m)
 ``final_distance``            distance of the final true position to target (m)
 ``landing_error``             landing error (m) or null when not a landing
+``landed``                    the true path touched down on the body (bool);
+                              null when the run has no landing surface
+``time_to_land_s``            time of touchdown (s) or null when not landed
 ``cycles``                    number of decisions
 ``fallback_cycles``           decisions where a fallback input was applied
 ``infeasible_cycles``         decisions with no input satisfying the constraints
@@ -135,6 +138,9 @@ class RunRecord:
     status : str
     wall_time_s : float
     parameters : dict
+    landing : bool
+        The run had a landing surface (a run that never touches down within
+        its budget has ``landed = False``: a failure to report, not a success).
     """
 
     scenario: str
@@ -160,6 +166,7 @@ class RunRecord:
     status: str
     wall_time_s: float
     parameters: dict[str, Any] = field(default_factory=dict)
+    landing: bool = False
 
     @property
     def positions(self) -> FloatArray:
@@ -199,6 +206,9 @@ class RunRecord:
                 "min_clearance": float(self.min_clearance),
                 "final_distance": float(self.final_distance),
                 "landing_error": self.landing_error,
+                "landed": (self.status == "landed") if self.landing else None,
+                "time_to_land_s": (float(self.times[-1]) if self.status == "landed"
+                                   and self.times.size else None),
                 "cycles": len(self.cycles),
                 "fallback_cycles": int(sum(c.fallback is not None for c in self.cycles)),
                 "infeasible_cycles": int(sum(c.status == "infeasible" for c in self.cycles)),
@@ -267,4 +277,5 @@ def load_run(directory: str | Path, stem: str) -> RunRecord:
         first_collision_time=s["first_collision_time_s"], min_clearance=s["min_clearance"],
         final_distance=s["final_distance"], landing_error=s["landing_error"],
         status=s["status"], wall_time_s=s["wall_time_s"], parameters=meta["parameters"],
+        landing=s.get("landed") is not None,
     )

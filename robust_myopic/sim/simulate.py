@@ -295,6 +295,7 @@ def _record(
         min_clearance=clearance,
         final_distance=float(np.linalg.norm(X[-1, pos] - goal)),
         landing_error=landing_error,
+        landing=setup.surface is not None,
         status=status,
         wall_time_s=elapsed,
         parameters={**labels.get("parameters", {}), "observation": setup.model.to_dict()},

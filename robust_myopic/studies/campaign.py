@@ -214,6 +214,9 @@ def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "final_distance": quantiles([r["final_distance"] for r in ok]),
             "landing_error": quantiles(landed),
             "landed_runs": len(landed),
+            "not_landed_runs": sum(r.get("landed") is False for r in ok),
+            "time_to_land_s": quantiles([r["time_to_land_s"] for r in ok
+                                          if r.get("time_to_land_s") is not None]),
             "fallback_cycles": int(sum(r.get("fallback_cycles", 0) for r in ok)),
             "infeasible_cycles": int(sum(r.get("infeasible_cycles", 0) for r in ok)),
             "wall_time_s": float(sum(r.get("wall_time_s", 0.0) for r in ok)),
