@@ -21,7 +21,7 @@ from scipy.optimize import lsq_linear
 
 from ._validate import FloatArray, as_vector
 from .errors import DimensionError
-from .goodness import Goodness
+from .goodness import Goodness, LandingTerm
 from .inputs import InputBox
 from .learning import LearnedModel
 from .prediction import AffinePoints, Predictor, Schedule, predict_points
@@ -58,6 +58,11 @@ class Problem:
         any prediction.
     uncertainty : dict or None
         Description of the uncertainty set (None: nominal).
+    landing_paths : dict of int to AffinePoints
+        For each landing term (by index), its predicted path under the base
+        input sampled at ``s = 0, 1, 2`` s: the path is quadratic in ``s``, so
+        these three points give every consistent trajectory's whole path (used
+        for its own touchdown, :mod:`robust_myopic.solvers.exact.touchdown`).
     """
 
     decision_set: InputBox
@@ -71,6 +76,7 @@ class Problem:
     n_uncertain_total: int = 0
     uncertainty: dict[str, object] | None = None
     metadata: dict[str, object] = field(default_factory=dict)
+    landing_paths: dict[int, AffinePoints] = field(default_factory=dict)
 
     @property
     def n_inputs(self) -> int:
@@ -103,21 +109,22 @@ class Problem:
 
 
 def _drop_unused(
-    terms: AffinePoints, checks: AffinePoints, gen: Generator
-) -> tuple[AffinePoints, AffinePoints, tuple[int, ...]]:
-    """Drop blocks of ``z`` that affect no predicted point."""
+    points: list[AffinePoints], gen: Generator, decide: int = 2
+) -> tuple[list[AffinePoints], tuple[int, ...]]:
+    """Drop blocks of ``z`` that affect none of the first ``decide`` point sets (the term and
+    check points), from every set."""
     keep_cols: list[int] = []
     blocks: list[int] = []
     for sl, size in zip(gen.block_slices(), gen.blocks, strict=True):
         used = any(
-            np.any(pts.E0[:, :, sl]) or np.any(pts.E1[:, :, sl, :]) for pts in (terms, checks)
+            np.any(pts.E0[:, :, sl]) or np.any(pts.E1[:, :, sl, :]) for pts in points[:decide]
         )
         if used:
             keep_cols.extend(range(sl.start, sl.stop))
             blocks.append(size)
     idx = np.asarray(keep_cols, dtype=int)
     eye = np.eye(gen.n_uncertain)[:, idx]
-    return terms.with_generator(eye), checks.with_generator(eye), tuple(blocks)
+    return [pts.with_generator(eye) for pts in points], tuple(blocks)
 
 
 def _reach(
@@ -250,9 +257,11 @@ def build_problem(
         gen = Generator(np.zeros((model.n_states * n_samples, 0)), ())
     else:
         gen = uncertainty.generator(model.n_states, n_samples)
-    terms = terms.with_generator(gen.T)
-    checks = checks.with_generator(gen.T)
-    terms, checks, blocks = _drop_unused(terms, checks, gen)
+    paths = {t: predict_points(model, predictor, Schedule.constant(m, 2.0), [0.0, 1.0, 2.0])
+             for t, term in enumerate(goodness.terms) if isinstance(term, LandingTerm)}
+    kept, blocks = _drop_unused(
+        [p.with_generator(gen.T) for p in (terms, checks, *paths.values())], gen)
+    terms, checks = kept[0], kept[1]
     return Problem(
         decision_set=decision_set,
         goodness=goodness,
@@ -265,4 +274,5 @@ def build_problem(
         n_uncertain_total=gen.n_uncertain,
         uncertainty=None if uncertainty is None else uncertainty.to_dict(),
         metadata={"term_times": times.tolist()},
+        landing_paths=dict(zip(paths, kept[2:], strict=True)),
     )
