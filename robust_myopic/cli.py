@@ -69,6 +69,10 @@ def _scenario_commands(sub: Any) -> None:
                      help="OBJ shape model (default: the generated Bennu-sized ellipsoid)")
     ast.add_argument("--shape-units", choices=["km", "m"], default="km",
                      help="units of the OBJ coordinates (default km)")
+    ast.add_argument("--approach-ring", type=float, nargs=3, default=None,
+                     metavar=("DISTANCE", "RADIUS", "COUNT"),
+                     help="approach guard: a ring of COUNT balls of RADIUS m centred DISTANCE m "
+                     "from the site, seen by the controller only (default off)")
     ast.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
                      help="observation-error model (default constant, as in the paper)")
 
@@ -134,6 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             jobs.asteroid_job(
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio, formulations=names,
                 shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
+                approach_ring=args.approach_ring,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,

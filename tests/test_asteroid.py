@@ -214,3 +214,25 @@ def test_liveness_fields_say_when_and_whether_a_run_landed(tmp_path, capsys):
     report = asteroid_job(tmp_path, errors=(), formulations=("box-socp",), config=short)
     assert any("did not land" in w for w in report["warnings"])
     assert "did not land" in capsys.readouterr().err
+
+
+def test_the_approach_ring_is_the_controllers_only_and_brings_a_biased_lander_to_the_site():
+    from dataclasses import replace
+
+    from robust_myopic.studies.scenarios import (
+        AsteroidConfig,
+        asteroid_controller,
+        build_scene,
+        run_asteroid,
+    )
+
+    cfg = replace(AsteroidConfig(), approach_ring=(25.0, 15.0, 10))
+    scene = build_scene(cfg)
+    ctrl = asteroid_controller(cfg, scene, "robust", delta=8.0, formulation="box-socp")
+    assert len(ctrl.goodness.obstacle.pieces) == 11  # the true ball and the ring
+    run = run_asteroid(cfg, scene=scene, controller="robust", error=4.0, delta=8.0,
+                       formulation="box-socp")
+    row = run.summary()
+    assert run.obstacle == scene.obstacle.to_dict()  # the simulator's obstacle: the true ball
+    # measured: 1.5 m (39 m without the ring); the paper's accuracy is a few metres
+    assert row["landed"] and not row["collided"] and row["landing_error"] <= 7.0

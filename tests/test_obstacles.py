@@ -120,3 +120,27 @@ def test_robust_separators_are_disjoint_from_the_piece(seed):
     images = c[:, None, :] + np.einsum("pdk,vk->pvd", E, Z)
     np.testing.assert_allclose(np.min(np.einsum("pvd,pd->pv", images, a), axis=1) - b, slack,
                                atol=1e-9)
+
+
+def test_ring_of_balls_leaves_a_corridor_about_the_normal():
+    from robust_myopic.obstacles import ring_of_balls
+
+    center = np.array([1.0, -2.0, 3.0])
+    normal = np.array([0.0, 0.6, 0.8])
+    ring = ring_of_balls(center, normal, 25.0, 15.0, 10)
+    assert len(ring.pieces) == 10
+    for piece in ring.pieces:
+        rel = piece.center - center
+        assert abs(rel @ normal) < 1e-12 and np.linalg.norm(rel) == pytest.approx(25.0)
+        assert piece.radius == 15.0
+    # the axis is free (the corridor of radius 25 - 15 = 10), the plane at radius 25 is not
+    axis = center + np.outer(np.linspace(0.0, 50.0, 11), normal)
+    assert not ring.contains(axis).any()
+    assert np.all(ring.signed_distance(axis) >= 10.0 - 1e-9)
+    inplane = center + 25.0 * np.cross(normal, [1.0, 0.0, 0.0]) / np.linalg.norm(
+        np.cross(normal, [1.0, 0.0, 0.0]))
+    assert ring.contains(inplane[None])[0]
+    with pytest.raises(InvalidParameterError, match="radius"):
+        ring_of_balls(center, normal, 10.0, 12.0, 8)
+    with pytest.raises(InvalidParameterError, match="count"):
+        ring_of_balls(center, normal, 25.0, 15.0, 2)

@@ -8,9 +8,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 from .._validate import positive_float
+from ..errors import InvalidParameterError
+from ..obstacles import ring_of_balls
 from ..plotting import plot_landing
 from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
@@ -35,6 +38,7 @@ def asteroid_job(
     shape: str | None = None,
     shape_units: str = "km",
     error_model: str = "constant",
+    approach_ring: Sequence[float] | None = None,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
     echo: bool = True,
@@ -53,6 +57,15 @@ def asteroid_job(
     cfg = config or AsteroidConfig()
     if shape is not None:
         cfg = replace(cfg, shape_path=str(shape), shape_units=shape_units)
+    if approach_ring is not None:
+        if len(approach_ring) != 3:
+            raise InvalidParameterError(
+                f"approach_ring must be (distance, radius, count), got {list(approach_ring)}")
+        d, r, k = (float(v) for v in approach_ring)
+        if k != int(k):
+            raise InvalidParameterError(f"approach_ring count must be a whole number, got {k}")
+        ring_of_balls(np.zeros(3), np.array([0.0, 0.0, 1.0]), d, r, int(k))  # checks the values
+        cfg = replace(cfg, approach_ring=(d, r, int(k)))
     scene = build_scene(cfg)
     out = Path(out)
     runs: list[RunRecord] = []

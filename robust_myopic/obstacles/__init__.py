@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from .base import Obstacle
 from .convex import Ball, ConvexObstacle, HalfBall, HalfSpace
-from .union import Union, obstacle_from_dict
+from .union import Union, obstacle_from_dict, ring_of_balls
 
 __all__ = [
     "Ball",
@@ -21,4 +21,5 @@ __all__ = [
     "Obstacle",
     "Union",
     "obstacle_from_dict",
+    "ring_of_balls",
 ]

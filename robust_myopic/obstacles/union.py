@@ -4,11 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validate import as_vector, positive_float, positive_int
 from ..errors import DimensionError, InvalidParameterError
+from ..geometry import unit_vector
 from .base import Obstacle
 from .convex import Ball, ConvexObstacle, HalfBall, HalfSpace
 
-__all__ = ["Union", "obstacle_from_dict"]
+__all__ = ["Union", "obstacle_from_dict", "ring_of_balls"]
 
 
 class Union(Obstacle):
@@ -42,6 +47,31 @@ class Union(Obstacle):
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
         return {"type": "union", "members": [m.to_dict() for m in self._members]}
+
+
+def ring_of_balls(center: ArrayLike, normal: ArrayLike, distance: float, radius: float,
+                  count: int) -> Union:
+    """``count`` balls of ``radius`` centred on the circle of ``distance`` about ``center`` in
+    the plane orthogonal to ``normal`` (an approach guard: seen as an obstacle, it keeps every
+    consistent path out of the ring, so arrivals near ``center`` come down through the corridor
+    of radius ``distance - radius`` about the normal).
+    """
+    c = as_vector(center, "center")
+    n = unit_vector(normal, "normal")
+    if n.size != c.size or c.size != 3:
+        raise DimensionError(f"ring_of_balls needs 3-D center and normal, got {c.size}, {n.size}")
+    d = positive_float(distance, "distance")
+    r = positive_float(radius, "radius")
+    k = positive_int(count, "count", minimum=3)
+    if r >= d:
+        raise InvalidParameterError(
+            f"radius ({r}) must be below distance ({d}) to leave a corridor about the axis")
+    spare = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e1 = spare - (spare @ n) * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    angles = np.linspace(0.0, 2.0 * np.pi, k, endpoint=False)
+    return Union([Ball(c + d * (np.cos(a) * e1 + np.sin(a) * e2), r) for a in angles])
 
 
 def obstacle_from_dict(data: dict[str, object]) -> Obstacle:

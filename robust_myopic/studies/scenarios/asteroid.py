@@ -37,7 +37,7 @@ from ..._validate import positive_float
 from ...controller import MyopicController
 from ...errors import InvalidParameterError
 from ...goodness import LandingTerm, ObstacleRepulsion, Term
-from ...obstacles import Ball
+from ...obstacles import Ball, Obstacle, Union, ring_of_balls
 from ...sim.plant.gravity import PolyhedronGravity
 from ...sim.plant.lander import AsteroidLander, spin_rate
 from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
@@ -73,6 +73,15 @@ class AsteroidConfig:
     * ``t_go`` from the map (the predicted path's first crossing of the mesh)
       with the landing-time rule of :meth:`LandingTerm.resolve_time`
       (earliest reachable time within half the input bound).
+
+    ``approach_ring = (distance, radius, count)`` (default None, off; not in the
+    paper) adds to the *controller's* obstacle a ring of ``count`` balls of
+    ``radius`` centred ``distance`` from the site in its local plane
+    (:func:`~robust_myopic.obstacles.ring_of_balls`): no consistent trajectory
+    may cross it, so the final approach comes down steeply through the corridor
+    about the site's normal and a vertical observation error moves the
+    touchdown little (``formulations/landing.md``). The simulator's obstacle is
+    unchanged: the ring is an approach constraint, not terrain.
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -98,6 +107,7 @@ class AsteroidConfig:
     ellipsoid_subdivisions: int = 3
     site_tolerance: float = 0.5
     t_go: str = "map"
+    approach_ring: tuple[float, float, int] | None = None
     rtol: float = 1e-10
     formulation_options: dict[str, Any] = field(default_factory=dict)
 
@@ -193,7 +203,12 @@ def asteroid_controller(
                     surface=scene.shape if config.t_go == "map" else None),
         ObstacleRepulsion(scene.obstacle.center, config.tau, time=config.horizon),
     ]
-    return scenario_controller(config, terms, scene.obstacle, 3, controller, delta, formulation,
+    obstacle: Obstacle = scene.obstacle
+    if config.approach_ring is not None:
+        distance, radius, count = config.approach_ring
+        ring = ring_of_balls(scene.target, scene.site_normal, distance, radius, int(count))
+        obstacle = Union([scene.obstacle, ring])
+    return scenario_controller(config, terms, obstacle, 3, controller, delta, formulation,
                                solver)
 
 
