@@ -18,7 +18,7 @@ from ..plotting import plot_landing
 from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
 from ..solvers import check_formulation
-from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
+from ..studies.scenarios.asteroid import AsteroidConfig, AsteroidScene, build_scene, run_asteroid
 from .common import format_table, guarantee_warnings, write_summary
 
 __all__ = ["TABLE_COLUMNS", "asteroid_job"]
@@ -27,6 +27,38 @@ TABLE_COLUMNS = (
     "error", "controller", "formulation", "status", "collided", "min_clearance",
     "landed", "landing_error", "time_to_land_s", "cycles", "solve_time_median_s", "wall_time_s",
 )
+
+
+def _checked_ring(approach_ring: Sequence[float]) -> tuple[float, float, int]:
+    """``(distance, radius, count)`` of an approach guard, checked (errors name the field)."""
+    if len(approach_ring) != 3:
+        raise InvalidParameterError(
+            f"approach_ring must be (distance, radius, count), got {list(approach_ring)}")
+    d, r, k = (float(v) for v in approach_ring)
+    if k != int(k):
+        raise InvalidParameterError(f"approach_ring count must be a whole number, got {k}")
+    ring_of_balls(np.zeros(3), np.array([0.0, 0.0, 1.0]), d, r, int(k))  # checks the values
+    return d, r, int(k)
+
+
+def _landing_figures(runs: Sequence[RunRecord], formulations: Sequence[str],
+                     scene: AsteroidScene, out: Path) -> list[str]:
+    """Per formulation: the perfect, nominal and robust landings over the body (file names)."""
+    figures: list[str] = []
+    V, F = scene.shape.vertices, scene.shape.faces
+    for f in formulations:
+        mine = [r for r in runs if r.formulation == f]
+        groups = {
+            "perfect": [r for r in mine if not r.error],
+            "nominal": [r for r in mine if r.error and r.controller == "nominal"],
+            "robust": [r for r in mine if r.error and r.controller == "robust"],
+        }
+        for name, recs in groups.items():
+            if recs:
+                path = plot_landing(recs, V, F, out / f"asteroid_{f}_{name}.png",
+                                    f"{scene.body}: {name} ({f})")
+                figures.append(path.name)
+    return figures
 
 
 def asteroid_job(
@@ -58,18 +90,10 @@ def asteroid_job(
     if shape is not None:
         cfg = replace(cfg, shape_path=str(shape), shape_units=shape_units)
     if approach_ring is not None:
-        if len(approach_ring) != 3:
-            raise InvalidParameterError(
-                f"approach_ring must be (distance, radius, count), got {list(approach_ring)}")
-        d, r, k = (float(v) for v in approach_ring)
-        if k != int(k):
-            raise InvalidParameterError(f"approach_ring count must be a whole number, got {k}")
-        ring_of_balls(np.zeros(3), np.array([0.0, 0.0, 1.0]), d, r, int(k))  # checks the values
-        cfg = replace(cfg, approach_ring=(d, r, int(k)))
+        cfg = replace(cfg, approach_ring=_checked_ring(approach_ring))
     scene = build_scene(cfg)
     out = Path(out)
     runs: list[RunRecord] = []
-    figures: list[str] = []
     jobs = [(f, kind, e) for f in formulations
             for kind, e in [("nominal", 0.0)] + [(k, e) for e in errs for k in ("nominal",
                                                                                "robust")]]
@@ -82,19 +106,7 @@ def asteroid_job(
             rec.save(out / "runs", f"{len(runs):02d}_asteroid_{f}_{kind}_e{e:g}")
             runs.append(rec)
             bar.update()
-    V, F = scene.shape.vertices, scene.shape.faces
-    for f in formulations:
-        mine = [r for r in runs if r.formulation == f]
-        groups = {
-            "perfect": [r for r in mine if not r.error],
-            "nominal": [r for r in mine if r.error and r.controller == "nominal"],
-            "robust": [r for r in mine if r.error and r.controller == "robust"],
-        }
-        for name, recs in groups.items():
-            if recs:
-                path = plot_landing(recs, V, F, out / f"asteroid_{f}_{name}.png",
-                                    f"{scene.body}: {name} ({f})")
-                figures.append(path.name)
+    figures = _landing_figures(runs, formulations, scene, out)
     rows = [r.summary() for r in runs]
     for row in rows:  # a landing that never happened is a failure to report, not a success
         if row["landed"] is False and not row["collided"]:
