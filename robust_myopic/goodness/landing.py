@@ -110,7 +110,7 @@ class LandingTerm:
         fixed landing time the inputs cannot meet would make every decision
         saturate.
         """
-        t_ref = self._reference_time(p0, p1, p2)
+        t_ref = self.touchdown_time(p0, p1, p2)
         if reach is None:
             return t_ref
         times = np.geomspace(self.t_min, self.t_max, 48)
@@ -122,8 +122,13 @@ class LandingTerm:
         cand = np.flatnonzero(ok)
         return float(times[cand[np.argmin(effort[cand])]])
 
-    def _reference_time(self, p0: FloatArray, p1: FloatArray, p2: FloatArray) -> float:
-        """Surface crossing of the reference path, or its closest approach on [t_min, t_max]."""
+    def touchdown_time(self, p0: FloatArray, p1: FloatArray, p2: FloatArray) -> float:
+        """Touchdown time of the quadratic path through ``p(0), p(1), p(2)``.
+
+        The first descending crossing of the map surface (if the term has one)
+        or of the local plane at the site within ``t_max``; where the path does
+        not cross, its closest approach to the site on ``[t_min, t_max]``.
+        """
         c0 = p0
         c2 = 0.5 * (p2 - 2.0 * p1 + p0)
         c1 = p1 - p0 - c2

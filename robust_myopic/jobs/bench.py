@@ -130,12 +130,12 @@ def _family_results(cfg: BenchConfig, families: dict[str, list[Problem]],
     return results
 
 
-def _scaling_results(cfg: BenchConfig, formulations: Sequence[str],
+def _scaling_results(cfg: BenchConfig, specs: dict[str, Any], formulations: Sequence[str],
                      bar: Any) -> dict[str, dict[str, Any]]:
     """Latency growth with the problem size, per family and formulation, with fitted slopes."""
     exact = [f for f in formulations if f in formulations_tagged("exact")]
     scaling: dict[str, dict[str, Any]] = {}
-    for family, items in _scaling_specs(cfg).items():
+    for family, items in specs.items():
         per: dict[str, dict[str, list[float]]] = {f: {"sizes": [], "times": []}
                                                    for f in formulations}
         for size, spec in items:
@@ -188,11 +188,11 @@ def bench_job(
     cfg = config or (BenchConfig.quick() if quick else BenchConfig())
     out = Path(out)
     families = _family_problems(cfg)
-    steps = (len(families) * (len(formulations) + 1)
-             + sum(len(v) for v in _scaling_specs(cfg).values()))
+    specs = _scaling_specs(cfg)
+    steps = len(families) * (len(formulations) + 1) + sum(len(v) for v in specs.values())
     with tqdm(total=steps, desc="bench", disable=not echo, leave=False) as bar:
         results = _family_results(cfg, families, formulations, bar)
-        scaling = _scaling_results(cfg, formulations, bar)
+        scaling = _scaling_results(cfg, specs, formulations, bar)
     probe = families["asteroid"][-1]
     for name in formulations:
         solver = make_solver(name)

@@ -48,7 +48,15 @@ from .._io import atomic_write_json, atomic_write_npz, json_ready
 from .._validate import FloatArray
 from ..decision import Decision
 
-__all__ = ["CycleRecord", "RunRecord", "load_run"]
+__all__ = ["CycleRecord", "RunRecord", "delta_covers_error", "load_run"]
+
+
+def delta_covers_error(controller: str, error: float | None, delta: float | None) -> bool | None:
+    """Whether a robust run's bound covers the true error bound (Δ >= e), the condition of the
+    paper's guarantee; None for a nominal run or an unknown bound."""
+    if controller != "robust" or error is None or delta is None:
+        return None
+    return bool(delta >= error)
 
 
 @dataclass
@@ -181,9 +189,7 @@ class RunRecord:
     @property
     def delta_covers_error(self) -> bool | None:
         """Whether a robust run's bound covers the true error (Δ >= e); None if not applicable."""
-        if self.controller != "robust" or self.error is None or self.delta is None:
-            return None
-        return bool(self.delta >= self.error)
+        return delta_covers_error(self.controller, self.error, self.delta)
 
     def decision_times(self) -> FloatArray:
         """Wall time of each decision (s)."""

@@ -28,66 +28,44 @@ nominal.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..._validate import FloatArray
+from ...errors import InvalidParameterError
 from ...goodness import LandingTerm
 from ...problem import Problem
+from .inner import DEFAULT_VERTEX_CAP, InnerMinimizer
 
 __all__ = ["LandingWorstCase", "landing_worst_case", "path_touchdown", "touchdown_points"]
 
-#: Largest number of vertices enumerated (beyond it, vertices are sampled).
-VERTEX_CAP = 4096
+#: Largest number of vertices enumerated (beyond it, vertices are sampled): the inner solver's.
+VERTEX_CAP = DEFAULT_VERTEX_CAP
+
+
+def _touchdown(
+    p0: FloatArray, p1: FloatArray, p2: FloatArray, term: LandingTerm
+) -> tuple[FloatArray, FloatArray]:
+    """Touchdown points and times of the quadratic paths through samples at ``s = 0, 1, 2``
+    (rows), by :meth:`LandingTerm.touchdown_time`."""
+    times = np.array([term.touchdown_time(a, b, c) for a, b, c in zip(p0, p1, p2, strict=True)])
+    c2 = 0.5 * (p2 - 2.0 * p1 + p0)
+    c1 = p1 - p0 - c2
+    s = times[:, None]
+    return p0 + c1 * s + c2 * s * s, times
 
 
 def path_touchdown(
-    c0: FloatArray, c1: FloatArray, c2: FloatArray, term: LandingTerm,
+    c0: ArrayLike, c1: ArrayLike, c2: ArrayLike, term: LandingTerm,
 ) -> tuple[FloatArray, FloatArray]:
-    """Touchdown points and times of paths ``c0 + c1 s + c2 s²`` (leading axes broadcast).
-
-    The first descending crossing of the term's surface (its map if it has one,
-    else the local plane at the site) in ``(0, t_max]``; where there is none,
-    the closest approach to the site on ``[t_min, t_max]``.
-    """
-    c0, c1, c2 = (np.asarray(a, dtype=float) for a in (c0, c1, c2))
-    shape = np.broadcast_shapes(c0.shape, c1.shape, c2.shape)
-    c0, c1, c2 = (np.broadcast_to(a, shape).reshape(-1, shape[-1]) for a in (c0, c1, c2))
-    times = np.array([_crossing_time(term, a, b, c) for a, b, c in zip(c0, c1, c2, strict=True)])
-    points = c0 + c1 * times[:, None] + c2 * (times * times)[:, None]
+    """Touchdown points and times of paths ``c0 + c1 s + c2 s²`` (leading axes broadcast)."""
+    a, b, c = (np.asarray(v, dtype=float) for v in (c0, c1, c2))
+    shape = np.broadcast_shapes(a.shape, b.shape, c.shape)
+    a, b, c = (np.broadcast_to(v, shape).reshape(-1, shape[-1]) for v in (a, b, c))
+    points, times = _touchdown(a, a + b + c, a + 2.0 * b + 4.0 * c, term)
     return points.reshape(shape), times.reshape(shape[:-1])
-
-
-def _crossing_time(term: LandingTerm, c0: FloatArray, c1: FloatArray, c2: FloatArray) -> float:
-    if term.surface is not None:
-        s = np.linspace(0.0, term.t_max, 241)
-        path = c0 + c1 * s[:, None] + c2 * (s * s)[:, None]
-        index, frac, _ = term.surface.first_intersection(path[:-1], path[1:])
-        if index is not None:
-            return float(s[index] + frac * (s[1] - s[0]))
-        return _closest(term, c0, c1, c2)
-    n = term.normal
-    a, b, c = float(n @ c2), float(n @ c1), float(n @ (c0 - term.target))
-    roots = np.roots([a, b, c]) if (a, b) != (0.0, 0.0) else np.zeros(0)
-    for r in sorted(float(r.real) for r in roots if abs(r.imag) < 1e-12):
-        if 0.0 < r <= term.t_max and 2.0 * a * r + b <= 0.0:
-            return r
-    return _closest(term, c0, c1, c2)
-
-
-def _closest(term: LandingTerm, c0: FloatArray, c1: FloatArray, c2: FloatArray) -> float:
-    """Closest approach to the site on ``[t_min, t_max]`` (roots of a cubic)."""
-    d0 = c0 - term.target
-    cubic = [2 * float(c2 @ c2), 3 * float(c1 @ c2), float(c1 @ c1) + 2 * float(d0 @ c2),
-             float(d0 @ c1)]
-    cands = [term.t_min, term.t_max] + [
-        float(r.real) for r in np.roots(cubic)
-        if abs(r.imag) < 1e-9 and term.t_min < r.real < term.t_max
-    ]
-    dist = [float(np.sum((c0 + c1 * s + c2 * s * s - term.target) ** 2)) for s in cands]
-    return cands[int(np.argmin(dist))]
 
 
 def touchdown_points(
@@ -97,13 +75,11 @@ def touchdown_points(
     consistent with the observations, under base input ``u``, for landing term ``term_index``."""
     term = problem.goodness.terms[term_index]
     if not isinstance(term, LandingTerm):
-        raise TypeError(f"term {term_index} is not a LandingTerm")
-    samples = problem.landing_paths[term_index].points(np.asarray(u, dtype=float)[None],
-                                                        np.atleast_2d(Z))[0]  # (3, V, d)
-    p0, p1, p2 = samples
-    c2 = 0.5 * (p2 - 2.0 * p1 + p0)
-    c1 = p1 - p0 - c2
-    return path_touchdown(p0, c1, c2, term)
+        raise InvalidParameterError(f"term_index {term_index} is not a LandingTerm; give the "
+                                    f"index of one of {sorted(problem.landing_paths)}")
+    p0, p1, p2 = problem.landing_paths[term_index].points(np.asarray(u, dtype=float)[None],
+                                                           np.atleast_2d(Z))[0]  # (3, V, d)
+    return _touchdown(p0, p1, p2, term)
 
 
 @dataclass(frozen=True)
@@ -134,21 +110,6 @@ class LandingWorstCase:
     exhaustive: bool
 
 
-def _perturbations(problem: Problem, rng: np.random.Generator) -> FloatArray:
-    """Vertices of the box part (all up to the cap, else sampled), and the origin."""
-    K = problem.n_uncertain
-    if K == 0:
-        return np.zeros((1, 0))
-    if problem.is_box and 2**K <= VERTEX_CAP:
-        Z = np.array(list(itertools.product((-1.0, 1.0), repeat=K)))
-    else:
-        Z = rng.normal(size=(VERTEX_CAP, K))
-        for s in problem.block_slices():
-            norm = np.linalg.norm(Z[:, s], axis=1, keepdims=True)
-            Z[:, s] = np.sign(Z[:, s]) if s.stop - s.start == 1 else Z[:, s] / norm
-    return np.vstack([np.zeros((1, K)), Z])
-
-
 def landing_worst_case(problem: Problem, u: FloatArray, term_index: int | None = None,
                        seed: int = 0) -> LandingWorstCase:
     """The largest per-trajectory landing error at ``u`` (see the module docstring)."""
@@ -156,7 +117,8 @@ def landing_worst_case(problem: Problem, u: FloatArray, term_index: int | None =
         term_index = next(iter(problem.landing_paths))
     term = problem.goodness.terms[term_index]
     assert isinstance(term, LandingTerm)
-    Z = _perturbations(problem, np.random.default_rng(seed))
+    inner = InnerMinimizer(problem, vertex_cap=VERTEX_CAP, seed=seed)
+    Z = np.vstack([np.zeros((1, problem.n_uncertain)), inner.candidates])
     points, _ = touchdown_points(problem, term_index, u, Z)
     errors = np.linalg.norm(points - term.target, axis=1)
     worst = int(np.argmax(errors))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from dataclasses import asdict
 from typing import Any, Protocol
 
 import numpy as np
@@ -17,6 +18,7 @@ from ...obstacles import Obstacle
 from ...prediction import MechanicalPredictor
 from ...probing import ProbeDesign
 from ...sim.observation import ObservationModel, PerfectObservation, make_error_model
+from ...sim.record import delta_covers_error
 from ...uncertainty import Box
 
 __all__ = [
@@ -90,8 +92,6 @@ def config_dict(config: Any) -> dict[str, Any]:
     ``formulation_options`` is also written as ``solver_options``, its name
     before 0.2, so summary files keep every field they had.
     """
-    from dataclasses import asdict
-
     data = asdict(config)
     data["solver_options"] = data["formulation_options"]
     return data
@@ -160,7 +160,7 @@ def guarantee_note(controller: str, error: float | None, delta: float | None) ->
     bound, ``delta >= error``; nominal runs and runs with no known error bound
     have no such guarantee to lose (None).
     """
-    if controller != "robust" or error is None or delta is None or delta >= error:
+    if delta_covers_error(controller, error, delta) is not False:
         return None
     return (
         f"robust bound delta = {delta:g} m is below the true error bound e = {error:g} m: the "
