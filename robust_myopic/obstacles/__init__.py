@@ -1,4 +1,4 @@
-"""Obstacle sets B: balls, half-spaces, half-balls (half-disks) and unions.
+"""Obstacle sets B: balls, half-spaces, half-balls (half-disks), polytopes and unions.
 
 Every obstacle is a union of convex *pieces*; each piece is an intersection of
 balls ``‖p - c‖ <= R`` and half-spaces ``n·p >= b`` (``n`` a unit vector). That
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from .base import Obstacle
 from .convex import Ball, ConvexObstacle, HalfBall, HalfSpace
+from .polytope import Polytope, glideslope_guard, glideslope_height
 from .union import Union, obstacle_from_dict, ring_of_balls
 
 __all__ = [
@@ -19,7 +20,10 @@ __all__ = [
     "HalfBall",
     "HalfSpace",
     "Obstacle",
+    "Polytope",
     "Union",
+    "glideslope_guard",
+    "glideslope_height",
     "obstacle_from_dict",
     "ring_of_balls",
 ]

@@ -85,6 +85,10 @@ def obstacle_from_dict(data: dict[str, object]) -> Obstacle:
         return HalfSpace(data["normal"], data["offset"])  # type: ignore[arg-type]
     if kind == "union":
         return Union([obstacle_from_dict(m) for m in data["members"]])  # type: ignore[attr-defined]
+    if kind == "polytope":
+        from .polytope import Polytope
+
+        return Polytope([(h["normal"], h["offset"]) for h in data["halfspaces"]])  # type: ignore[attr-defined]
     if kind == "convex":
         balls = [(b["center"], b["radius"]) for b in data["balls"]]  # type: ignore[attr-defined]
         hs = [(h["normal"], h["offset"]) for h in data["halfspaces"]]  # type: ignore[attr-defined]

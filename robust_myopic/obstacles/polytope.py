@@ -1,0 +1,214 @@
+"""Bounded convex polytopes as obstacle pieces, and the glideslope guard built from them.
+
+A :class:`Polytope` is a :class:`~robust_myopic.obstacles.ConvexObstacle` made of
+half-spaces only, bounded. Its vertices come from
+:class:`scipy.spatial.HalfspaceIntersection` once, at construction; with them the
+queries the solvers need are exact and vectorised: the support function and
+extreme points (the best vertex), and the Euclidean projection (the closest of
+the facet-plane projections that lie in the polytope and the closest points of
+the boundary segments between vertices that share ``d - 1`` facets). The
+signed distance is the projection distance outside and the depth
+``max_i (b_i - n_i·p)`` inside (exact for a polytope).
+
+:func:`glideslope_guard` is the approach guard of ``formulations/landing.md``:
+a funnel about a landing site, above its local plane and below a glideslope
+profile, as a union of one polytope (wedge) per azimuth sector.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from itertools import combinations
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import linprog
+from scipy.spatial import HalfspaceIntersection
+
+from .._validate import FloatArray, as_vector, positive_float, positive_int
+from ..errors import DimensionError, InvalidParameterError
+from ..geometry import unit_vector
+from .convex import ConvexObstacle
+from .union import Union
+
+__all__ = ["Polytope", "glideslope_guard", "glideslope_height"]
+
+#: A vertex lies on a facet when its residual is below this (relative to the polytope's size).
+_TIGHT = 1e-9
+
+
+class Polytope(ConvexObstacle):
+    """The bounded polytope ``{p : n_i·p >= b_i for all i}``.
+
+    Parameters
+    ----------
+    halfspaces : sequence of (normal, offset)
+        At least ``d + 1`` constituents; normals are normalised (offsets with them).
+
+    Raises
+    ------
+    InvalidParameterError
+        The intersection is empty, has no interior, or is unbounded.
+    """
+
+    vertices: FloatArray
+    edges: FloatArray
+
+    def __init__(self, halfspaces: Sequence[tuple[ArrayLike, float]]) -> None:
+        super().__init__(halfspaces=halfspaces)
+        N = np.array([n for n, _ in self.halfspaces])
+        b = np.array([o for _, o in self.halfspaces])
+        d = N.shape[1]
+        # Chebyshev centre: max r s.t. n_i·x - r >= b_i (unit normals)
+        res = linprog(np.r_[np.zeros(d), -1.0], A_ub=np.c_[-N, np.ones(len(b))], b_ub=-b,
+                      bounds=[(None, None)] * d + [(0, None)], method="highs")
+        if res.status == 3 or (res.status == 0 and not _bounded(N, b)):
+            raise InvalidParameterError("the polytope's half-spaces leave it unbounded; add "
+                                        "half-spaces that close it")
+        if res.status != 0 or res.x[-1] <= 1e-9:
+            raise InvalidParameterError("the polytope's half-spaces have no common interior; "
+                                        "check their normals and offsets")
+        hs = HalfspaceIntersection(np.c_[-N, b], res.x[:d])
+        V = np.asarray(hs.intersections, dtype=float)
+        scale = max(1.0, float(np.abs(V).max()))
+        tight = np.abs(V @ N.T - b) <= _TIGHT * scale * 1e3
+        keep = np.sort(np.unique(np.round(V / scale, 9), axis=0, return_index=True)[1])
+        V, tight = V[keep], tight[keep]
+        pairs = [(i, j) for i, j in combinations(range(len(V)), 2)
+                 if int(np.sum(tight[i] & tight[j])) >= d - 1
+                 and np.linalg.norm(V[i] - V[j]) > 1e-9 * scale]
+        object.__setattr__(self, "vertices", V)
+        object.__setattr__(self, "edges", np.array(pairs, dtype=int).reshape(-1, 2))
+
+    def project(self, points: ArrayLike) -> FloatArray:
+        """Closest point of the polytope to each point (the point itself if inside)."""
+        p = np.asarray(points, dtype=float)
+        self._check_points(p)
+        flat = p.reshape(-1, self.dim)
+        N = np.array([n for n, _ in self.halfspaces])
+        b = np.array([o for _, o in self.halfspaces])
+        scale = max(1.0, float(np.abs(self.vertices).max()))
+        # facet-plane projections that lie in the polytope
+        q = flat[:, None, :] + (b - flat @ N.T)[:, :, None] * N[None]  # (P, F, d)
+        valid = np.all(q @ N.T >= b - 1e-9 * scale, axis=-1)
+        dist = np.where(valid, np.linalg.norm(q - flat[:, None], axis=-1), np.inf)
+        # boundary segments between vertices (covers edges and vertices)
+        a, e = self.vertices[self.edges[:, 0]], self.vertices[self.edges[:, 1]]
+        d = e - a
+        t = np.clip(np.einsum("pkd,kd->pk", flat[:, None] - a, d)
+                    / np.einsum("kd,kd->k", d, d), 0.0, 1.0)
+        s = a + t[..., None] * d  # (P, K, d)
+        cand = np.concatenate([q, s], axis=1)
+        dist = np.concatenate([dist, np.linalg.norm(s - flat[:, None], axis=-1)], axis=1)
+        best = cand[np.arange(flat.shape[0]), np.argmin(dist, axis=1)]
+        inside = self._in_constituents(flat, 0.0)
+        return np.where(inside[:, None], flat, best).reshape(p.shape)
+
+    def signed_distance(self, points: ArrayLike) -> FloatArray:
+        """Exact signed distance: projection distance outside, minus the depth inside."""
+        p = np.asarray(points, dtype=float)
+        self._check_points(p)
+        depth = np.max(np.stack([o - p @ n for n, o in self.halfspaces]), axis=0)
+        outside = np.linalg.norm(p - self.project(p), axis=-1)
+        return np.where(depth <= 0.0, depth, outside)
+
+    def extreme_point(self, directions: FloatArray) -> FloatArray:
+        """``argmax_{y in piece} a·y``: the best vertex for each row ``a``."""
+        a = np.asarray(directions, dtype=float)
+        return self.vertices[np.argmax(a @ self.vertices.T, axis=-1)]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description."""
+        return {"type": "polytope",
+                "halfspaces": [{"normal": n.tolist(), "offset": b} for n, b in self.halfspaces]}
+
+
+def _bounded(N: FloatArray, b: FloatArray) -> bool:
+    """Is ``{x : N x >= b}`` (non-empty) bounded: every coordinate bounded both ways (LPs)."""
+    for row in np.vstack([np.eye(N.shape[1]), -np.eye(N.shape[1])]):
+        res = linprog(-row, A_ub=-N, b_ub=-b, bounds=[(None, None)] * N.shape[1],
+                      method="highs")
+        if res.status == 3:
+            return False
+    return True
+
+
+def glideslope_height(lateral: ArrayLike, apex_radius: float, slope: float, height: float,
+                      far_slope: float = 0.0) -> FloatArray:
+    """The guard's profile ``f(ℓ) = min(slope (ℓ - ρ), height + far_slope (ℓ - ℓ_k))``,
+    ``ρ = apex_radius``, ``ℓ_k = ρ + height / slope``: the guard's top above the site's
+    plane at distance ℓ from the site's normal axis (negative inside the apex circle)."""
+    ell = np.asarray(lateral, dtype=float)
+    knee_at = apex_radius + height / slope
+    return np.minimum(slope * (ell - apex_radius), height + far_slope * (ell - knee_at))
+
+
+def glideslope_guard(
+    site: ArrayLike, normal: ArrayLike, apex_radius: float = 2.0, slope: float = 1.0,
+    height: float = 4.0, extent: float = 40.0, far_slope: float = 0.0, sectors: int = 12,
+) -> Union:
+    """The approach guard: a funnel about the landing site, above its plane.
+
+    The guarded region is ``{0 <= h <= f(ℓ), ℓ <= extent}`` with ``h = n·(p - r_f)``,
+    ``ℓ`` the distance from the site's normal axis and ``f`` =
+    :func:`glideslope_height`: rising with ``slope`` from the apex circle of
+    radius ``apex_radius`` up to ``height``, then flat (or rising gently with
+    ``far_slope``) out to ``extent``. As an obstacle of the robust controller it
+    keeps every consistent trajectory off the ground around the site: the
+    consistent positions at a check point (a vertical segment of length 2Δ for an
+    error on z) may not meet ``[0, f(ℓ)]``, so wherever a consistent trajectory
+    crosses the site's plane within ``extent``, it is within the apex circle —
+    whatever the approach. ``f`` does not decrease with ℓ, so a lander above
+    ``height + Δ`` meets no wall on the way in. The region is not convex (the
+    funnel's inside is cut out), so it is a union of ``sectors`` wedges, each the
+    polytope ``{sector, h >= 0, h <= slope (d_k·x - ρ), h <= height + far_slope
+    (d_k·x - ℓ_k), d_k·x <= extent}`` with ``d_k`` the sector's mid direction;
+    as ``d_k·x <= ℓ`` each lies inside the exact region, whose apex circle they
+    widen to at most ``ρ / cos(π / sectors)``.
+
+    Raises
+    ------
+    InvalidParameterError, DimensionError
+        Non-positive sizes or slope, a negative ``far_slope`` or one not below
+        ``slope``, fewer than 3 sectors, an ``extent`` inside the knee, or a site
+        and normal that are not 3-D.
+    """
+    c = as_vector(site, "site")
+    n = unit_vector(normal, "normal")
+    if c.size != 3 or n.size != 3:
+        raise DimensionError(f"glideslope_guard needs a 3-D site and normal, got {c.size}, "
+                             f"{n.size}")
+    rho = positive_float(apex_radius, "apex_radius")
+    a1 = positive_float(slope, "slope")
+    h_k = positive_float(height, "height")
+    a2 = positive_float(far_slope, "far_slope", allow_zero=True)
+    if a2 >= a1:
+        raise InvalidParameterError(f"far_slope ({far_slope}) must be in [0, slope = {a1}): the "
+                                    f"profile is steep near the site and flat or gentle beyond")
+    k = positive_int(sectors, "sectors", minimum=3)
+    ell_k = rho + h_k / a1
+    R = positive_float(extent, "extent")
+    if R <= ell_k:
+        raise InvalidParameterError(f"extent ({R}) must reach beyond the knee at {ell_k:.1f} m")
+    spare = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e1 = spare - (spare @ n) * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    half = np.pi / k
+    pieces = []
+    for j in range(k):
+        mid = 2 * half * j
+        d = np.cos(mid) * e1 + np.sin(mid) * e2
+        lo = np.cos(mid - half) * e1 + np.sin(mid - half) * e2
+        hi = np.cos(mid + half) * e1 + np.sin(mid + half) * e2
+        # inward normals of the sector's sides (through the axis)
+        side_lo = np.cross(n, lo)
+        side_hi = -np.cross(n, hi)
+        pieces.append(Polytope([
+            (side_lo, float(side_lo @ c)), (side_hi, float(side_hi @ c)),
+            (n, float(n @ c)),                                  # h >= 0
+            (a1 * d - n, float((a1 * d - n) @ c + a1 * rho)),   # h <= a1 (d·x - rho)
+            (a2 * d - n, float((a2 * d - n) @ c + a2 * ell_k - h_k)),  # h <= height + ...
+            (-d, float(-d @ c - R)),                            # d·x <= extent
+        ]))
+    return Union(pieces)
