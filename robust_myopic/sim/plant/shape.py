@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from numpy.typing import ArrayLike
 
 from ..._validate import FloatArray, positive_float, positive_int
 from ...errors import InvalidParameterError, MeshError
+from .mesh_index import MeshIndex
 
 __all__ = ["BENNU_SEMI_AXES_M", "ShapeModel", "ellipsoid_mesh", "load_obj"]
 
@@ -152,54 +154,54 @@ class ShapeModel:
                + n2 * np.einsum("nfi,nfi->nf", r3, r1) + n3 * np.einsum("nfi,nfi->nf", r1, r2))
         return 2.0 * np.arctan2(num, den)
 
+    @cached_property
+    def index(self) -> MeshIndex:
+        """The mesh's spatial index (uniform grid and k-d trees), built on first use."""
+        return MeshIndex(self.vertices, self.faces, self.edges, self.edge_faces)
+
     def contains(self, points: ArrayLike, chunk: int = 256) -> np.ndarray:
-        """Is each point inside the body (winding number: total solid angle 4π)."""
+        """Is each point inside the body.
+
+        The sign of ``(p - q)·N`` at the closest surface point ``q`` with the
+        angle-weighted pseudonormal ``N`` there (equal to the winding-number
+        test, total solid angle 4π, for this closed outward mesh); ``chunk``
+        points at a time.
+        """
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        out = np.empty(p.shape[0], dtype=bool)
-        for s in range(0, p.shape[0], chunk):
-            out[s : s + chunk] = self.solid_angles(p[s : s + chunk]).sum(axis=1) > 2 * np.pi
+        out = np.zeros(p.shape[0], dtype=bool)
+        for s in range(0, p.shape[0], max(1, chunk)):
+            out[s : s + chunk] = self.index.contains(p[s : s + chunk])
         return out
 
     def surface_distance(self, points: ArrayLike, chunk: int = 64) -> FloatArray:
-        """Unsigned distance of each point to the surface (exact point–triangle distance)."""
+        """Unsigned distance of each point to the surface (exact point–triangle distance).
+
+        Only the faces that can be nearest are tested (:class:`MeshIndex`);
+        ``chunk`` points at a time.
+        """
         p = np.atleast_2d(np.asarray(points, dtype=float))
         out = np.empty(p.shape[0])
-        for s in range(0, p.shape[0], chunk):
-            out[s : s + chunk] = _point_triangle_distance(p[s : s + chunk], self.triangles).min(
-                axis=1
-            )
+        for s in range(0, p.shape[0], max(1, chunk)):
+            out[s : s + chunk] = self.index.closest(p[s : s + chunk])[0]
         return out
 
     def first_intersection(
-        self, start: ArrayLike, end: ArrayLike, chunk: int = 64
+        self, start: ArrayLike, end: ArrayLike, chunk: int = 256
     ) -> tuple[int | None, float, FloatArray | None]:
         """First segment of a polyline ``start[i] -> end[i]`` that crosses the surface.
 
         Returns ``(segment index, parameter in [0, 1], point)`` or ``(None, nan, None)``.
-        Vectorised Möller–Trumbore over segments × triangles.
+        Möller–Trumbore on the segment–triangle pairs that share a cell of the
+        index's grid (the same first segment and parameter as testing every
+        triangle); ``chunk`` segments at a time, stopping at the first crossing.
         """
         a = np.atleast_2d(np.asarray(start, dtype=float))
         b = np.atleast_2d(np.asarray(end, dtype=float))
-        tri = self.triangles
-        v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-        for s in range(0, a.shape[0], chunk):
-            d = b[s : s + chunk] - a[s : s + chunk]  # (S, 3)
-            h = np.cross(d[:, None, :], e2[None])  # (S, F, 3)
-            det = np.einsum("fi,sfi->sf", e1, h)
-            ok = np.abs(det) > 1e-14
-            inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-            svec = a[s : s + chunk, None, :] - v0[None]
-            uu = inv * np.einsum("sfi,sfi->sf", svec, h)
-            q = np.cross(svec, e1[None])
-            vv = inv * np.einsum("si,sfi->sf", d, q)
-            tt = inv * np.einsum("fi,sfi->sf", e2, q)
-            hit = ok & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (tt >= 0) & (tt <= 1)
-            if np.any(hit):
-                tt = np.where(hit, tt, np.inf)
-                seg_t = tt.min(axis=1)
-                first = int(np.flatnonzero(np.isfinite(seg_t))[0])
-                param = float(seg_t[first])
-                return s + first, param, a[s + first] + param * d[first]
+        step = max(1, chunk)
+        for s in range(0, a.shape[0], step):
+            index, param = self.index.first_intersection(a[s : s + step], b[s : s + step])
+            if index is not None:
+                return s + index, param, a[s + index] + param * (b[s + index] - a[s + index])
         return None, float("nan"), None
 
     def ray_surface_point(
@@ -225,51 +227,6 @@ class ShapeModel:
             near[np.argmin(np.linalg.norm(centers - p, axis=1))] = True
         n = (self.face_normals[near] * self.face_areas[near, None]).sum(axis=0)
         return n / np.linalg.norm(n)
-
-
-def _point_triangle_distance(p: FloatArray, tri: FloatArray) -> FloatArray:
-    """Distance of points ``(N, 3)`` to triangles ``(F, 3, 3)``: shape ``(N, F)``.
-
-    Projects on the triangle's plane, clamps barycentric coordinates by region
-    (Ericson, *Real-Time Collision Detection*, 5.1.5), vectorised.
-    """
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    ab, ac = b - a, c - a
-    ap = p[:, None, :] - a[None]
-    d1 = np.einsum("fi,nfi->nf", ab, ap)
-    d2 = np.einsum("fi,nfi->nf", ac, ap)
-    bp = p[:, None, :] - b[None]
-    d3 = np.einsum("fi,nfi->nf", ab, bp)
-    d4 = np.einsum("fi,nfi->nf", ac, bp)
-    cp = p[:, None, :] - c[None]
-    d5 = np.einsum("fi,nfi->nf", ab, cp)
-    d6 = np.einsum("fi,nfi->nf", ac, cp)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    denom = va + vb + vc
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = vb / denom
-        w = vc / denom
-        # default: interior
-        closest = a[None] + ab[None] * v[..., None] + ac[None] * w[..., None]
-        # vertex and edge regions
-        reg_a = (d1 <= 0) & (d2 <= 0)
-        reg_b = (d3 >= 0) & (d4 <= d3)
-        reg_c = (d6 >= 0) & (d5 <= d6)
-        reg_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-        t_ab = d1 / (d1 - d3)
-        reg_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-        t_ac = d2 / (d2 - d6)
-        reg_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-    closest = np.where(reg_bc[..., None], b[None] + (c - b)[None] * t_bc[..., None], closest)
-    closest = np.where(reg_ac[..., None], a[None] + ac[None] * t_ac[..., None], closest)
-    closest = np.where(reg_ab[..., None], a[None] + ab[None] * t_ab[..., None], closest)
-    closest = np.where(reg_c[..., None], np.broadcast_to(c[None], closest.shape), closest)
-    closest = np.where(reg_b[..., None], np.broadcast_to(b[None], closest.shape), closest)
-    closest = np.where(reg_a[..., None], np.broadcast_to(a[None], closest.shape), closest)
-    return np.linalg.norm(p[:, None, :] - closest, axis=-1)
 
 
 def load_obj(path: str | os.PathLike[str], units: str) -> ShapeModel:
