@@ -1,4 +1,9 @@
-"""Job ``robust-myopic bench``: solver timing (see :mod:`robust_myopic.studies.bench`)."""
+"""Job ``robust-myopic bench``: solver timing (see :mod:`robust_myopic.studies.bench`).
+
+Also the truth simulator's cost (``bench.json`` key ``truth``): gravity per point
+and ``first_intersection`` per call on the default body and, when the file
+exists, on the Nolan et al. (2013) Bennu mesh (``BenchConfig.truth_mesh``, km).
+"""
 
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ from tqdm import tqdm
 from .._io import atomic_write_bytes
 from ..plotting import plot_growth
 from ..problem import Problem
+from ..sim.plant.shape import load_obj
 from ..sim.simulate import CycleEvent
 from ..solvers import check_formulation, formulations_tagged, make_solver
 from ..studies.bench import (
@@ -23,13 +29,23 @@ from ..studies.bench import (
     scaling_fit,
     time_conic,
     time_sampling,
+    time_truth,
 )
 from ..studies.instances import InstanceSpec, random_problem
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
 from .common import format_table, write_summary
 
-__all__ = ["FORMULATIONS", "BenchConfig", "bench_job"]
+__all__ = ["FORMULATIONS", "NOLAN_MESH", "BenchConfig", "bench_job"]
+
+#: Where the Nolan et al. (2013) Bennu mesh (km) lies beside a source checkout (not shipped).
+NOLAN_MESH = (Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bennu"
+              / "bennu_nolan2013_km.obj")
+
+TRUTH_COLUMNS = (
+    "body", "faces", "gravity_single_s_per_point", "gravity_batched_s_per_point",
+    "esa_gravity_s_per_point", "first_intersection_s_per_call",
+)
 
 #: The formulations timed by default: the exact reference, then every conic formulation.
 FORMULATIONS = (*formulations_tagged("exact"), *formulations_tagged("conic"))
@@ -54,6 +70,9 @@ class BenchConfig:
     states: tuple[int, ...] = (2, 4, 6, 8, 10, 12)
     velocity_samples: tuple[int, ...] = (0, 1, 2, 3, 4)
     obstacles: tuple[int, ...] = (1, 2, 4, 6, 8)
+    truth_points: int = 200
+    truth_paths: int = 20
+    truth_mesh: str | None = str(NOLAN_MESH)
 
     @classmethod
     def quick(cls) -> BenchConfig:
@@ -154,6 +173,16 @@ def _scaling_results(cfg: BenchConfig, specs: dict[str, Any], formulations: Sequ
     return scaling
 
 
+def _truth_results(cfg: BenchConfig) -> dict[str, dict[str, Any]]:
+    """The truth simulator's cost on the default body and, if its file exists, the Nolan mesh."""
+    default = build_scene(AsteroidConfig()).shape
+    truth = {"default": time_truth(default, cfg.truth_points, cfg.truth_paths, cfg.repeats)}
+    if cfg.truth_mesh and Path(cfg.truth_mesh).is_file():
+        truth["nolan"] = time_truth(load_obj(cfg.truth_mesh, "km"), cfg.truth_points,
+                                    cfg.truth_paths, cfg.repeats)
+    return truth
+
+
 def _write_bench(out: Path, parameters: dict[str, Any], body: dict[str, Any],
                  echo: bool) -> None:
     """``bench.json``, ``bench.md`` (latency and growth tables) and ``bench_growth.png``."""
@@ -169,12 +198,15 @@ def _write_bench(out: Path, parameters: dict[str, Any], body: dict[str, Any],
          for name, v in per_f.items()],
         ("family", "formulation", "exponent", "exp_rate"),
     )
-    atomic_write_bytes(out / "bench.md", (table + "\n\n" + fits + "\n").encode())
+    truth = format_table(list(body.get("truth", {}).values()), TRUTH_COLUMNS)
+    atomic_write_bytes(out / "bench.md", (table + "\n\n" + fits + "\n\n" + truth + "\n").encode())
     plot_growth(scaling, out / "bench_growth.png")
     if echo:
         print(table)
         print()
         print(fits)
+        print()
+        print(truth)
         print(f"wrote {out / 'bench.json'}, bench.md and bench_growth.png")
 
 
@@ -202,6 +234,6 @@ def bench_job(
     parameters = {"quick": quick, "formulations": list(formulations), **cfg.__dict__,
                   "machine": machine_info()}
     body = {"results": results, "scaling": scaling, "figures": ["bench_growth.png"],
-            "machine": machine_info()}
+            "machine": machine_info(), "truth": _truth_results(cfg)}
     _write_bench(out, parameters, body, echo)
     return {"command": "bench", "parameters": parameters, **body}

@@ -17,6 +17,14 @@ Definitions (all times from :func:`time.perf_counter`, warm-up excluded):
 * ``speedup_vs_sampling`` — the sampling solver's time at the coarsest grid
   whose decision is within 1 % of its own exact optimum (``matched quality``),
   divided by the formulation's median decision time.
+
+The truth simulator's cost (:func:`time_truth`): ``PolyhedronGravity`` per
+field point, one point per call (``gravity_single_s_per_point``, as the lander's
+integrator calls it) and all points in one call (``gravity_batched_s_per_point``),
+on points 1–300 m above the surface, with ESA's polyhedral-gravity on the same
+points (``parallel=False``) when it is installed; and
+``ShapeModel.first_intersection`` per call on 240-segment predicted descent paths
+(``first_intersection_s_per_call``, as the landing term calls it).
 """
 
 from __future__ import annotations
@@ -32,6 +40,8 @@ import clarabel
 import numpy as np
 
 from ..problem import Problem
+from ..sim.plant.gravity import BENNU_GM, PolyhedronGravity
+from ..sim.plant.shape import ShapeModel
 from ..solvers import make_solver
 from ..solvers.conic.base import ConicFormulation
 from ..solvers.conic.direct import DirectCache
@@ -45,6 +55,7 @@ __all__ = [
     "scaling_fit",
     "time_conic",
     "time_sampling",
+    "time_truth",
 ]
 
 
@@ -232,4 +243,73 @@ def machine_info() -> dict[str, Any]:
         "scipy": scipy.__version__,
         "cvxpy": cvxpy.__version__,
         "clarabel": getattr(clarabel, "__version__", "unknown"),
+    }
+
+
+def _median_time(run: Callable[[], Any], repeats: int) -> float:
+    """Median wall time of ``run()`` over ``repeats`` calls after one warm-up call."""
+    run()
+    times = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def _esa_gravity_time(shape: ShapeModel, density: float, points: Any,
+                      repeats: int) -> float | None:
+    """ESA polyhedral-gravity (GPL, test/bench only) per point, serial; None if not installed."""
+    import importlib
+
+    try:
+        pg = importlib.import_module("polyhedral_gravity")
+    except ImportError:
+        return None
+    poly = pg.Polyhedron((shape.vertices, shape.faces), density=density,
+                         integrity_check=pg.PolyhedronIntegrity.DISABLE)
+    return _median_time(lambda: pg.evaluate(poly, points, parallel=False), repeats) / len(points)
+
+
+def time_truth(shape: ShapeModel, points: int = 200, paths: int = 20, repeats: int = 3,
+               seed: int = 0) -> dict[str, Any]:
+    """The truth simulator's cost on ``shape``: gravity per point and a path's surface crossing.
+
+    Parameters
+    ----------
+    shape : ShapeModel
+        The body (metres).
+    points : int
+        Field points, 1–300 m above random faces.
+    paths : int
+        Descent paths of 240 segments (300 s of constant-acceleration flight
+        from 10–300 m above random faces).
+    repeats : int
+        Timed repetitions (median; one warm-up run first).
+    seed : int
+        Seed of the points and paths.
+    """
+    rng = np.random.default_rng(seed)
+    gravity = PolyhedronGravity(shape, GM=BENNU_GM)
+    faces = rng.integers(0, shape.faces.shape[0], size=points)
+    normals = shape.face_normals
+    X = (shape.triangles[faces].mean(axis=1)
+         + rng.uniform(1.0, 300.0, size=(points, 1)) * normals[faces])
+    single = _median_time(lambda: [gravity.evaluate(x[None]) for x in X], repeats) / points
+    batched = _median_time(lambda: gravity.evaluate(X), repeats) / points
+    s = np.linspace(0.0, 300.0, 241)[:, None]
+    starts = rng.integers(0, shape.faces.shape[0], size=paths)
+    polylines = [shape.triangles[f].mean(axis=0) + rng.uniform(10.0, 300.0) * normals[f]
+                 + (rng.normal(size=3) * 0.3 - 0.5 * normals[f]) * s
+                 + rng.normal(size=3) * 1e-3 * s * s for f in starts]
+    hits = sum(shape.first_intersection(p[:-1], p[1:])[0] is not None for p in polylines)
+    crossing = _median_time(
+        lambda: [shape.first_intersection(p[:-1], p[1:]) for p in polylines], repeats) / paths
+    return {
+        "body": shape.name, "faces": int(shape.faces.shape[0]),
+        "edges": int(shape.edges.shape[0]), "points": points,
+        "gravity_single_s_per_point": single, "gravity_batched_s_per_point": batched,
+        "esa_gravity_s_per_point": _esa_gravity_time(shape, gravity.density, X, repeats),
+        "first_intersection_s_per_call": crossing, "first_intersection_segments": 240,
+        "first_intersection_paths": paths, "first_intersection_hits": hits,
     }
