@@ -73,6 +73,13 @@ def _scenario_commands(sub: Any) -> None:
                      metavar=("DISTANCE", "RADIUS", "COUNT"),
                      help="approach guard: a ring of COUNT balls of RADIUS m centred DISTANCE m "
                      "from the site, seen by the controller only (default off)")
+    guard = ast.add_mutually_exclusive_group()
+    guard.add_argument("--approach-guard", type=float, nargs=3, default=None,
+                       metavar=("APEX", "SLOPE", "HEIGHT"),
+                       help="the robust controller's glideslope guard about the site: apex "
+                       "radius (m), slope, height (m) (default 2 1 4)")
+    guard.add_argument("--no-approach-guard", action="store_true",
+                       help="no glideslope guard (the paper's robust controller)")
     ast.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
                      help="observation-error model (default constant, as in the paper)")
 
@@ -115,6 +122,11 @@ def _study_commands(sub: Any) -> None:
                      help="Example 1 runs whose every cycle is validated (0 = perfect)")
     val.add_argument("--example1-cycles", type=int, default=None,
                      help="cycles of each Example 1 run (default: the scenario's 40)")
+    val.add_argument("--landing-errors", type=float, nargs="*", default=[2.0, 4.0],
+                     metavar="E", help="robust default-body landings (Δ = 2e) whose every "
+                     "cycle is validated (default 2 4)")
+    val.add_argument("--landing-instances", type=int, default=20,
+                     help="seeded random landing instances (default 20)")
     val.add_argument("--solver", default=None, help="numerical solver (default CLARABEL)")
 
 
@@ -139,6 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio, formulations=names,
                 shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
                 approach_ring=args.approach_ring,
+                approach_guard="off" if args.no_approach_guard else args.approach_guard,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,
@@ -156,6 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, instances=args.instances, seed=args.seed,
                 formulations=args.formulations or jobs.CONIC,
                 example1_errors=args.example1_errors, example1_cycles=args.example1_cycles,
+                landing_errors=args.landing_errors, landing_instances=args.landing_instances,
                 solver=args.solver,
             )
     except RobustMyopicError as exc:

@@ -226,7 +226,7 @@ def test_the_approach_ring_is_the_controllers_only_and_brings_a_biased_lander_to
         run_asteroid,
     )
 
-    cfg = replace(AsteroidConfig(), approach_ring=(25.0, 15.0, 10))
+    cfg = replace(AsteroidConfig(), approach_ring=(25.0, 15.0, 10), approach_guard=None)
     scene = build_scene(cfg)
     ctrl = asteroid_controller(cfg, scene, "robust", delta=8.0, formulation="box-socp")
     assert len(ctrl.goodness.obstacle.pieces) == 11  # the true ball and the ring
@@ -236,3 +236,40 @@ def test_the_approach_ring_is_the_controllers_only_and_brings_a_biased_lander_to
     assert run.obstacle == scene.obstacle.to_dict()  # the simulator's obstacle: the true ball
     # measured: 1.5 m (39 m without the ring); the paper's accuracy is a few metres
     assert row["landed"] and not row["collided"] and row["landing_error"] <= 7.0
+
+
+def test_the_glideslope_guard_is_the_robust_controllers_clears_the_start_and_lands_at_the_site():
+    from dataclasses import replace
+
+    from robust_myopic.studies.scenarios import (
+        AsteroidConfig,
+        asteroid_controller,
+        build_scene,
+        run_asteroid,
+    )
+    from robust_myopic.studies.scenarios.asteroid import approach_guard
+
+    cfg = replace(AsteroidConfig(), approach_guard=(2.0, 1.0, 4.0))
+    scene = build_scene(cfg)
+    robust = asteroid_controller(cfg, scene, "robust", delta=8.0, formulation="box-socp")
+    nominal = asteroid_controller(cfg, scene, "nominal", formulation="box-socp")
+    assert len(robust.goodness.obstacle.pieces) == 13  # the true ball and 12 wedges
+    assert len(nominal.goodness.obstacle.pieces) == 1  # the paper's nominal controller
+    # the whole consistent segment at the start (±Δ along the site normal, plus the margin)
+    # is clear of the guard; 15 m below the start is inside it (its ramp passes 10.5 m below)
+    guard = approach_guard(cfg, scene, 8.0)
+    n = scene.site_normal
+    segment = scene.r0 + np.outer(np.linspace(-8.5, 8.5, 35), n)
+    assert not guard.contains(segment, inflate=cfg.margin).any()
+    assert guard.contains((scene.r0 - 15.0 * n)[None])[0]
+    # under a 4 m bias (Δ = 8 m) the robust lander lands at the site (measured 0.63 m; 39 m
+    # without the guard), never colliding; the simulator sees the true ball only
+    run = run_asteroid(cfg, scene=scene, controller="robust", error=4.0, delta=8.0,
+                       formulation="box-socp")
+    row = run.summary()
+    assert run.obstacle == scene.obstacle.to_dict()
+    assert row["landed"] and not row["collided"] and row["landing_error"] <= 2.0
+    with pytest.raises(InvalidParameterError, match="approach_guard"):
+        approach_guard(replace(cfg, approach_guard=(2.0, 1.0)), scene, 8.0)
+    with pytest.raises(InvalidParameterError, match="slope"):
+        approach_guard(replace(cfg, approach_guard=(2.0, -1.0, 4.0)), scene, 8.0)

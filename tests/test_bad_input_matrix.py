@@ -196,6 +196,8 @@ CLI_CASES = [
     (["asteroid", "--formulation", "lp"], "formulation"),
     (["asteroid", "--shape", "/nonexistent/bennu.obj"], "shape file"),
     (["validate", "--instances", "-3"], "instances"),
+    (["validate", "--landing-instances", "-1"], "landing_instances"),
+    (["validate", "--landing-errors", "-1"], "landing_errors"),
     (["validate", "--formulations", "sampling"], "formulations"),
     (["bench", "--formulations", "lp"], "formulation"),
     (["campaign", "--scenario", "example1", "--runs", "-1"], "runs"),

@@ -78,18 +78,35 @@ VALIDATION_FIELDS = {
 }
 
 
+TOUCHDOWN_FIELDS = {
+    "touchdown_instances", "touchdown_conservative_fraction", "touchdown_gap_median",
+    "touchdown_gap_p95", "touchdown_error_median_m", "touchdown_error_p95_m",
+    "reference_touchdown_error_median_m",
+}
+
+
 def test_validate_cli_on_a_tiny_configuration(tmp_path):
     args = ["validate", "--out", str(tmp_path), "--instances", "4", "--example1-errors", "1.5",
-            "--example1-cycles", "3"]
+            "--example1-cycles", "3", "--landing-errors", "--landing-instances", "2"]
     assert main(args) == 0
     report = json.loads((tmp_path / "validation.json").read_text())
-    assert report["command"] == "validate" and report["problems"] == 7
+    assert report["command"] == "validate" and report["problems"] == 9
     for name in ("box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
         figures = report["formulations"][name]
         assert VALIDATION_FIELDS <= set(figures)
-        assert figures["instances"] == 7
+        assert figures["instances"] == 9
         assert figures["conservative_fraction"] == 1.0
         assert figures["unsafe_count"] == 0
+        landing = report["by_source"]["landing"][name]
+        assert landing["instances"] == 2 and landing["touchdown_instances"] == 2
+        assert TOUCHDOWN_FIELDS <= set(landing)
+    for row in report["instances_detail"]:
+        if row["source"] == "landing:random":
+            assert row["reference_touchdown_error_m"] >= 0.0
+            for f in row["formulations"].values():
+                assert f["touchdown_error_m"] >= 0.0 and f["touchdown_conservative"] is not None
+        else:
+            assert row["reference_touchdown"] is None
     assert (tmp_path / "validation.png").exists() and (tmp_path / "validation.md").exists()
 
 
@@ -124,6 +141,8 @@ def test_demo_writes_every_run_and_reproduces_both_effects(tmp_path):
                for r in runs if r["scenario"] == "example1")
     assert ast[("nominal", 4.0)]["collided"]
     assert not ast[("robust", 4.0)]["collided"] and ast[("robust", 4.0)]["status"] == "landed"
+    # with the glideslope guard the robust lander reaches the site (the paper's accuracy, 7 m)
+    assert ast[("robust", 4.0)]["landing_error"] <= 7.0
     for name in summary["figures"]:
         assert (tmp_path / name).stat().st_size > 1000
 
@@ -150,6 +169,7 @@ def test_asteroid_paper_table_on_the_nolan_mesh(tmp_path):
     assert by[("nominal", 4.0)]["collided"]
     for e in (1.0, 2.0, 3.0, 4.0):
         assert not by[("robust", e)]["collided"] and by[("robust", e)]["status"] == "landed"
+        assert by[("robust", e)]["landing_error"] <= 7.0
 
 
 BENCH_FIELDS = {

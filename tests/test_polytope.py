@@ -157,3 +157,24 @@ def test_glideslope_guard_and_polytope_reject_bad_input():
     with pytest.raises(InvalidParameterError, match="interior"):
         Polytope([(np.eye(3)[0], 1.0), (-np.eye(3)[0], 0.0), (np.eye(3)[1], 0.0),
                   (-np.eye(3)[1], -1.0), (np.eye(3)[2], 0.0), (-np.eye(3)[2], -1.0)])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_polytope_separators_attain_the_exact_clearance(seed):
+    """The best separating half-space of an image from a polytope: its robust slack equals the
+    exact distance (the SOCP) — the closest-points direction, not only a face's complement."""
+    rng = np.random.default_rng(500 + seed)
+    piece = random_polytope(rng)
+    P, K = 12, 3
+    centre = piece.vertices.mean(axis=0)
+    c = centre + rng.normal(size=(P, 3)) * 6.0
+    E = rng.normal(size=(P, 3, K)) * 0.5
+    slices = [slice(k, k + 1) for k in range(K)]
+    a, b, slack = robust_halfspaces(piece, c, E, slices, refine_below=100.0)
+    assert np.all(piece.vertices @ a.T <= b + 1e-9)  # each leaves the polytope out
+    for i in range(P):
+        dist, _, ok = exact_piece_clearance(c[i], E[i], piece, 0.0, (1,) * K)
+        assert ok
+        if dist > 1e-6:
+            assert slack[i] == pytest.approx(dist, abs=1e-4)
+        assert slack[i] <= dist + 1e-6

@@ -41,6 +41,22 @@ def _checked_ring(approach_ring: Sequence[float]) -> tuple[float, float, int]:
     return d, r, int(k)
 
 
+def _checked_guard(approach_guard: Sequence[float] | str) -> tuple[float, float, float] | None:
+    """``(apex_radius, slope, height)`` of the glideslope guard, or None for ``"off"``."""
+    if isinstance(approach_guard, str):
+        if approach_guard != "off":
+            raise InvalidParameterError(
+                f"approach_guard must be (apex_radius, slope, height) or 'off', got "
+                f"{approach_guard!r}")
+        return None
+    if len(approach_guard) != 3:
+        raise InvalidParameterError(
+            f"approach_guard must be (apex_radius, slope, height), got {list(approach_guard)}")
+    apex, slope, height = (positive_float(v, f"approach_guard {name}") for v, name in
+                           zip(approach_guard, ("apex_radius", "slope", "height"), strict=True))
+    return apex, slope, height
+
+
 def _landing_figures(runs: Sequence[RunRecord], formulations: Sequence[str],
                      scene: AsteroidScene, out: Path) -> list[str]:
     """Per formulation: the perfect, nominal and robust landings over the body (file names)."""
@@ -71,6 +87,7 @@ def asteroid_job(
     shape_units: str = "km",
     error_model: str = "constant",
     approach_ring: Sequence[float] | None = None,
+    approach_guard: Sequence[float] | str | None = None,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
     echo: bool = True,
@@ -91,6 +108,8 @@ def asteroid_job(
         cfg = replace(cfg, shape_path=str(shape), shape_units=shape_units)
     if approach_ring is not None:
         cfg = replace(cfg, approach_ring=_checked_ring(approach_ring))
+    if approach_guard is not None:
+        cfg = replace(cfg, approach_guard=_checked_guard(approach_guard))
     scene = build_scene(cfg)
     out = Path(out)
     runs: list[RunRecord] = []

@@ -95,7 +95,8 @@ def _capture(run: Any) -> list[Problem]:
 
 def _family_problems(cfg: BenchConfig) -> dict[str, list[Problem]]:
     ex1 = replace(Example1Config(), cycles=cfg.example1_cycles)
-    ast = replace(AsteroidConfig(), cycles=cfg.asteroid_cycles)
+    # the paper's robust lander (no glideslope guard): the instance the timing tables follow
+    ast = replace(AsteroidConfig(), cycles=cfg.asteroid_cycles, approach_guard=None)
     scene = build_scene(ast)
     return {
         "example1": _capture(lambda keep: run_example1(

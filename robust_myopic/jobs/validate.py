@@ -11,18 +11,20 @@ import numpy as np
 from tqdm import tqdm
 
 from .._io import atomic_write_bytes
-from .._validate import positive_int
+from .._validate import positive_float, positive_int
 from ..errors import InvalidParameterError
 from ..plotting import plot_validation
 from ..problem import Problem
 from ..sim.simulate import CycleEvent
 from ..solvers import formulations_tagged
 from ..studies.instances import random_problem
+from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
 from ..studies.validation import summarize, validate_problems
 from .common import format_table, write_summary
 
-__all__ = ["CONIC", "TABLE_COLUMNS", "validate_job"]
+__all__ = ["CONIC", "TABLE_COLUMNS", "asteroid_problems", "random_landing_problems",
+           "validate_job"]
 
 #: The conic formulations validated by default.
 #: The formulations validated by default: every conic formulation of the registry.
@@ -58,6 +60,58 @@ def example1_problems(
     return captured
 
 
+def asteroid_problems(
+    errors: Sequence[float], delta_ratio: float = 2.0
+) -> list[tuple[str, int, Problem]]:
+    """Every cycle's problem of robust default-body landings (box-socp drives), a constant
+    error ``e`` on z and ``Δ = delta_ratio * e``."""
+    cfg = AsteroidConfig()
+    scene = build_scene(cfg)
+    captured: list[tuple[str, int, Problem]] = []
+    for err in errors:
+
+        def keep(event: CycleEvent, err: float = err) -> None:
+            assert event.controller.last_problem is not None
+            captured.append((f"asteroid:e={err:g}", len(captured),
+                             event.controller.last_problem))
+
+        run_asteroid(cfg, scene=scene, controller="robust", error=err, delta=delta_ratio * err,
+                     formulation="box-socp", on_cycle=keep)
+    return captured
+
+
+def random_landing_problems(count: int, seed: int = 0) -> list[tuple[str, int, Problem]]:
+    """Seeded random landing problems on the default body: a robust controller's first
+    decision from a random state near the site (lateral 8–80 m, 12–60 m above its plane,
+    speed <= 0.5 m/s), a constant error ``e ~ U(1, 4)`` m on z and ``Δ = 2e``."""
+    base = AsteroidConfig(cycles=1)
+    scene = build_scene(base)
+    n = scene.site_normal
+    e1 = np.cross(n, [1.0, 0.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    out: list[tuple[str, int, Problem]] = []
+    for i in range(count):
+        rng = np.random.default_rng((seed, 13, i))
+        ang, ell = rng.uniform(0, 2 * np.pi), rng.uniform(8.0, 80.0)
+        r0 = scene.target + ell * (np.cos(ang) * e1 + np.sin(ang) * e2) \
+            + rng.uniform(12.0, 60.0) * n
+        v0 = rng.normal(size=3)
+        v0 *= rng.uniform(0.0, 0.5) / np.linalg.norm(v0)
+        cfg = replace(base, r0=tuple(r0.tolist()), v0=tuple(v0.tolist()))
+        err = float(rng.uniform(1.0, 4.0))
+        kept: list[Problem] = []
+
+        def keep(event: CycleEvent, kept: list[Problem] = kept) -> None:
+            assert event.controller.last_problem is not None
+            kept.append(event.controller.last_problem)
+
+        run_asteroid(cfg, scene=replace(scene, r0=r0), controller="robust", error=err,
+                     delta=2 * err, formulation="box-socp", on_cycle=keep)
+        out.extend(("landing:random", i, p) for p in kept[:1])
+    return out
+
+
 def validate_job(
     out: Path,
     *,
@@ -66,10 +120,17 @@ def validate_job(
     formulations: Sequence[str] = CONIC,
     example1_errors: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5),
     example1_cycles: int | None = None,
+    landing_errors: Sequence[float] = (2.0, 4.0),
+    landing_instances: int = 20,
     solver: str | None = None,
     echo: bool = True,
 ) -> dict[str, Any]:
-    """Validate conic formulations on random instances and on Example 1 cycles.
+    """Validate conic formulations on random instances, Example 1 cycles and landings.
+
+    The landing family: every cycle of robust default-body landings with the
+    errors ``landing_errors`` (Δ = 2e) and ``landing_instances`` seeded random
+    landing problems; for these the per-trajectory touchdown columns are filled
+    (:mod:`robust_myopic.studies.validation`).
 
     Writes ``out/validation.json``, ``out/validation.md`` and
     ``out/validation.png``; returns the summary dictionary.
@@ -85,18 +146,25 @@ def validate_job(
         ("random", i, random_problem(seed + i)) for i in range(n)
     ]
     problems += example1_problems(example1_errors, example1_cycles)
+    errs = [positive_float(e, "landing_errors") for e in landing_errors]
+    problems += asteroid_problems(errs)
+    problems += random_landing_problems(positive_int(landing_instances, "landing_instances",
+                                               minimum=0), seed)
     with tqdm(total=len(problems), desc="validate", disable=not echo, leave=False) as bar:
         results = validate_problems(problems, formulations, solver=solver, progress=bar.update)
     sections = {
         "all": results,
         "random": [r for r in results if r.source == "random"],
-        "example1": [r for r in results if r.source != "random"],
+        "example1": [r for r in results if r.source.startswith("example1")],
+        "landing": [r for r in results if r.source.startswith(("asteroid", "landing"))],
     }
     figures = {key: summarize(rows, formulations) for key, rows in sections.items()}
     rows = [{"formulation": f, **figures["all"][f]} for f in formulations]
     parameters = {
         "instances": n, "seed": seed, "formulations": list(formulations),
         "example1_errors": list(example1_errors), "example1_cycles": example1_cycles,
+        "landing_errors": errs, "landing_delta_ratio": 2.0,
+        "landing_instances": landing_instances,
         "solver": solver or "CLARABEL", "conservative_rtol": 1e-6,
     }
     body = {

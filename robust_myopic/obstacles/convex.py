@@ -104,6 +104,12 @@ class ConvexObstacle(Obstacle):
         outside = np.linalg.norm(p - self.project(p), axis=-1)
         return np.where(lower <= 0.0, lower, outside)
 
+    def distance_lower_bound(self, points: ArrayLike, exact_below: ArrayLike = np.inf
+                             ) -> FloatArray:
+        """A lower bound of the signed distance, exact wherever the distance is at most
+        ``exact_below`` (broadcast with the points). Here: the exact signed distance."""
+        return self.signed_distance(points)
+
     def project(self, points: ArrayLike) -> FloatArray:
         """Closest point of the obstacle to each point (the point itself if inside).
 

@@ -53,6 +53,8 @@ class Polytope(ConvexObstacle):
 
     vertices: FloatArray
     edges: FloatArray
+    _normals: FloatArray
+    _offsets: FloatArray
 
     def __init__(self, halfspaces: Sequence[tuple[ArrayLike, float]]) -> None:
         super().__init__(halfspaces=halfspaces)
@@ -79,14 +81,15 @@ class Polytope(ConvexObstacle):
                  and np.linalg.norm(V[i] - V[j]) > 1e-9 * scale]
         object.__setattr__(self, "vertices", V)
         object.__setattr__(self, "edges", np.array(pairs, dtype=int).reshape(-1, 2))
+        object.__setattr__(self, "_normals", N)
+        object.__setattr__(self, "_offsets", b)
 
     def project(self, points: ArrayLike) -> FloatArray:
         """Closest point of the polytope to each point (the point itself if inside)."""
         p = np.asarray(points, dtype=float)
         self._check_points(p)
         flat = p.reshape(-1, self.dim)
-        N = np.array([n for n, _ in self.halfspaces])
-        b = np.array([o for _, o in self.halfspaces])
+        N, b = self._normals, self._offsets
         scale = max(1.0, float(np.abs(self.vertices).max()))
         # facet-plane projections that lie in the polytope
         q = flat[:, None, :] + (b - flat @ N.T)[:, :, None] * N[None]  # (P, F, d)
@@ -106,11 +109,30 @@ class Polytope(ConvexObstacle):
 
     def signed_distance(self, points: ArrayLike) -> FloatArray:
         """Exact signed distance: projection distance outside, minus the depth inside."""
+        return self.distance_lower_bound(points)
+
+    def distance_lower_bound(self, points: ArrayLike, exact_below: ArrayLike = np.inf
+                             ) -> FloatArray:
+        """The largest half-space violation ``max_i (b_i - n_i·p)`` — a lower bound of the
+        signed distance, exact inside — replaced by the exact distance (projection) wherever
+        it is at most ``exact_below``, so the result is exact wherever the distance is."""
         p = np.asarray(points, dtype=float)
         self._check_points(p)
-        depth = np.max(np.stack([o - p @ n for n, o in self.halfspaces]), axis=0)
-        outside = np.linalg.norm(p - self.project(p), axis=-1)
-        return np.where(depth <= 0.0, depth, outside)
+        lower = np.max(self._offsets - p @ self._normals.T, axis=-1)
+        need = (lower > 0.0) & (lower <= np.broadcast_to(exact_below, lower.shape))
+        if np.any(need):
+            sub = p[need]
+            lower = lower.copy()
+            lower[need] = np.linalg.norm(sub - self.project(sub), axis=-1)
+        return lower
+
+    def contains(self, points: ArrayLike, inflate: float | FloatArray = 0.0) -> FloatArray:
+        """Is each point within distance ``inflate`` of the polytope (exact; the projection
+        is only computed where the half-space violations leave it open)."""
+        p = np.asarray(points, dtype=float)
+        self._check_points(p)
+        rho = np.broadcast_to(np.asarray(inflate, dtype=float), p.shape[:-1])
+        return np.asarray(self.distance_lower_bound(p, exact_below=rho) <= rho)
 
     def extreme_point(self, directions: FloatArray) -> FloatArray:
         """``argmax_{y in piece} a·y``: the best vertex for each row ``a``."""
@@ -152,26 +174,33 @@ def glideslope_guard(
     The guarded region is ``{0 <= h <= f(ℓ), ℓ <= extent}`` with ``h = n·(p - r_f)``,
     ``ℓ`` the distance from the site's normal axis and ``f`` =
     :func:`glideslope_height`: rising with ``slope`` from the apex circle of
-    radius ``apex_radius`` up to ``height``, then flat (or rising gently with
-    ``far_slope``) out to ``extent``. As an obstacle of the robust controller it
-    keeps every consistent trajectory off the ground around the site: the
-    consistent positions at a check point (a vertical segment of length 2Δ for an
-    error on z) may not meet ``[0, f(ℓ)]``, so wherever a consistent trajectory
-    crosses the site's plane within ``extent``, it is within the apex circle —
-    whatever the approach. ``f`` does not decrease with ℓ, so a lander above
-    ``height + Δ`` meets no wall on the way in. The region is not convex (the
-    funnel's inside is cut out), so it is a union of ``sectors`` wedges, each the
-    polytope ``{sector, h >= 0, h <= slope (d_k·x - ρ), h <= height + far_slope
-    (d_k·x - ℓ_k), d_k·x <= extent}`` with ``d_k`` the sector's mid direction;
-    as ``d_k·x <= ℓ`` each lies inside the exact region, whose apex circle they
-    widen to at most ``ρ / cos(π / sectors)``.
+    radius ``apex_radius`` up to ``height``, then flat, rising gently or (a
+    negative ``far_slope``) falling to the plane as a ramp out to ``extent``.
+
+    As an obstacle of the robust controller it keeps every consistent trajectory
+    off the ground around the site: the consistent positions at a check point (a
+    vertical segment of length 2Δ for an error on z) may not meet ``[0, f(ℓ)]``,
+    so wherever a consistent trajectory crosses the site's plane within
+    ``extent``, it is within the apex circle — whatever the approach. With
+    ``far_slope >= 0``, ``f`` does not decrease with ℓ, so a lander above
+    ``height + Δ`` meets no wall on the way in; with a negative one, a lander
+    coming in low climbs a ramp of that slope.
+
+    The region is not convex (the funnel's inside is cut out), so it is a union
+    of ``sectors`` wedges, each the polytope ``{sector, h >= 0, h <= slope (d_k·x
+    - ρ), h <= height + far_slope (d_k·x - ℓ_k), d_k·x <= extent}`` with ``d_k``
+    the sector's mid direction, and the implied ``d_k·x >= ρ`` as a face of its
+    own (its complement is the separating half-space of a consistent segment on
+    the axis, at any height — the conic formulations' separators need it). As
+    ``d_k·x <= ℓ`` each wedge lies inside the exact region, whose apex circle
+    they widen to at most ``ρ / cos(π / sectors)``.
 
     Raises
     ------
     InvalidParameterError, DimensionError
-        Non-positive sizes or slope, a negative ``far_slope`` or one not below
-        ``slope``, fewer than 3 sectors, an ``extent`` inside the knee, or a site
-        and normal that are not 3-D.
+        Non-positive sizes or slope, a ``far_slope`` not below ``slope``, fewer
+        than 3 sectors, an ``extent`` inside the knee, or a site and normal that
+        are not 3-D.
     """
     c = as_vector(site, "site")
     n = unit_vector(normal, "normal")
@@ -181,10 +210,10 @@ def glideslope_guard(
     rho = positive_float(apex_radius, "apex_radius")
     a1 = positive_float(slope, "slope")
     h_k = positive_float(height, "height")
-    a2 = positive_float(far_slope, "far_slope", allow_zero=True)
+    a2 = float(as_vector([far_slope], "far_slope")[0])
     if a2 >= a1:
-        raise InvalidParameterError(f"far_slope ({far_slope}) must be in [0, slope = {a1}): the "
-                                    f"profile is steep near the site and flat or gentle beyond")
+        raise InvalidParameterError(f"far_slope ({far_slope}) must be below slope ({a1}): the "
+                                    f"profile is steep near the site and flatter beyond the knee")
     k = positive_int(sectors, "sectors", minimum=3)
     ell_k = rho + h_k / a1
     R = positive_float(extent, "extent")
@@ -207,6 +236,7 @@ def glideslope_guard(
         pieces.append(Polytope([
             (side_lo, float(side_lo @ c)), (side_hi, float(side_hi @ c)),
             (n, float(n @ c)),                                  # h >= 0
+            (d, float(d @ c + rho)),  # d·x >= rho (implied; its complement separates the axis)
             (a1 * d - n, float((a1 * d - n) @ c + a1 * rho)),   # h <= a1 (d·x - rho)
             (a2 * d - n, float((a2 * d - n) @ c + a2 * ell_k - h_k)),  # h <= height + ...
             (-d, float(-d @ c - R)),                            # d·x <= extent

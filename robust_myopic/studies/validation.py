@@ -13,6 +13,17 @@ For each problem and each formulation:
 3. **safety** — no consistent trajectory under the formulation's ``u`` comes
    within the check radius of B (decided exactly): an ``optimal`` decision
    whose exact worst case is ``-inf`` is a violation.
+
+For a problem with a landing term, also against the **per-trajectory touchdown**
+(:func:`~robust_myopic.solvers.exact.touchdown.landing_worst_case`): ``G_td(u)``
+is the exact worst case with the landing term's fixed-time value replaced by
+``-w e_td(u)²``, ``e_td`` the largest touchdown distance of the consistent
+trajectories (each its own predicted path and crossing; over the vertices of
+the uncertainty set and the nominal trajectory — a lower bound of the true
+largest distance, so ``G_td`` is an upper bound of the true per-trajectory
+value). ``touchdown_conservative``: the certified value is at most ``G_td``;
+``touchdown_gap``: ``(G_td(u_ref) - G_td(u_f)) / |G_td(u_ref)|`` against the
+exact solver's decision ``u_ref``.
 """
 
 from __future__ import annotations
@@ -25,11 +36,14 @@ from typing import Any
 import numpy as np
 
 from .._validate import FloatArray
+from ..goodness import LandingTerm
 from ..problem import Problem
 from ..solvers import Solver, make_solver
+from ..solvers.exact.touchdown import landing_worst_case
 from ..solvers.sampling import SamplingSolver
 
-__all__ = ["FormulationOutcome", "InstanceResult", "summarize", "validate_problems"]
+__all__ = ["FormulationOutcome", "InstanceResult", "summarize", "touchdown_value",
+           "validate_problems"]
 
 #: Relative tolerance of the conservativeness check.
 CONSERVATIVE_RTOL = 1e-6
@@ -46,6 +60,20 @@ class FormulationOutcome:
     exhaustive: bool
     wall_time_s: float
     u: FloatArray
+    touchdown: float | None = None
+    touchdown_error_m: float | None = None
+
+    @property
+    def touchdown_conservative(self) -> bool | None:
+        """Certified value <= ``G_td`` (+1e-6 relative); None without a landing term."""
+        if self.touchdown is None:
+            return None
+        if self.status != "optimal":
+            return True
+        if not np.isfinite(self.touchdown):
+            return False
+        return bool(self.certified
+                    <= self.touchdown + CONSERVATIVE_RTOL * max(1.0, abs(self.touchdown)))
 
     @property
     def conservative(self) -> bool:
@@ -72,6 +100,15 @@ class InstanceResult:
     reference_status: str
     reference_time_s: float
     outcomes: dict[str, FormulationOutcome] = field(default_factory=dict)
+    reference_touchdown: float | None = None
+    reference_touchdown_error_m: float | None = None
+
+    def touchdown_gap(self, name: str) -> float | None:
+        """``(G_td(u_ref) - G_td(u_f)) / |G_td(u_ref)|`` (None if undefined)."""
+        ref, mine = self.reference_touchdown, self.outcomes[name].touchdown
+        if ref is None or mine is None or not (np.isfinite(ref) and np.isfinite(mine)):
+            return None
+        return float((ref - mine) / max(abs(ref), 1e-12))
 
     @property
     def best_known(self) -> float:
@@ -102,10 +139,33 @@ class InstanceResult:
                     "status": o.status, "certified": o.certified, "exact": o.exact,
                     "gap": self.gap(name), "conservative": o.conservative, "unsafe": o.unsafe,
                     "wall_time_s": o.wall_time_s, "u": o.u.tolist(),
+                    "touchdown": o.touchdown, "touchdown_error_m": o.touchdown_error_m,
+                    "touchdown_conservative": o.touchdown_conservative,
+                    "touchdown_gap": self.touchdown_gap(name),
                 }
                 for name, o in self.outcomes.items()
             },
+            "reference_touchdown": self.reference_touchdown,
+            "reference_touchdown_error_m": self.reference_touchdown_error_m,
         }
+
+
+def touchdown_value(problem: Problem, u: FloatArray, exact: float) -> tuple[float, float] | None:
+    """``(G_td(u), e_td(u))`` from the exact worst case ``exact`` at ``u`` (module docstring);
+    None when the problem has no landing term."""
+    if not problem.landing_paths:
+        return None
+    if not np.isfinite(exact):  # unsafe: no touchdown value
+        return float(exact), float("nan")
+    value = float(exact)
+    error = 0.0
+    for t in problem.landing_paths:
+        term = problem.goodness.terms[t]
+        assert isinstance(term, LandingTerm)
+        worst = landing_worst_case(problem, u, t)
+        value += term.weight * (worst.fixed_time_error_m ** 2 - worst.error_m ** 2)
+        error = max(error, worst.error_m)
+    return value, error
 
 
 def validate_problems(
@@ -140,13 +200,19 @@ def validate_problems(
             reference_status=decision.status,
             reference_time_s=time.perf_counter() - start,
         )
+        td = touchdown_value(problem, decision.u, float(decision.value))
+        if td is not None:
+            result.reference_touchdown, result.reference_touchdown_error_m = td
         for name, s in solvers.items():
             d = s.solve(problem)
             exact, lower, exhaustive = ref.evaluate(problem, d.u)
+            td = touchdown_value(problem, np.asarray(d.u), float(exact))
             result.outcomes[name] = FormulationOutcome(
                 status=d.status, certified=float(d.value), exact=float(exact),
                 exact_lower=float(lower), exhaustive=bool(exhaustive),
                 wall_time_s=d.wall_time_s, u=np.asarray(d.u),
+                touchdown=None if td is None else td[0],
+                touchdown_error_m=None if td is None else td[1],
             )
         results.append(result)
         if progress is not None:
@@ -186,4 +252,23 @@ def summarize(results: Sequence[InstanceResult], formulations: Sequence[str]) ->
             ),
             "wall_time_median_s": _quantile(times, 0.5),
         }
+        landing = [(r, r.outcomes[name]) for r in results if r.outcomes[name].touchdown is not None]
+        if landing:
+            opt = [o for _, o in landing if o.status == "optimal"]
+            td_gaps = [g for r, _ in landing if (g := r.touchdown_gap(name)) is not None]
+            errs = [o.touchdown_error_m for _, o in landing
+                    if o.touchdown_error_m is not None and np.isfinite(o.touchdown_error_m)]
+            ref_errs = [r.reference_touchdown_error_m for r, _ in landing
+                        if r.reference_touchdown_error_m is not None
+                        and np.isfinite(r.reference_touchdown_error_m)]
+            out[name].update({
+                "touchdown_instances": len(landing),
+                "touchdown_conservative_fraction": (
+                    sum(bool(o.touchdown_conservative) for o in opt) / len(opt) if opt else 1.0),
+                "touchdown_gap_median": _quantile(td_gaps, 0.5),
+                "touchdown_gap_p95": _quantile(td_gaps, 0.95),
+                "touchdown_error_median_m": _quantile(errs, 0.5),
+                "touchdown_error_p95_m": _quantile(errs, 0.95),
+                "reference_touchdown_error_median_m": _quantile(ref_errs, 0.5),
+            })
     return out

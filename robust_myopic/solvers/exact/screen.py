@@ -117,12 +117,22 @@ def constituent_slacks(
             )
             points.append(c - np.einsum("npdk,npk->npd", E, worst_direction(w, slices)))
             index += 1
-        for normal, offset in piece.halfspaces:
-            w = np.einsum("npdk,d->npk", E, normal)
-            slack[:, :, q, index] = (offset - rho) - (c @ normal + support(w, slices))
-            points.append(c + np.einsum("npdk,npk->npd", E, worst_direction(w, slices)))
-            index += 1
-        slack[:, :, q, width - 1] = piece.signed_distance(c) - spread - rho
+        if piece.halfspaces:  # all half-spaces of the piece at once (leading axis f)
+            normals = np.array([n for n, _ in piece.halfspaces])
+            offsets = np.array([b for _, b in piece.halfspaces])
+            w = np.einsum("npdk,fd->fnpk", E, normals)
+            F = len(offsets)
+            slack[:, :, q, index : index + F] = np.moveaxis(
+                (offsets[:, None, None] - rho[None]) - (np.einsum("npd,fd->fnp", c, normals)
+                                                        + support(w, slices)), 0, -1)
+            deep = c[None] + np.einsum("npdk,fnpk->fnpd", E, worst_direction(w, slices))
+            points.extend(list(deep))
+            index += F
+        # a certified lower bound of sd(c) (exact for balls and half-balls; a polytope's
+        # largest half-space violation — its exact distance only adds a certificate near
+        # its edges, where the per-face certificates above and the SOCP decide)
+        slack[:, :, q, width - 1] = (piece.distance_lower_bound(c, exact_below=0.0)
+                                     - spread - rho)
         deepest.append(points)
     return slack, deepest
 
@@ -143,9 +153,15 @@ def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
     which = slack.argmax(axis=3)
     safe = best_slack > 0
     unsafe = np.zeros_like(safe)
+    radius = np.broadcast_to(rho, safe.shape[:2])
     for q, piece in enumerate(obstacle.pieces):
+        open_ = ~safe[:, :, q]  # a certified-safe pair needs no unsafe test
+        if not open_.any():
+            continue
+        hit = np.zeros(int(open_.sum()), dtype=bool)
         for p in deepest[q]:
-            unsafe[:, :, q] |= piece.signed_distance(p) <= rho
+            hit |= piece.contains(p[open_], inflate=radius[open_])
+        unsafe[:, :, q][open_] = hit
     pending = ~safe & ~unsafe
     status = np.where(
         unsafe.any(axis=(1, 2)), UNSAFE, np.where(safe.all(axis=(1, 2)), SAFE, AMBIGUOUS)

@@ -58,8 +58,8 @@ def robust_halfspaces(
     best = np.argmax(slack, axis=0)
     idx = np.arange(c.shape[0])
     a_out, b_out, s_out = A[best, idx].copy(), B[best, idx].copy(), slack[best, idx].copy()
-    if not (slices and piece.balls):
-        return a_out, b_out, s_out
+    if not (slices and (piece.balls or len(piece.halfspaces) > 1)):
+        return a_out, b_out, s_out  # one half-space: its complement is the best separator
     # pairs a better direction could matter for: the best geometric separator is within twice
     # the uncertainty spread of the activity threshold (its conservatism is at most that)
     spread = support_frobenius(E, slices)

@@ -37,7 +37,7 @@ from ..._validate import positive_float
 from ...controller import MyopicController
 from ...errors import InvalidParameterError
 from ...goodness import LandingTerm, ObstacleRepulsion, Term
-from ...obstacles import Ball, Obstacle, Union, ring_of_balls
+from ...obstacles import Ball, Obstacle, Union, glideslope_guard, ring_of_balls
 from ...sim.plant.gravity import PolyhedronGravity
 from ...sim.plant.lander import AsteroidLander, spin_rate
 from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
@@ -45,8 +45,8 @@ from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
 from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
 
-__all__ = ["AsteroidConfig", "AsteroidScene", "asteroid_controller", "build_scene",
-           "perturbed_asteroid", "run_asteroid"]
+__all__ = ["AsteroidConfig", "AsteroidScene", "approach_guard", "asteroid_controller",
+           "build_scene", "perturbed_asteroid", "run_asteroid"]
 
 PAPER_R0 = (200.0, -100.0, 330.0)
 PAPER_TARGET = (-26.0, 0.0, 243.0)
@@ -81,7 +81,17 @@ class AsteroidConfig:
     may cross it, so the final approach comes down steeply through the corridor
     about the site's normal and a vertical observation error moves the
     touchdown little (``formulations/landing.md``). The simulator's obstacle is
-    unchanged: the ring is an approach constraint, not terrain.
+    unchanged: the ring is an approach constraint, not terrain. Superseded by
+    ``approach_guard`` (a ring is a wall a low lander cannot climb).
+
+    ``approach_guard = (apex_radius, slope, height)`` (default ``(2, 1, 4)``; not
+    in the paper; None turns it off) adds to the *robust* controller's obstacle the glideslope guard
+    of :func:`approach_guard` — a funnel about the site, sized by the controller's
+    Δ: no consistent trajectory may meet the ground around the site outside the
+    apex circle, so the robust lander lands within about ``apex_radius`` of the
+    site whatever its observation error (``formulations/landing.md``). The
+    nominal controller keeps the paper's goodness and obstacle (Δ = 0: its
+    touchdown is not uncertain). The simulator's obstacle is unchanged.
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -108,6 +118,7 @@ class AsteroidConfig:
     site_tolerance: float = 0.5
     t_go: str = "map"
     approach_ring: tuple[float, float, int] | None = None
+    approach_guard: tuple[float, float, float] | None = (2.0, 1.0, 4.0)
     rtol: float = 1e-10
     formulation_options: dict[str, Any] = field(default_factory=dict)
 
@@ -208,8 +219,45 @@ def asteroid_controller(
         distance, radius, count = config.approach_ring
         ring = ring_of_balls(scene.target, scene.site_normal, distance, radius, int(count))
         obstacle = Union([scene.obstacle, ring])
+    if config.approach_guard is not None and controller == "robust":
+        obstacle = Union([obstacle, approach_guard(config, scene, float(delta or 0.0))])
     return scenario_controller(config, terms, obstacle, 3, controller, delta, formulation,
                                solver)
+
+
+def approach_guard(config: AsteroidConfig, scene: AsteroidScene, delta: float) -> Union:
+    """The glideslope guard of ``config.approach_guard = (apex_radius, slope, height)`` for a
+    robust controller with bound ``delta``.
+
+    :func:`~robust_myopic.obstacles.glideslope_guard` about the site: steep (``slope``)
+    from the apex circle up to ``height``, then a ramp (``far_slope``) that passes
+    ``delta + margin + 2`` m below the start in the site's plane coordinates — so the
+    whole consistent set at the start is clear of it, and the lander meets no wall —
+    out to 20 m beyond the start's distance from the axis. The ramp's slope is capped
+    at half of ``slope``.
+
+    Raises
+    ------
+    InvalidParameterError
+        A non-positive size or slope, or a start inside the guard's knee.
+    """
+    if config.approach_guard is None or len(config.approach_guard) != 3:
+        raise InvalidParameterError(
+            f"approach_guard must be (apex_radius, slope, height), got {config.approach_guard}")
+    apex, slope, height = (float(v) for v in config.approach_guard)
+    for name, value in (("apex_radius", apex), ("slope", slope), ("height", height)):
+        positive_float(value, f"approach_guard {name}")
+    rel = scene.r0 - scene.target
+    h0 = float(rel @ scene.site_normal)
+    ell0 = float(np.linalg.norm(rel - h0 * scene.site_normal))
+    knee_at = apex + height / slope
+    if ell0 <= knee_at:
+        raise InvalidParameterError(
+            f"the start is {ell0:.1f} m from the site's axis, inside the guard's knee at "
+            f"{knee_at:.1f} m; give a smaller apex_radius or height, or a larger slope")
+    far = (h0 - delta - config.margin - 2.0 - height) / (ell0 - knee_at)
+    return glideslope_guard(scene.target, scene.site_normal, apex, slope, height,
+                            extent=ell0 + 20.0, far_slope=min(far, 0.5 * slope))
 
 
 def perturbed_asteroid(
