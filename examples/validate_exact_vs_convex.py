@@ -4,9 +4,12 @@ Run:  python examples/validate_exact_vs_convex.py [N] [OUT]
 
 What it should show: for each of box-socp, ellipsoid-socp and ellipsoid-sdp, 100 % of certified
 values below the exact worst case at the same input, 0 unsafe decisions, and the distribution of
-the optimality gap (ellipsoid-sdp's median gap is the smallest; the SOCP bounds are looser).
+the optimality gap (ellipsoid-sdp's median gap is the smallest; the SOCP bounds are looser); for
+the few random landing problems, the per-trajectory touchdown columns (`robust-myopic validate`
+adds every cycle of robust landings).
 
-Smoke size: ROBUST_MYOPIC_EXAMPLE_SMOKE=1 makes N default to 3, with 2 Example 1 cycles.
+Smoke size: ROBUST_MYOPIC_EXAMPLE_SMOKE=1 makes N default to 3, with 2 Example 1 cycles and one
+random landing problem.
 """
 
 from __future__ import annotations
@@ -22,4 +25,5 @@ if __name__ == "__main__":
     n = int(sys.argv[1]) if len(sys.argv) > 1 else (3 if smoke else 40)
     out = Path(sys.argv[2]) if len(sys.argv) > 2 else Path("results")
     # a short Example 1 run keeps the example quick; `robust-myopic validate` does the full set
-    validate_job(out, instances=n, example1_errors=(1.5,), example1_cycles=2 if smoke else 10)
+    validate_job(out, instances=n, example1_errors=(1.5,), example1_cycles=2 if smoke else 10,
+                 landing_errors=(), landing_instances=1 if smoke else 5)
