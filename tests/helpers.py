@@ -27,3 +27,16 @@ def constant_system(F, G) -> ControlAffineSystem:
     F = np.asarray(F, dtype=float)
     G = np.asarray(G, dtype=float)
     return ControlAffineSystem(lambda x: F, lambda x: G, F.size, G.shape[1])
+
+
+def body_model(name: str):
+    """A test body: ``"ellipsoid<k>"`` (k subdivisions) or ``"nolan"`` (skips when absent)."""
+    import pytest
+
+    from robust_myopic.sim.plant.shape import ellipsoid_mesh, load_obj
+
+    if name == "nolan":
+        if not BENNU.exists():
+            pytest.skip("Nolan 2013 Bennu model not present")
+        return load_obj(BENNU, "km")
+    return ellipsoid_mesh(subdivisions=int(name[-1]))

@@ -18,10 +18,9 @@ from robust_myopic.sim.plant import (
     PolyhedronGravity,
     ShapeModel,
     ellipsoid_mesh,
-    load_obj,
 )
 
-from .helpers import BENNU
+from .helpers import body_model
 
 
 def reference_gravity(shape: ShapeModel, G_rho: float, x: np.ndarray):
@@ -80,11 +79,7 @@ BODIES = ["ellipsoid2", "ellipsoid3", "nolan"]
 
 @pytest.fixture(scope="module", params=BODIES)
 def body(request) -> ShapeModel:
-    if request.param == "nolan":
-        if not BENNU.exists():
-            pytest.skip("Nolan 2013 Bennu model not present")
-        return load_obj(BENNU, "km")
-    return ellipsoid_mesh(subdivisions=int(request.param[-1]))
+    return body_model(request.param)
 
 
 def assert_close(U, A, L, U_ref, A_ref, L_ref, rtol, G_rho):

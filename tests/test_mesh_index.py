@@ -11,19 +11,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robust_myopic.sim.plant import ShapeModel, ellipsoid_mesh, load_obj
+from robust_myopic.sim.plant import ShapeModel
 from robust_myopic.sim.plant.mesh_index import MeshIndex
 
-from .helpers import BENNU
+from .helpers import body_model
 
 
 @pytest.fixture(scope="module", params=["ellipsoid2", "ellipsoid3", "nolan"])
 def body(request) -> ShapeModel:
-    if request.param == "nolan":
-        if not BENNU.exists():
-            pytest.skip("Nolan 2013 Bennu model not present")
-        return load_obj(BENNU, "km")
-    return ellipsoid_mesh(subdivisions=int(request.param[-1]))
+    return body_model(request.param)
 
 
 def brute_first_crossing(shape: ShapeModel, a: np.ndarray, b: np.ndarray):
