@@ -36,10 +36,19 @@ def test_robust_halfspace_counterpart_equals_vertex_enumeration(name):
             P = pts.points(u[None], Z)[0]  # (P, V, d)
             P = np.tile(P, (Q, 1, 1))
             enumerated = np.min(np.einsum("pvd,pd->pv", P, A), axis=1) - b
-            np.testing.assert_allclose(comp.pairs.evaluate(u), enumerated, atol=1e-9)
-            # and the cvxpy expression has the same value
+            np.testing.assert_allclose(comp.pair_slack(u), enumerated, atol=1e-9)
+            # the problem holds the rows that may be active (the rest: 1 >= 0), and the cvxpy
+            # expression has the same value
+            n_held = comp.pair_index.size
+            slots = comp.pairs.evaluate(u)
+            np.testing.assert_allclose(slots[:n_held], enumerated[comp.pair_index], atol=1e-9)
+            source = comp.pair_index[0] if n_held else 0  # unused slots: a loosened copy
+            assert np.all(slots[n_held:] >= enumerated[source] + 1 - 1e-9)
             comp.u.value = u
-            np.testing.assert_allclose(comp.pairs.slack(comp.u).value, enumerated, atol=1e-9)
+            np.testing.assert_allclose(comp.pairs.slack(comp.u).value, slots, atol=1e-9)
+            # a row left out holds on the whole decision set
+            dropped = np.setdiff1d(np.arange(enumerated.size), comp.pair_index)
+            assert np.all(enumerated[dropped] > 0)
         # every half-space (before its rho + tol shift) is disjoint from the obstacle piece
         piece = problem.goodness.obstacle.pieces[0]
         center, radius = piece.balls[0]

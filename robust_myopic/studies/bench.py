@@ -113,15 +113,16 @@ def time_conic(
     formulation._compile(problems[0])
     timing.compile_s = time.perf_counter() - start
     formulation.solve(problems[0])  # warm-up
-    comp = formulation._compiled
-    assert comp is not None
     for problem in problems:
         for _ in range(repeats):
+            formulation.forget_reuse()  # a whole decision, not a repeat of the last one
             t0 = time.perf_counter()
             formulation.solve(problem)
             timing.decision.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            formulation._assign(problem, problem.decision_set.clip(problem.reference_u))
+            formulation._assign_fitting(problem, problem.decision_set.clip(problem.reference_u))
+            comp = formulation._compiled
+            assert comp is not None
             t1 = time.perf_counter()
             _, solver_time, iters = formulation._run(comp.program)
             t2 = time.perf_counter()

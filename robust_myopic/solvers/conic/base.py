@@ -23,9 +23,12 @@ of the true worst case at that ``u`` up to floating point.
 
 from __future__ import annotations
 
+import hashlib
 import time
 import warnings
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import cvxpy as cp
@@ -35,20 +38,36 @@ from ..._validate import FloatArray, check_options, positive_float, positive_int
 from ...decision import Decision, Fallback, exhaustive_flags
 from ...errors import UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
+from ...obstacles import ConvexObstacle
 from ...problem import Problem
 from ..exact import UNSAFE, robust_halfspaces, screen
 from .compiled import Compiled
 from .direct import CLARABEL_STATUS, Program
-from .parameters import HalfspaceBlock, Structure, TargetBlock
+from .parameters import HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
 
-__all__ = ["SAFETY_TOL", "SOLVERS", "ConicFormulation"]
+__all__ = ["MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
 
 #: Numerical solvers accepted (must support SOC, and PSD for the SDP formulation).
 SOLVERS = ("CLARABEL", "SCS")
 
+#: Robust half-space slots of a compiled problem at least (see the ``prune`` option), and the
+#: step they grow by (twice the rows needed, rounded up to it).
+MIN_SLOTS = 128
+SLOT_STEP = 32
+
 #: Extra slack (m) required of every robust half-space, so a solution that meets it to solver
 #: tolerance is still strictly safe in the exact test.
 SAFETY_TOL = 1e-6
+
+
+@dataclass
+class _Chain:
+    """The passes from one start: certified safe candidates, statuses and costs."""
+
+    candidates: list[tuple[float, FloatArray]] = field(default_factory=list)
+    statuses: list[str] = field(default_factory=list)
+    solver_time: float = 0.0
+    iterations: int = 0
 
 
 class ConicFormulation(ABC):
@@ -66,7 +85,12 @@ class ConicFormulation(ABC):
         default 1e-3): lower bound of the repulsion distance variable;
         ``solver_options`` (dict): passed to the solver; ``direct`` (bool,
         default True): with Clarabel, re-solve through the cached parametric
-        program and a direct Clarabel call instead of ``Problem.solve``.
+        program and a direct Clarabel call instead of ``Problem.solve``;
+        ``prune`` (bool, default True): hold only the robust half-space rows
+        that may be active on the decision set (a row whose lower bound over the
+        whole box is positive is redundant: the feasible set, so the decision,
+        is the same), in slots that grow (one recompilation) when more are needed;
+        redundant pairs are also not refined. Certification always checks every row.
     solver : str, optional
         ``"CLARABEL"`` (default) or another installed cvxpy solver in
         :data:`SOLVERS`.
@@ -74,7 +98,7 @@ class ConicFormulation(ABC):
 
     #: Registry name.
     name: str
-    OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget", "direct")
+    OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget", "direct", "prune")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
         check_options(options, self.OPTIONS, f"the {self.name} formulation")
@@ -94,11 +118,27 @@ class ConicFormulation(ABC):
         self.solver = name
         #: Use the direct Clarabel path (DPP update + clarabel call) instead of Problem.solve.
         self.direct = bool(opts.get("direct", True))
+        #: Hold only the robust half-space rows that may be active on the decision set.
+        self.prune = bool(opts.get("prune", True))
         self.last_solver_time = 0.0
         self._compiled: Compiled | None = None
         self._fallback: tuple[Program, cp.Variable, HalfspaceBlock] | None = None
         self.compilations = 0
         self.solves = 0
+        # passes of the last problem by start, and its grid starts (see _fingerprint)
+        self._memo_key: bytes | None = None
+        self._memo: dict[bytes, _Chain] = {}
+        self._memo_refs: tuple[bytes | None, list[FloatArray]] | None = None
+
+    def forget_reuse(self) -> None:
+        """Forget the passes kept for reuse: the next decision solves every start afresh.
+
+        A decision on the same problem data as the last one (the controller's
+        second landing-time pass, when the time did not change) reuses the
+        passes of the starts it shares with it; benchmarks call this so that
+        every timed decision is a whole one.
+        """
+        self._memo_key, self._memo, self._memo_refs = None, {}, None
 
     # -- formulation-specific ----------------------------------------------------------------
     @abstractmethod
@@ -123,17 +163,104 @@ class ConicFormulation(ABC):
         """The compiled cvxpy problem (None before the first decision)."""
         return None if self._compiled is None else self._compiled.problem
 
-    def _compile(self, problem: Problem) -> float:
+    def _compile(self, problem: Problem, need: int | None = None) -> float:
+        """Compile for ``problem``'s structure, with room for ``need`` robust half-space rows
+        (default: those that may be active at the problem's reference input)."""
         start = time.perf_counter()
-        self._compiled = Compiled(self, problem)
+        slots = None
+        st = Structure.of(problem)
+        total = st.n_checks * st.pieces
+        if self.prune and total:
+            if need is None:
+                need = self._pair_rows(problem, problem.reference_u)[3].size
+            # headroom so that the rows of the next cycles fit without another compilation
+            # (problems of up to MIN_SLOTS rows hold them all: compiled once)
+            slots = min(total, max(MIN_SLOTS, -(-2 * need // SLOT_STEP) * SLOT_STEP))
+        self._compiled = Compiled(self, problem, slots)
         self._fallback = None
         self._assign(problem, problem.reference_u)
         self._compiled.problem.get_problem_data(self.solver, enforce_dpp=True)
         self.compilations += 1
         return time.perf_counter() - start
 
-    def _assign(self, problem: Problem, reference: FloatArray) -> None:
-        """Write every parameter for ``problem``, linearising at ``reference``."""
+    def _assign_fitting(self, problem: Problem, reference: FloatArray) -> float:
+        """:meth:`_assign`, recompiling with more slots if the active rows do not fit
+        (returns the compile time spent)."""
+        need = self._assign(problem, reference)
+        if need == 0:
+            return 0.0
+        spent = self._compile(problem, need)
+        self._assign(problem, reference)
+        return spent
+
+    def _pair_rows(
+        self, problem: Problem, reference: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, HalfspaceRows, np.ndarray]:
+        """Robust half-spaces of every (piece, check point) pair linearised at ``reference``.
+
+        Returns ``(A, b, rows, index)``: rows piece-major then check point,
+        ``b`` already shifted by the check radius and :data:`SAFETY_TOL`, their
+        slack rows, and the rows that may be active on the decision set (all
+        rows without ``prune``).
+        """
+        obstacle = problem.goodness.obstacle
+        assert obstacle is not None
+        cp_ = problem.check_points
+        ref_checks = cp_.center(reference[None])[0]
+        ref_gens = cp_.generators(reference[None])[0]
+        slices = problem.block_slices()
+        box = problem.decision_set
+        shift = problem.check_radius + SAFETY_TOL
+
+        def redundant(a: FloatArray, b: FloatArray, idx: np.ndarray) -> np.ndarray:
+            if not self.prune:
+                return np.zeros(idx.size, dtype=bool)
+            rows = HalfspaceRows.fold(a, b + shift[idx], cp_.c0[idx], cp_.C[idx], cp_.E0[idx],
+                                      cp_.E1[idx])
+            return np.asarray(rows.lower_bound(box.lower, box.upper, slices) > 0)
+
+        A, b = [], []
+        for piece in obstacle.pieces:
+            a_q = np.zeros_like(ref_checks)
+            b_q = np.zeros(ref_checks.shape[0])
+            open_ = np.arange(ref_checks.shape[0])
+            if self.prune:
+                # the piece's own half-spaces first (no projection): a pair one of them makes
+                # redundant on the whole decision set needs nothing better
+                done, a_c, b_c = _redundant_by_constituents(piece, ref_checks, redundant)
+                a_q[done], b_q[done] = a_c[done], b_c[done]
+                open_ = np.flatnonzero(~done)
+            if open_.size:
+
+                def redundant_open(a: FloatArray, b: FloatArray, idx: np.ndarray,
+                                   rows_of: np.ndarray = open_) -> np.ndarray:
+                    return redundant(a, b, rows_of[idx])
+
+                a_o, b_o, _ = robust_halfspaces(
+                    piece, ref_checks[open_], ref_gens[open_], slices,
+                    refine_below=float(problem.check_radius.max()) + 1e-9,
+                    redundant=redundant_open,
+                )
+                a_q[open_], b_q[open_] = a_o, b_o
+            A.append(a_q)
+            b.append(b_q + shift)
+        Q = len(obstacle.pieces)
+        A_all, b_all = np.concatenate(A), np.concatenate(b)
+        rows = HalfspaceRows.fold(A_all, b_all, np.tile(cp_.c0, (Q, 1)),
+                                  np.tile(cp_.C, (Q, 1, 1)), np.tile(cp_.E0, (Q, 1, 1)),
+                                  np.tile(cp_.E1, (Q, 1, 1, 1)))
+        if self.prune:
+            index = np.flatnonzero(rows.lower_bound(box.lower, box.upper, slices) <= 0)
+        else:
+            index = np.arange(rows.n)
+        return A_all, b_all, rows, index
+
+    def _assign(self, problem: Problem, reference: FloatArray) -> int:
+        """Write every parameter for ``problem``, linearising at ``reference``.
+
+        Returns 0, or the number of robust half-space rows needed when they do
+        not fit the compiled slots (nothing is then written to the slots).
+        """
         comp = self._compiled
         assert comp is not None
         tp = problem.term_points
@@ -151,28 +278,26 @@ class ConicFormulation(ABC):
             hs.assign(a[None], np.array([float(a @ term.center)]), tp.c0[t : t + 1],
                       tp.C[t : t + 1], tp.E0[t : t + 1], tp.E1[t : t + 1])
         if comp.pairs is not None:
-            obstacle = problem.goodness.obstacle
-            assert obstacle is not None
-            cp_ = problem.check_points
-            ref_checks = cp_.center(reference[None])[0]
-            ref_gens = cp_.generators(reference[None])[0]
-            slices = problem.block_slices()
-            A, b = [], []
-            for piece in obstacle.pieces:
-                a_q, b_q, _ = robust_halfspaces(
-                    piece, ref_checks, ref_gens, slices,
-                    refine_below=float(problem.check_radius.max()) + 1e-9,
+            A_all, b_all, rows, index = self._pair_rows(problem, reference)
+            comp.pair_halfspaces = (A_all, b_all)
+            comp.pair_rows = rows
+            comp.pair_index = index
+            if index.size > comp.pair_slots:
+                return int(index.size)
+            held = rows.take(index)
+            pad = comp.pair_slots - index.size
+            if pad:
+                # unused slots: copies of one row loosened by 1 + |g0| (so slack >= 1 wherever
+                # that row holds: never active; zero rows made Clarabel's infeasibility
+                # detection fail on some problems)
+                fill = rows.take(np.full(pad, index[0] if index.size else 0))
+                held = HalfspaceRows(
+                    np.concatenate([held.g0, fill.g0 + 1.0 + np.abs(fill.g0)]),
+                    np.concatenate([held.g1, fill.g1]), np.concatenate([held.W0, fill.W0]),
+                    np.concatenate([held.W1, fill.W1]),
                 )
-                A.append(a_q)
-                b.append(b_q + problem.check_radius + SAFETY_TOL)
-            # row order: piece-major, then check point
-            Q = len(obstacle.pieces)
-            comp.pair_halfspaces = (np.concatenate(A), np.concatenate(b))
-            comp.pairs.assign(
-                np.concatenate(A), np.concatenate(b), np.tile(cp_.c0, (Q, 1)),
-                np.tile(cp_.C, (Q, 1, 1)), np.tile(cp_.E0, (Q, 1, 1)),
-                np.tile(cp_.E1, (Q, 1, 1, 1)),
-            )
+            comp.pairs.assign_rows(held)
+        return 0
 
     # -- certification ------------------------------------------------------------------------
     def certified_value(self, problem: Problem, u: FloatArray) -> tuple[float, bool]:
@@ -197,8 +322,8 @@ class ConicFormulation(ABC):
                 h = float(comp.repulsions[t][0].evaluate(u)[0])
                 value += -np.inf if h <= 0 else -term.tau / h**2
         safe = True
-        if comp.pairs is not None:
-            slack = comp.pairs.evaluate(u)
+        if comp.pairs is not None:  # every row, also those not held in the problem
+            slack = comp.pair_slack(u)
             safe = bool(np.all(slack >= -SAFETY_TOL * 0.5))
         return value, safe
 
@@ -266,30 +391,35 @@ class ConicFormulation(ABC):
             compile_time = self._compile(problem)
         comp = self._compiled
         assert comp is not None
-        box = problem.decision_set
         best: tuple[float, FloatArray] | None = None
         solver_time = 0.0
         iterations = 0
         statuses: list[str] = []
+        key = self._fingerprint(problem)
+        if self._memo_key != key:
+            self._memo_key, self._memo = key, {}
+        reused = 0
+        first_status: str | None = None
         for start_u in self._references(problem):
-            reference = start_u
-            for p in range(self.passes):
-                self._assign(problem, reference)
-                status, t_solve, iters = self._run(comp.program)
-                solver_time += t_solve
-                iterations += iters
-                statuses.append(status)
-                if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
-                    break
-                u = box.clip(np.asarray(comp.u.value, dtype=float))
-                value, safe = self.certified_value(problem, u)
-                if safe and np.isfinite(value) and (best is None or value > best[0]):
+            chain = self._memo.get(start_u.tobytes())
+            if chain is not None:  # the same problem from the same start: the same passes
+                reused += 1
+            else:
+                chain, spent = self._chain(problem, start_u)
+                self._memo[start_u.tobytes()] = chain
+                compile_time += spent
+                recompiled = recompiled or spent > 0
+                solver_time += chain.solver_time
+                iterations += chain.iterations
+                statuses.extend(chain.statuses)
+            if first_status is None and chain.statuses:
+                first_status = chain.statuses[0]
+            for value, u in chain.candidates:
+                if best is None or value > best[0]:
                     best = (value, u)
-                if p + 1 < self.passes:
-                    reference = u
         details: dict[str, Any] = {
             "solver": self.solver, "statuses": statuses, "recompiled": recompiled,
-            "compilations": self.compilations,
+            "compilations": self.compilations, "reused_starts": reused,
         }
         if best is not None:
             value, u = best
@@ -300,7 +430,7 @@ class ConicFormulation(ABC):
                 exhaustive=exhaustive_flags(outer=True),
                 details=details,
             )
-        infeasible = bool(statuses) and statuses[0] in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+        infeasible = first_status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
         u_fb, how = self._fallback_input(problem)
         details["fallback_reason"] = statuses[-1] if statuses else "no solve"
         return Decision(
@@ -311,12 +441,53 @@ class ConicFormulation(ABC):
             exhaustive=exhaustive_flags(outer=True), details=details,
         )
 
+    def _chain(self, problem: Problem, start_u: FloatArray) -> tuple[_Chain, float]:
+        """The ``passes`` solves from one linearisation point (and the compile time spent)."""
+        comp_time = 0.0
+        chain = _Chain()
+        reference = start_u
+        for p in range(self.passes):
+            comp_time += self._assign_fitting(problem, reference)
+            comp = self._compiled
+            assert comp is not None
+            status, t_solve, iters = self._run(comp.program)
+            chain.solver_time += t_solve
+            chain.iterations += iters
+            chain.statuses.append(status)
+            if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
+                break
+            u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
+            value, safe = self.certified_value(problem, u)
+            if safe and np.isfinite(value):
+                chain.candidates.append((value, u))
+            if p + 1 < self.passes:
+                reference = u
+        return chain, comp_time
+
+    def _fingerprint(self, problem: Problem) -> bytes:
+        """A digest of everything a decision depends on except the reference input.
+
+        Two problems with the same digest (e.g. the controller's second landing-time
+        pass when the time did not change) give the same passes from the same start.
+        """
+        h = hashlib.blake2b(digest_size=16)
+        h.update(str((id(self._compiled), self.compilations, id(problem.goodness),
+                      problem.blocks)).encode())
+        for pts in (problem.term_points, problem.check_points):
+            for arr in (pts.c0, pts.C, pts.E0, pts.E1):
+                h.update(np.ascontiguousarray(arr).tobytes())
+        for arr in (problem.check_radius, problem.decision_set.lower, problem.decision_set.upper):
+            h.update(np.ascontiguousarray(arr).tobytes())
+        return h.digest()
+
     def _references(self, problem: Problem) -> list[FloatArray]:
         """Linearisation points: the previous decision, then the best coarse-grid points."""
         box = problem.decision_set
         refs = [box.clip(problem.reference_u)]
         if self.starts == 0:
             return refs
+        if self._memo_refs is not None and self._memo_refs[0] == self._memo_key:
+            return refs + self._memo_refs[1]
         m = box.dim
         k = max(2, round(self.start_budget ** (1.0 / m)))
         grid = box.grid(k)
@@ -324,34 +495,65 @@ class ConicFormulation(ABC):
         status = screen(problem, grid).status
         value = np.where(status == UNSAFE, -np.inf, value)
         order = np.argsort(-value, kind="stable")
-        for i in order[: self.starts]:
-            if np.isfinite(value[i]):
-                refs.append(grid[i])
-        return refs
+        extra = [grid[i] for i in order[: self.starts] if np.isfinite(value[i])]
+        self._memo_refs = (self._memo_key, extra)
+        return refs + extra
 
     def _fallback_input(self, problem: Problem) -> tuple[FloatArray, Fallback]:
         """The input maximising the worst robust half-space slack, else the previous input."""
         comp = self._compiled
         assert comp is not None
         box = problem.decision_set
-        if comp.pairs is None:
+        if comp.pairs is None or comp.pair_rows is None:
             return box.clip(problem.reference_u), "previous"
-        if self._fallback is None:
+        if self._fallback is None:  # over every row (not only the slots of the main problem)
             st = comp.structure
             u = cp.Variable(st.m)
             s = cp.Variable()
-            hs = HalfspaceBlock(comp.pairs.n, int(sum(st.blocks)), st.m, st.blocks)
+            hs = HalfspaceBlock(comp.pair_rows.n, int(sum(st.blocks)), st.m, st.blocks)
             prob = cp.Problem(
                 cp.Maximize(s),
                 [hs.slack(u) >= s, u >= np.array(st.lower), u <= np.array(st.upper)],
             )
             self._fallback = (Program(prob), u, hs)
         program, u, hs = self._fallback
-        for p_src, p_dst in ((comp.pairs.g0, hs.g0), (comp.pairs.g1, hs.g1),
-                             (comp.pairs.W0, hs.W0), (comp.pairs.W1, hs.W1)):
-            if p_src is not None and p_dst is not None:
-                p_dst.value = p_src.value
+        hs.assign_rows(comp.pair_rows)
         status, _, _ = self._run(program)
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and u.value is not None:
             return box.clip(np.asarray(u.value, dtype=float)), "max_clearance"
         return box.clip(problem.reference_u), "previous"
+
+
+def _redundant_by_constituents(
+    piece: ConvexObstacle, points: FloatArray,
+    redundant: Callable[[FloatArray, FloatArray, np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, FloatArray, FloatArray]:
+    """Which points a constituent of ``piece`` alone separates on the whole decision set.
+
+    Candidates: each ball's radial half-space (from its centre towards the
+    point) and each constituent half-space's complement — every one disjoint
+    from the piece. Returns ``(done, A, B)``: the points some candidate makes
+    redundant (``redundant(a, b, index)``) and that candidate.
+    """
+    P, d = points.shape
+    idx = np.arange(P)
+    done = np.zeros(P, dtype=bool)
+    A = np.zeros((P, d))
+    B = np.zeros(P)
+    cands: list[tuple[FloatArray, FloatArray]] = []
+    for c, r in piece.balls:
+        rel = points - c
+        norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+        a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), np.eye(d)[0])
+        cands.append((a, a @ c + r))
+    for n, off in piece.halfspaces:
+        cands.append((np.broadcast_to(-n, (P, d)), np.full(P, -off)))
+    for a, b in cands:
+        if done.all():
+            break
+        todo = idx[~done]
+        hit = redundant(a[todo], b[todo], todo)
+        sel = todo[hit]
+        A[sel], B[sel] = a[sel], b[sel]
+        done[sel] = True
+    return done, A, B

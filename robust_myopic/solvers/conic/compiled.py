@@ -17,8 +17,9 @@ import numpy as np
 from ..._validate import FloatArray
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
+from ...uncertainty import block_slices
 from .direct import Program
-from .parameters import HalfspaceBlock, Structure, TargetBlock
+from .parameters import HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
 
 if TYPE_CHECKING:
     from .base import ConicFormulation
@@ -27,9 +28,18 @@ __all__ = ["Compiled"]
 
 
 class Compiled:
-    """One compiled cvxpy problem and its parameter blocks."""
+    """One compiled cvxpy problem and its parameter blocks.
 
-    def __init__(self, formulation: ConicFormulation, problem: Problem) -> None:
+    ``pair_slots`` is the number of robust half-space rows the problem holds
+    (default: one per check point and obstacle piece). With fewer slots, each
+    cycle writes only the rows that may be active on the decision set (the
+    others hold on all of it, see :meth:`HalfspaceRows.lower_bound`) and fills
+    the unused slots with the row ``1 >= 0``.
+    """
+
+    def __init__(
+        self, formulation: ConicFormulation, problem: Problem, pair_slots: int | None = None,
+    ) -> None:
         self.structure = Structure.of(problem)
         st = self.structure
         K = int(sum(st.blocks))
@@ -65,11 +75,23 @@ class Compiled:
         self.pairs: HalfspaceBlock | None = None
         #: The separating half-spaces ``(A, b)`` of the last linearisation (rows as in pairs).
         self.pair_halfspaces: tuple[FloatArray, FloatArray] | None = None
-        if st.n_checks and st.pieces:
-            self.pairs = HalfspaceBlock(st.n_checks * st.pieces, K, st.m, st.blocks)
+        #: Every robust half-space row of the last linearisation (rows as in pair_halfspaces).
+        self.pair_rows: HalfspaceRows | None = None
+        #: Which of those rows the slots of ``pairs`` hold (the rest hold on the decision set).
+        self.pair_index: np.ndarray = np.zeros(0, dtype=int)
+        total = st.n_checks * st.pieces
+        self.pair_slots = total if pair_slots is None else max(1, min(int(pair_slots), total))
+        if total:
+            self.pairs = HalfspaceBlock(self.pair_slots, K, st.m, st.blocks)
             constraints.append(self.pairs.slack(u) >= 0)
-        total = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
-        self.problem = cp.Problem(cp.Minimize(total), constraints)
+        goal = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
+        self.problem = cp.Problem(cp.Minimize(goal), constraints)
         self.program = Program(self.problem)
         if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
             raise AssertionError(f"{formulation.name} is not DPP")
+
+    def pair_slack(self, u: FloatArray) -> FloatArray:
+        """Numpy slack of every robust half-space row at ``u`` (all rows, not only the slots)."""
+        if self.pair_rows is None:
+            return np.zeros(0)
+        return self.pair_rows.evaluate(u, block_slices(self.structure.blocks))

@@ -22,8 +22,8 @@ from ...goodness import LandingTerm, TargetDistance
 from ...problem import Problem
 from ...uncertainty import block_slices, support
 
-__all__ = ["HalfspaceBlock", "Structure", "TargetBlock", "block_frobenius", "block_norms",
-           "frobenius_bound", "triangle_bound"]
+__all__ = ["HalfspaceBlock", "HalfspaceRows", "Structure", "TargetBlock", "block_frobenius",
+           "block_norms", "frobenius_bound", "triangle_bound"]
 
 
 def block_norms(W: Any, blocks: tuple[int, ...]) -> Any:
@@ -142,6 +142,65 @@ class TargetBlock:
         return a0 + A1 @ u, E0 + np.einsum("dkm,m->dk", E1, u)
 
 
+@dataclass(frozen=True)
+class HalfspaceRows:
+    """Numpy rows of robust half-space slacks ``g0 + g1 u - h_Z(W0 + W1 u)``.
+
+    ``g0`` ``(n,)``, ``g1`` ``(n, m)``, ``W0`` ``(n, K)``, ``W1`` ``(n, K, m)``;
+    the values a :class:`HalfspaceBlock` holds, for any number of rows.
+    """
+
+    g0: FloatArray
+    g1: FloatArray
+    W0: FloatArray
+    W1: FloatArray
+
+    @classmethod
+    def fold(
+        cls, a: FloatArray, b: FloatArray, c0: FloatArray, C: FloatArray, E0: FloatArray,
+        E1: FloatArray,
+    ) -> HalfspaceRows:
+        """The rows of ``a·c(u) - b - h_Z(E(u)ᵀa)`` for points ``c(u) = c0 + C u``,
+        ``E(u) = E0 + Σ_i u_i E1[..., i]``."""
+        return cls(
+            g0=np.einsum("nd,nd->n", a, c0) - b,
+            g1=np.einsum("nd,ndm->nm", a, C),
+            W0=np.einsum("nd,ndk->nk", a, E0),
+            W1=np.einsum("nd,ndkm->nkm", a, E1),
+        )
+
+    @property
+    def n(self) -> int:
+        """Number of rows."""
+        return int(self.g0.shape[0])
+
+    def take(self, index: np.ndarray) -> HalfspaceRows:
+        """The rows ``index``."""
+        return HalfspaceRows(self.g0[index], self.g1[index], self.W0[index], self.W1[index])
+
+    def evaluate(self, u: FloatArray, slices: list[slice]) -> FloatArray:
+        """The slacks at ``u``."""
+        W = self.W0 + np.einsum("nkm,m->nk", self.W1, u)
+        return np.asarray(self.g0 + self.g1 @ u - support(W, slices))
+
+    def lower_bound(self, lower: FloatArray, upper: FloatArray, slices: list[slice]) -> FloatArray:
+        """A lower bound of each slack over the box ``lower <= u <= upper``.
+
+        With ``u = mid + δ``, ``|δ_i| <= half_i``: the affine part is minimised
+        exactly, and ``h_Z`` (a sum of block norms) obeys the triangle
+        inequality, ``h_Z(W(mid) + Σ δ_i W1_i) <= h_Z(W(mid)) + Σ half_i h_Z(W1_i)``.
+        A row whose bound is positive holds on the whole box (it is redundant).
+        """
+        mid = 0.5 * (lower + upper)
+        half = 0.5 * (upper - lower)
+        value = self.g0 + self.g1 @ mid - np.abs(self.g1) @ half
+        if self.W0.shape[1]:
+            W = self.W0 + np.einsum("nkm,m->nk", self.W1, mid)
+            spread = support(np.moveaxis(self.W1, 2, 1), slices) @ half
+            value = value - support(W, slices) - spread
+        return np.asarray(value)
+
+
 class HalfspaceBlock:
     """Robust half-space slacks ``g0 + g1 u - h_Z(W0 + W1 u)`` for ``n`` rows."""
 
@@ -165,11 +224,17 @@ class HalfspaceBlock:
         E1: FloatArray,
     ) -> None:
         """Fold ``a·c(u) - b - h_Z(E(u)ᵀa)`` into the parameters (``n`` rows)."""
-        self.g0.value = np.einsum("nd,nd->n", a, c0) - b
-        self.g1.value = np.einsum("nd,ndm->nm", a, C)
+        self.assign_rows(HalfspaceRows.fold(a, b, c0, C, E0, E1))
+
+    def assign_rows(self, rows: HalfspaceRows) -> None:
+        """Write ``rows`` (exactly ``n`` of them) into the parameters."""
+        if rows.n != self.n:
+            raise ValueError(f"{rows.n} rows for a block of {self.n}")
+        self.g0.value = rows.g0
+        self.g1.value = rows.g1
         if self.W0 is not None and self.W1 is not None:
-            self.W0.value = np.einsum("nd,ndk->nk", a, E0).reshape(-1)
-            self.W1.value = np.einsum("nd,ndkm->nkm", a, E1).reshape(self.n * self.K, self.m)
+            self.W0.value = rows.W0.reshape(-1)
+            self.W1.value = rows.W1.reshape(self.n * self.K, self.m)
 
     def evaluate(self, u: FloatArray) -> FloatArray:
         """Numpy value of the slacks at ``u`` from the current parameter values."""

@@ -11,6 +11,8 @@ otherwise, the exact SOCP where that has not converged near activity).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..._validate import FloatArray
@@ -31,6 +33,7 @@ def _lmo(c: FloatArray, E: FloatArray, g: FloatArray, slices: list[slice]) -> Fl
 def robust_halfspaces(
     piece: ConvexObstacle, c: FloatArray, E: FloatArray, slices: list[slice],
     iterations: int = 30, refine_below: float | None = None,
+    redundant: Callable[[FloatArray, FloatArray, np.ndarray], np.ndarray] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The best separating half-space of each image ``S_k = {c_k + E_k z}`` from the piece.
 
@@ -43,6 +46,10 @@ def robust_halfspaces(
     below ``refine_below``), the exact closest points from the SOCP replace it.
     Every candidate is disjoint from the piece, so any choice is valid; the one
     with the largest robust slack ``a·c - h_Z(Eᵀa) - b`` is returned.
+    ``redundant(a, b, index)``, if given, marks the points ``index`` whose best
+    geometric half-space ``(a, b)`` can never be active (e.g. it holds over the
+    whole decision set): those are not refined, as no better direction could
+    change a problem in which they are redundant.
 
     Returns
     -------
@@ -65,6 +72,8 @@ def robust_halfspaces(
     spread = support_frobenius(E, slices)
     limit = (0.0 if refine_below is None else refine_below) + 2.0 * spread
     sub = np.flatnonzero(s_out < limit)
+    if redundant is not None and sub.size:
+        sub = sub[~redundant(a_out[sub], b_out[sub], sub)]
     if sub.size == 0:
         return a_out, b_out, s_out
     cs, Es = c[sub], E[sub]

@@ -1,0 +1,115 @@
+"""Robust half-space pruning of the conic formulations: the same decisions from fewer rows.
+
+A row whose lower bound over the decision set is positive holds everywhere on
+it, so leaving it out of the compiled problem leaves the feasible set — and the
+decision — unchanged. Checked against brute force (the bound) and against the
+unpruned problem (the decisions), on random instances and on glideslope-guarded
+landing cycles (13 obstacle pieces: more rows than the slots).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import robust_myopic.solvers.conic.base as conic_base
+from robust_myopic import make_solver
+from robust_myopic.solvers.conic.parameters import HalfspaceRows
+from robust_myopic.studies.instances import InstanceSpec, random_problem
+from robust_myopic.studies.scenarios.asteroid import AsteroidConfig, run_asteroid
+from robust_myopic.uncertainty import block_slices
+
+
+@pytest.mark.parametrize("blocks", [(1, 1, 1), (2, 3), (3,)])
+def test_lower_bound_is_below_every_sampled_slack(rng, blocks):
+    K, m, n = sum(blocks), 3, 40
+    rows = HalfspaceRows(rng.normal(size=n) * 3, rng.normal(size=(n, m)),
+                         rng.normal(size=(n, K)), rng.normal(size=(n, K, m)))
+    lower, upper = np.array([-1.0, 0.0, 0.5]), np.array([1.0, 0.3, 2.0])
+    slices = block_slices(blocks)
+    bound = rows.lower_bound(lower, upper, slices)
+    u = rng.uniform(lower, upper, size=(4000, m))
+    corners = np.array(np.meshgrid(*zip(lower, upper, strict=True))).reshape(m, -1).T
+    sampled = np.array([rows.evaluate(x, slices) for x in np.vstack([u, corners])])
+    assert np.all(bound <= sampled.min(axis=0) + 1e-12)
+    # and it is exact where nothing depends on u through the support term
+    flat = HalfspaceRows(rows.g0, rows.g1, rows.W0, np.zeros_like(rows.W1))
+    exact = np.array([flat.evaluate(x, slices) for x in corners]).min(axis=0)
+    np.testing.assert_allclose(flat.lower_bound(lower, upper, slices), exact, atol=1e-12)
+
+
+def _landing_problems(cycles: int = 3) -> list:
+    """Every decision problem of the first cycles of a guarded robust landing (default body)."""
+    problems = []
+    orig = conic_base.ConicFormulation.solve
+
+    def keep(self, problem):
+        problems.append(problem)
+        return orig(self, problem)
+
+    conic_base.ConicFormulation.solve = keep  # type: ignore[method-assign]
+    try:
+        run_asteroid(AsteroidConfig(cycles=cycles), controller="robust", error=4.0, delta=8.0,
+                     formulation="box-socp")
+    finally:
+        conic_base.ConicFormulation.solve = orig  # type: ignore[method-assign]
+    return problems
+
+
+@pytest.fixture(scope="module")
+def landing_problems():
+    return _landing_problems()
+
+
+@pytest.mark.parametrize("name", ["box-socp", "ellipsoid-socp"])
+def test_pruned_decisions_equal_unpruned_ones(name, landing_problems):
+    specs = [InstanceSpec(set_kind="box", uncertain_velocity=True), InstanceSpec(set_kind="bias"),
+             InstanceSpec(m=3, set_kind="box")]
+    problems = [random_problem(seed, spec) for seed in range(4) for spec in specs]
+    problems += landing_problems
+    pruned, full = make_solver(name), make_solver(name, {"prune": False})
+    fewer = 0
+    for problem in problems:
+        a, b = pruned.solve(problem), full.solve(problem)
+        assert a.status == b.status
+        if np.isfinite(b.value):
+            assert a.value == pytest.approx(b.value, rel=1e-6, abs=1e-7)
+            np.testing.assert_allclose(a.u, b.u, atol=1e-5)  # flat optima: u to solver tol
+        comp = pruned._compiled
+        if comp.pairs is not None and comp.pair_slots < comp.pair_rows.n:
+            fewer += 1
+    assert fewer >= len(landing_problems)  # the guarded landings held fewer rows than pairs
+
+
+def test_slots_grow_with_one_recompilation(landing_problems, monkeypatch):
+    problem = landing_problems[0]
+    monkeypatch.setattr(conic_base, "MIN_SLOTS", 1)
+    monkeypatch.setattr(conic_base, "SLOT_STEP", 1)
+    formulation = make_solver("box-socp")
+    formulation._compile(problem, need=1)  # too few slots for this problem's active rows
+    assert formulation._compiled.pair_slots == 2
+    decision = formulation.solve(problem)
+    assert decision.details["recompiled"] and formulation.compilations == 2
+    comp = formulation._compiled
+    assert comp.pair_slots >= comp.pair_index.size > 2
+    reference = make_solver("box-socp", {"prune": False}).solve(problem)
+    np.testing.assert_allclose(decision.u, reference.u, atol=1e-6)
+    # certification checks every row, also the ones the problem does not hold
+    slack = comp.pair_slack(decision.u)
+    assert slack.size == comp.pair_rows.n > comp.pair_slots and np.all(slack >= -1e-6)
+
+
+def test_second_landing_pass_reuses_the_grid_start(landing_problems):
+    # the controller's second pass builds the same problem (the landing time did not change)
+    # at a new reference: the grid start's passes are reused, not solved again
+    formulation = make_solver("box-socp")
+    first, second = landing_problems[0], landing_problems[1]
+    assert first.metadata["term_times"] == second.metadata["term_times"]
+    formulation.solve(first)
+    solves = formulation.solves
+    decision = formulation.solve(second)
+    assert decision.details["reused_starts"] == 1
+    assert 1 <= formulation.solves - solves <= formulation.passes  # the reference start only
+    fresh = make_solver("box-socp").solve(second)
+    np.testing.assert_allclose(decision.u, fresh.u, atol=1e-6)
+    assert decision.value == pytest.approx(fresh.value, rel=1e-6)
