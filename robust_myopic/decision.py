@@ -32,9 +32,10 @@ __all__ = ["EXHAUSTIVE_KEYS", "Decision", "Fallback", "Status", "exhaustive_flag
 #: observation was not finite (kept the previous input).
 Status = Literal["optimal", "infeasible", "solver_error", "decision_error", "observation_nan"]
 
-#: The input applied when it is not the formulation's optimum: the input maximising the
-#: worst robust clearance, or the previous cycle's input.
-Fallback = Literal["max_clearance", "previous"]
+#: The input applied when it is not the formulation's optimum: the conic formulation's optimum
+#: with its robust half-spaces made soft (violation penalised); the input maximising the worst
+#: robust clearance; or the previous cycle's input.
+Fallback = Literal["elastic", "max_clearance", "previous"]
 
 #: Keys of :attr:`Decision.exhaustive`, the same for every solver (see the module docstring).
 EXHAUSTIVE_KEYS = ("outer", "inner", "vertices", "safety")
@@ -69,7 +70,7 @@ class Decision:
         Registry name of the formulation.
     fallback : Fallback or None
         None if ``u`` is the formulation's optimum, else the fallback used
-        (``"max_clearance"``, ``"previous"``).
+        (``"elastic"``, ``"max_clearance"``, ``"previous"``).
     wall_time_s : float
         Wall time of the whole decision (``time.perf_counter``).
     compile_time_s : float

@@ -105,7 +105,7 @@ def test_fallback_is_used_and_recorded_when_infeasible(name):
     infeasible = build_problem_like(problem, goodness)
     decision = make_solver(name).solve(infeasible)
     assert decision.status == "infeasible"
-    assert decision.fallback in ("max_clearance", "previous")
+    assert decision.fallback in ("elastic", "max_clearance", "previous")
     assert not decision.feasible and np.all(np.isfinite(decision.u))
     assert infeasible.decision_set.contains(decision.u)
 

@@ -54,8 +54,20 @@ def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
             if ref_u is not None:
                 np.testing.assert_allclose(direct, ref_u, atol=1e-6)
                 compared += 1
-            if comp.pairs is not None:  # the fallback problem: its own program and cache
-                formulation._fallback_input(problem)
+            if comp.pairs is not None:  # the fallback problems: their own programs and caches
+                formulation._elastic_input(problem)
+                el = formulation._elastic
+                status_el, _, _ = formulation._run(el.program)
+                direct_el = None if el.u.value is None else float(el.problem.objective.value)
+                try:
+                    ref_status_el, ref_el = reference_solution(el.problem, el.u)
+                except cp.SolverError:  # Clarabel failed through cvxpy too
+                    ref_status_el, ref_el = cp.SOLVER_ERROR, None
+                assert status_el.split(":")[0] == ref_status_el
+                if ref_el is not None:
+                    assert direct_el == pytest.approx(float(el.problem.value), rel=1e-5,
+                                                      abs=1e-6)
+                formulation._max_clearance(problem)
                 prog, u_fb, _ = formulation._fallback
                 status_fb, _, _ = formulation._run(prog)
                 direct_fb = None if u_fb.value is None else float(prog.problem.objective.value)
@@ -78,7 +90,8 @@ def test_fallback_values_of_direct_and_cvxpy_paths_agree():
             formulation.solve(problem)
             if formulation._compiled.pairs is None:
                 break
-            _, how = formulation._fallback_input(problem)
+            formulation._max_clearance(problem)
+            how = "max_clearance" if formulation._fallback[1].value is not None else "none"
             prog = formulation._fallback[0]
             values.append((how, prog.problem.objective.value))
         if len(values) == 2:

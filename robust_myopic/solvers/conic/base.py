@@ -36,7 +36,7 @@ import numpy as np
 
 from ..._validate import FloatArray, check_options, positive_float, positive_int
 from ...decision import Decision, Fallback, exhaustive_flags
-from ...errors import UnknownFormulationError
+from ...errors import InvalidParameterError, UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...obstacles import ConvexObstacle
 from ...problem import Problem
@@ -45,10 +45,13 @@ from .compiled import Compiled
 from .direct import CLARABEL_STATUS, Program
 from .parameters import HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
 
-__all__ = ["MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
+__all__ = ["FALLBACKS", "MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
 
 #: Numerical solvers accepted (must support SOC, and PSD for the SDP formulation).
 SOLVERS = ("CLARABEL", "SCS")
+
+#: Fallbacks of a decision with no certified optimum (option ``fallback``).
+FALLBACKS = ("elastic", "max_clearance")
 
 #: Robust half-space slots of a compiled problem at least (see the ``prune`` option), and the
 #: step they grow by (twice the rows needed, rounded up to it).
@@ -90,7 +93,11 @@ class ConicFormulation(ABC):
         that may be active on the decision set (a row whose lower bound over the
         whole box is positive is redundant: the feasible set, so the decision,
         is the same), in slots that grow (one recompilation) when more are needed;
-        redundant pairs are also not refined. Certification always checks every row.
+        redundant pairs are also not refined. Certification always checks every row;
+        ``fallback`` (``"elastic"``, default, or ``"max_clearance"``): the input
+        of a decision with no certified optimum — the goal's optimum among the
+        inputs of least total robust half-space violation, or the input
+        maximising the worst robust slack (also the elastic one's backup).
     solver : str, optional
         ``"CLARABEL"`` (default) or another installed cvxpy solver in
         :data:`SOLVERS`.
@@ -98,7 +105,8 @@ class ConicFormulation(ABC):
 
     #: Registry name.
     name: str
-    OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget", "direct", "prune")
+    OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget", "direct", "prune",
+               "fallback")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
         check_options(options, self.OPTIONS, f"the {self.name} formulation")
@@ -120,6 +128,15 @@ class ConicFormulation(ABC):
         self.direct = bool(opts.get("direct", True))
         #: Hold only the robust half-space rows that may be active on the decision set.
         self.prune = bool(opts.get("prune", True))
+        fallback = opts.get("fallback", "elastic")
+        if fallback not in FALLBACKS:
+            raise InvalidParameterError(
+                f"fallback must be one of {list(FALLBACKS)}, got {fallback!r}"
+            )
+        #: What an infeasible decision applies (see :meth:`_fallback_input`).
+        self.fallback = str(fallback)
+        self._elastic: Compiled | None = None
+        self._least: tuple[Program, HalfspaceBlock, cp.Variable] | None = None
         self.last_solver_time = 0.0
         self._compiled: Compiled | None = None
         self._fallback: tuple[Program, cp.Variable, HalfspaceBlock] | None = None
@@ -178,6 +195,8 @@ class ConicFormulation(ABC):
             slots = min(total, max(MIN_SLOTS, -(-2 * need // SLOT_STEP) * SLOT_STEP))
         self._compiled = Compiled(self, problem, slots)
         self._fallback = None
+        self._elastic = None
+        self._least = None
         self._assign(problem, problem.reference_u)
         self._compiled.problem.get_problem_data(self.solver, enforce_dpp=True)
         self.compilations += 1
@@ -500,12 +519,76 @@ class ConicFormulation(ABC):
         return refs + extra
 
     def _fallback_input(self, problem: Problem) -> tuple[FloatArray, Fallback]:
-        """The input maximising the worst robust half-space slack, else the previous input."""
+        """The input of a decision without a certified optimum.
+
+        ``"elastic"`` (the default ``fallback``): the optimum with the robust
+        half-spaces made soft (:meth:`_elastic_input`); if that fails or with
+        ``fallback="max_clearance"``, the input maximising the worst robust
+        half-space slack; else the previous input.
+        """
+        if self.fallback == "elastic":
+            u = self._elastic_input(problem)
+            if u is not None:
+                return u, "elastic"
+        u = self._max_clearance(problem)
+        if u is not None:
+            return u, "max_clearance"
+        return problem.decision_set.clip(problem.reference_u), "previous"
+
+    def _elastic_input(self, problem: Problem) -> FloatArray | None:
+        """The goal's optimum among the inputs of least total violation (None if it fails).
+
+        Two solves: the least total violation ``v* = min_u Σ_k max(0, -slack_k(u))``
+        of the robust half-spaces over the decision set (a convex program in ``u``
+        and the violations; an LP for box sets), then the formulation's own problem with the rows made soft
+        and the total violation capped at ``v*`` (plus 1e-6 relative). Unlike the
+        max-clearance input, a check point violated whatever the input (e.g. the
+        current state's image) does not dictate the input: the violations the
+        inputs can remove are removed and the goal (the landing, the target) is
+        pursued with the rest.
+        """
+        comp = self._compiled
+        assert comp is not None
+        if comp.pairs is None or comp.pair_rows is None:
+            return None
+        st = comp.structure
+        if self._least is None:
+            u = cp.Variable(st.m)
+            sigma = cp.Variable(comp.pair_rows.n)
+            hs = HalfspaceBlock(comp.pair_rows.n, int(sum(st.blocks)), st.m, st.blocks)
+            prob = cp.Problem(
+                cp.Minimize(cp.sum(sigma)),
+                [hs.slack(u) + sigma >= 0, sigma >= 0, u >= np.array(st.lower),
+                 u <= np.array(st.upper)],
+            )
+            self._least = (Program(prob), hs, u)
+        program, hs, u_least = self._least
+        hs.assign_rows(comp.pair_rows)
+        status, _, _ = self._run(program)
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or u_least.value is None:
+            return None
+        # the total violation at the solution, in numpy (the direct path sets no problem.value)
+        at = problem.decision_set.clip(np.asarray(u_least.value, dtype=float))
+        least = float(np.sum(np.maximum(0.0, -comp.pair_slack(at))))
+        if self._elastic is None or self._elastic.pair_slots != comp.pair_slots:
+            self._elastic = Compiled(self, problem, comp.pair_slots, elastic=True)
+        elastic = self._elastic
+        elastic.copy_values_from(comp)
+        assert elastic.cap is not None
+        elastic.cap.value = least * (1.0 + 1e-6) + 1e-9
+        status, _, _ = self._run(elastic.program)
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or elastic.u.value is None:
+            return None
+        found = problem.decision_set.clip(np.asarray(elastic.u.value, dtype=float))
+        return found if np.all(np.isfinite(found)) else None
+
+    def _max_clearance(self, problem: Problem) -> FloatArray | None:
+        """The input maximising the worst robust half-space slack (None without one)."""
         comp = self._compiled
         assert comp is not None
         box = problem.decision_set
         if comp.pairs is None or comp.pair_rows is None:
-            return box.clip(problem.reference_u), "previous"
+            return None
         if self._fallback is None:  # over every row (not only the slots of the main problem)
             st = comp.structure
             u = cp.Variable(st.m)
@@ -520,8 +603,8 @@ class ConicFormulation(ABC):
         hs.assign_rows(comp.pair_rows)
         status, _, _ = self._run(program)
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and u.value is not None:
-            return box.clip(np.asarray(u.value, dtype=float)), "max_clearance"
-        return box.clip(problem.reference_u), "previous"
+            return box.clip(np.asarray(u.value, dtype=float))
+        return None
 
 
 def _redundant_by_constituents(

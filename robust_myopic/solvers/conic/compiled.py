@@ -34,11 +34,17 @@ class Compiled:
     (default: one per check point and obstacle piece). With fewer slots, each
     cycle writes only the rows that may be active on the decision set (the
     others hold on all of it, see :meth:`HalfspaceRows.lower_bound`) and fills
-    the unused slots with the row ``1 >= 0``.
+    the unused slots with never-active rows.
+
+    ``elastic``: the robust half-space rows become soft — ``slack + σ >= 0``,
+    ``σ >= 0``, ``Σ σ <= cap`` (a parameter): the goal's optimum among the
+    inputs whose total violation is at most ``cap``. The second stage of the
+    fallback of an infeasible decision (:meth:`ConicFormulation._elastic_input`).
     """
 
     def __init__(
         self, formulation: ConicFormulation, problem: Problem, pair_slots: int | None = None,
+        elastic: bool = False,
     ) -> None:
         self.structure = Structure.of(problem)
         st = self.structure
@@ -81,14 +87,43 @@ class Compiled:
         self.pair_index: np.ndarray = np.zeros(0, dtype=int)
         total = st.n_checks * st.pieces
         self.pair_slots = total if pair_slots is None else max(1, min(int(pair_slots), total))
+        #: Largest total violation of the robust half-spaces (elastic problems only).
+        self.cap: cp.Parameter | None = None
         if total:
             self.pairs = HalfspaceBlock(self.pair_slots, K, st.m, st.blocks)
-            constraints.append(self.pairs.slack(u) >= 0)
+            if elastic:
+                # sigma >= 0 as a constraint, not a variable attribute: cvxpy would substitute
+                # an attributed variable, and the direct path reads variables by column
+                sigma = cp.Variable(self.pair_slots)
+                self.cap = cp.Parameter(nonneg=True)
+                constraints += [self.pairs.slack(u) + sigma >= 0, sigma >= 0,
+                                cp.sum(sigma) <= self.cap]
+            else:
+                constraints.append(self.pairs.slack(u) >= 0)
         goal = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
         self.problem = cp.Problem(cp.Minimize(goal), constraints)
         self.program = Program(self.problem)
         if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
             raise AssertionError(f"{formulation.name} is not DPP")
+
+    def copy_values_from(self, other: Compiled) -> None:
+        """Write ``other``'s parameter values (same structure and slots) into this problem."""
+        pairs: list[tuple[Any, Any]] = []
+        for t, block in self.targets.items():
+            src = other.targets[t]
+            pairs += [(block.a0, src.a0), (block.A1, src.A1), (block.B0, src.B0),
+                      (block.B1, src.B1)]
+        blocks = [(hs, other.repulsions[t][0]) for t, (hs, _) in self.repulsions.items()]
+        if self.pairs is not None and other.pairs is not None:
+            blocks.append((self.pairs, other.pairs))
+        for dst, src_hs in blocks:
+            pairs += [(dst.g0, src_hs.g0), (dst.g1, src_hs.g1), (dst.W0, src_hs.W0),
+                      (dst.W1, src_hs.W1)]
+        for dst_p, src_p in pairs:
+            if dst_p is not None and src_p is not None:
+                dst_p.value = src_p.value
+        self.pair_halfspaces, self.pair_rows = other.pair_halfspaces, other.pair_rows
+        self.pair_index = other.pair_index
 
     def pair_slack(self, u: FloatArray) -> FloatArray:
         """Numpy slack of every robust half-space row at ``u`` (all rows, not only the slots)."""
