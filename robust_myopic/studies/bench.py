@@ -22,7 +22,8 @@ The truth simulator's cost (:func:`time_truth`): ``PolyhedronGravity`` per
 field point, one point per call (``gravity_single_s_per_point``, as the lander's
 integrator calls it) and all points in one call (``gravity_batched_s_per_point``),
 on points 1–300 m above the surface, with ESA's polyhedral-gravity on the same
-points (``parallel=False``) when it is installed; and
+points (``parallel=False``) when the caller supplies it (the package does not import
+that GPL code; the tests do); and
 ``ShapeModel.first_intersection`` per call on 240-segment predicted descent paths
 (``first_intersection_s_per_call``, as the landing term calls it).
 """
@@ -49,6 +50,7 @@ from ..solvers.sampling import SamplingSolver
 
 __all__ = [
     "FormulationTiming",
+    "GravityReference",
     "machine_info",
     "matched_sampling_time",
     "peak_memory",
@@ -258,22 +260,14 @@ def _median_time(run: Callable[[], Any], repeats: int) -> float:
     return float(np.median(times))
 
 
-def _esa_gravity_time(shape: ShapeModel, density: float, points: Any,
-                      repeats: int) -> float | None:
-    """ESA polyhedral-gravity (GPL, test/bench only) per point, serial; None if not installed."""
-    import importlib
-
-    try:
-        pg = importlib.import_module("polyhedral_gravity")
-    except ImportError:
-        return None
-    poly = pg.Polyhedron((shape.vertices, shape.faces), density=density,
-                         integrity_check=pg.PolyhedronIntegrity.DISABLE)
-    return _median_time(lambda: pg.evaluate(poly, points, parallel=False), repeats) / len(points)
+#: A reference gravity evaluator for the comparison row: called as
+#: ``reference(shape, density, points)``, it returns a function evaluating the field at all
+#: ``points`` serially (one thread), to be timed.
+GravityReference = Callable[[ShapeModel, float, Any], Callable[[], Any]]
 
 
 def time_truth(shape: ShapeModel, points: int = 200, paths: int = 20, repeats: int = 3,
-               seed: int = 0) -> dict[str, Any]:
+               seed: int = 0, reference: GravityReference | None = None) -> dict[str, Any]:
     """The truth simulator's cost on ``shape``: gravity per point and a path's surface crossing.
 
     Parameters
@@ -289,6 +283,12 @@ def time_truth(shape: ShapeModel, points: int = 200, paths: int = 20, repeats: i
         Timed repetitions (median; one warm-up run first).
     seed : int
         Seed of the points and paths.
+    reference : callable, optional
+        Another gravity implementation timed on the same points in the same run
+        (``esa_gravity_s_per_point``; None without one). The package never
+        imports one itself: ESA's polyhedral-gravity, the usual reference, is
+        GPL and a test-time cross-check only (``tests/test_bench_truth.py``
+        passes it when it is installed).
     """
     rng = np.random.default_rng(seed)
     gravity = PolyhedronGravity(shape, GM=BENNU_GM)
@@ -310,7 +310,9 @@ def time_truth(shape: ShapeModel, points: int = 200, paths: int = 20, repeats: i
         "body": shape.name, "faces": int(shape.faces.shape[0]),
         "edges": int(shape.edges.shape[0]), "points": points,
         "gravity_single_s_per_point": single, "gravity_batched_s_per_point": batched,
-        "esa_gravity_s_per_point": _esa_gravity_time(shape, gravity.density, X, repeats),
+        "esa_gravity_s_per_point": (
+            None if reference is None
+            else _median_time(reference(shape, gravity.density, X), repeats) / points),
         "first_intersection_s_per_call": crossing, "first_intersection_segments": 240,
         "first_intersection_paths": paths, "first_intersection_hits": hits,
     }

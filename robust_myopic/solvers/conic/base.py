@@ -540,8 +540,9 @@ class ConicFormulation(ABC):
 
         Two solves: the least total violation ``v* = min_u Σ_k max(0, -slack_k(u))``
         of the robust half-spaces over the decision set (a convex program in ``u``
-        and the violations; an LP for box sets), then the formulation's own problem with the rows made soft
-        and the total violation capped at ``v*`` (plus 1e-6 relative). Unlike the
+        and the violations; an LP for box sets), then the formulation's own
+        problem with the rows made soft and the total violation capped at ``v*``
+        (plus 1e-6 relative). Unlike the
         max-clearance input, a check point violated whatever the input (e.g. the
         current state's image) does not dictate the input: the violations the
         inputs can remove are removed and the goal (the landing, the target) is
