@@ -67,6 +67,14 @@ def test_a_killed_campaign_resumes_to_exactly_n_results(tmp_path):
     assert not list(runs.glob(".*"))  # no partial files left
     report = json.loads((out / "campaign.json").read_text())
     assert len(report["runs"]) == 6 and len({r["index"] for r in report["runs"]}) == 6
+    # throughput counts what this invocation ran (the resumed runs are not re-counted)
+    tp = report["throughput"]
+    assert tp["workers"] == 1 and tp["runs_executed"] == 6 - len(finished)
+    assert tp["runs_per_minute"] == pytest.approx(
+        tp["runs_executed"] / (tp["invocation_wall_s"] / 60.0))
+    assert tp["runs_per_minute_per_core"] == pytest.approx(tp["runs_per_minute"])
+    walls = sorted(json.loads(p.read_text())["wall_time_s"] for p in runs.glob("*.json"))
+    assert tp["run_wall_median_s"] == pytest.approx(float(np.median(walls)))
 
 
 def test_injected_faults_become_recorded_fallbacks(tmp_path, monkeypatch):

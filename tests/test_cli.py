@@ -174,22 +174,36 @@ def test_asteroid_paper_table_on_the_nolan_mesh(tmp_path):
 
 BENCH_FIELDS = {
     "compile_s", "wall_median_s", "wall_p95_s", "solver_median_s", "floor_median_s",
-    "overhead_ratio", "speedup_vs_sampling",
+    "overhead_ratio", "speedup_vs_sampling", "decision_median_s", "decision_p95_s",
+    "decision_floor_ratio", "resolve_overhead_ratio",
 }
 
 
 def test_bench_on_a_tiny_configuration_writes_every_field(tmp_path):
     from robust_myopic.jobs.bench import BenchConfig, bench_job
 
+    from .helpers import BENNU
+
     tiny = BenchConfig(example1_cycles=2, asteroid_cycles=2, repeats=1, sampling_problems=1,
                        matched_problems=1, scaling_instances=1, inputs=(1, 2), states=(2, 4),
                        velocity_samples=(0, 1), obstacles=(1, 2))
     bench_job(tmp_path, config=tiny, echo=False)
     report = json.loads((tmp_path / "bench.json").read_text())
-    for family in ("example1", "asteroid"):
+    families = ["example1", "asteroid", "asteroid_guard"] + (["asteroid_nolan"]
+                                                             if BENNU.exists() else [])
+    assert sorted(report["results"]) == sorted(families)
+    for family in families:
         for name in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
             assert BENCH_FIELDS <= set(report["results"][family][name]), (family, name)
-        assert report["results"][family]["box-socp"]["overhead_ratio"] > 0
+        row = report["results"][family]["box-socp"]
+        assert row["overhead_ratio"] > 0
+        assert row["decision_floor_ratio"] == pytest.approx(row["decision_median_s"]
+                                                            / row["floor_median_s"])
+    for family in families[2:]:
+        row = report["results"][family]["box-socp"]
+        assert row["decision_ratio_vs_asteroid"] == pytest.approx(
+            row["decision_median_s"] / report["results"]["asteroid"]["box-socp"]
+            ["decision_median_s"])
     for family in ("inputs", "states", "uncertain", "obstacles"):
         for name in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
             fit = report["scaling"][family][name]

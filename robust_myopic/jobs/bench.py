@@ -51,8 +51,9 @@ TRUTH_COLUMNS = (
 FORMULATIONS = (*formulations_tagged("exact"), *formulations_tagged("conic"))
 
 TABLE_COLUMNS = (
-    "family", "formulation", "compile_s", "wall_median_s", "wall_p95_s", "solver_median_s",
-    "floor_median_s", "overhead_ratio", "decision_median_s", "speedup_vs_sampling",
+    "family", "formulation", "decision_median_s", "decision_p95_s", "floor_median_s",
+    "decision_floor_ratio", "resolve_overhead_ratio", "compile_s", "wall_median_s",
+    "solver_median_s", "overhead_ratio", "speedup_vs_sampling",
 )
 
 
@@ -73,6 +74,9 @@ class BenchConfig:
     truth_points: int = 200
     truth_paths: int = 20
     truth_mesh: str | None = str(NOLAN_MESH)
+    #: Optional instance families besides ``example1`` and ``asteroid`` (the Nolan one also
+    #: needs ``truth_mesh`` to exist).
+    families: tuple[str, ...] = ("asteroid_guard", "asteroid_nolan")
 
     @classmethod
     def quick(cls) -> BenchConfig:
@@ -93,19 +97,32 @@ def _capture(run: Any) -> list[Problem]:
     return problems
 
 
+def _landing(config: AsteroidConfig) -> list[Problem]:
+    """The decision problems of the first cycles of a robust landing (e = 2 m, Δ = 4 m)."""
+    scene = build_scene(config)
+    return _capture(lambda keep: run_asteroid(
+        config, scene=scene, controller="robust", error=2.0, delta=4.0, formulation="box-socp",
+        on_cycle=keep))
+
+
 def _family_problems(cfg: BenchConfig) -> dict[str, list[Problem]]:
+    """The instance families: Example 1; the asteroid landing as in the paper (no glideslope
+    guard: the instance the earlier tables follow), with the default guard, and on the
+    Nolan mesh (when its file exists; paper's controller)."""
     ex1 = replace(Example1Config(), cycles=cfg.example1_cycles)
-    # the paper's robust lander (no glideslope guard): the instance the timing tables follow
-    ast = replace(AsteroidConfig(), cycles=cfg.asteroid_cycles, approach_guard=None)
-    scene = build_scene(ast)
-    return {
+    paper = replace(AsteroidConfig(), cycles=cfg.asteroid_cycles, approach_guard=None)
+    families = {
         "example1": _capture(lambda keep: run_example1(
             ex1, controller="robust", error=1.5, delta=2.25, formulation="box-socp",
             on_cycle=keep)),
-        "asteroid": _capture(lambda keep: run_asteroid(
-            ast, scene=scene, controller="robust", error=2.0, delta=4.0, formulation="box-socp",
-            on_cycle=keep)),
+        "asteroid": _landing(paper),
     }
+    if "asteroid_guard" in cfg.families:
+        families["asteroid_guard"] = _landing(replace(paper, approach_guard=(2.0, 1.0, 4.0)))
+    if "asteroid_nolan" in cfg.families and cfg.truth_mesh and Path(cfg.truth_mesh).is_file():
+        families["asteroid_nolan"] = _landing(replace(paper, shape_path=str(cfg.truth_mesh),
+                                                      shape_units="km"))
+    return families
 
 
 def _scaling_specs(cfg: BenchConfig) -> dict[str, list[tuple[int, InstanceSpec]]]:
@@ -147,6 +164,12 @@ def _family_results(cfg: BenchConfig, families: dict[str, list[Problem]],
             "time_median_s": matched_time, "budgets": [m["budget"] for m in matched],
         }
         bar.update()
+    for family in ("asteroid_guard", "asteroid_nolan"):
+        for name, row in results.get(family, {}).items():
+            base = results["asteroid"].get(name, {}).get("decision_median_s")
+            mine = row.get("decision_median_s")
+            if not name.startswith("_"):
+                row["decision_ratio_vs_asteroid"] = mine / base if mine and base else None
     return results
 
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -14,7 +16,7 @@ from .._validate import positive_int
 from ..errors import InvalidParameterError
 from ..solvers import check_formulation
 from ..solvers.sampling import SamplingSolver
-from ..studies.campaign import SCENARIOS, aggregate, run_campaign
+from ..studies.campaign import SCENARIOS, aggregate, finished_runs, run_campaign, throughput
 from ..studies.executors import make_executor
 from ..studies.theory import theorem1_check
 from .common import format_table, write_summary
@@ -54,14 +56,19 @@ def campaign_job(
     if sampling_options:
         SamplingSolver(sampling_options)  # validate before any run starts
     out = Path(out)
+    resumed = finished_runs(out, scenario, n)
+    started = time.perf_counter()
     with tqdm(total=n, desc=f"campaign {scenario}", disable=not echo, leave=False) as bar, \
             make_executor(executor, workers, scheduler) as pool:
         results = run_campaign(scenario, n, seed=seed, formulations=formulations,
                                executor=pool, out=out, cycles=cycles, progress=bar.update,
                                sampling_options=sampling_options)
+    wall = time.perf_counter() - started
     rows = aggregate(results)
+    n_workers = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
     body: dict[str, Any] = {
         "groups": rows,
+        "throughput": throughput(results, n - resumed, wall, n_workers),
         "runs": [r["spec"] for r in results],
         "run_results": [row for r in results for row in r["results"]],
     }
@@ -82,5 +89,9 @@ def campaign_job(
     atomic_write_bytes(out / "campaign.md", (table + "\n").encode())
     if echo:
         print(table)
+        rate = body["throughput"]["runs_per_minute_per_core"]
+        if rate is not None:
+            print(f"{n - resumed} runs in {wall:.1f} s on {n_workers} workers: "
+                  f"{rate:.2f} runs per minute per core")
         print(f"wrote {out / 'campaign.json'} and campaign.md")
     return {"command": "campaign", "parameters": parameters, **body}

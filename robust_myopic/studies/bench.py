@@ -13,7 +13,8 @@ Definitions (all times from :func:`time.perf_counter`, warm-up excluded):
   same canonical data cvxpy produced (data preparation not timed);
   ``overhead_ratio = wall / floor``;
 * ``decision`` — a whole decision as the controller runs it (every start and
-  pass of the linearisation);
+  pass of the linearisation); ``decision_floor_ratio = decision / floor`` (the
+  headline: how many Clarabel setups + solves one decision costs);
 * ``speedup_vs_sampling`` — the sampling solver's time at the coarsest grid
   whose decision is within 1 % of its own exact optimum (``matched quality``),
   divided by the formulation's median decision time.
@@ -95,6 +96,7 @@ class FormulationTiming:
             "resolve_overhead_ratio": _ratio(q(self.resolve, 50), floor_med),
             "decision_median_s": q(self.decision, 50),
             "decision_p95_s": q(self.decision, 95),
+            "decision_floor_ratio": _ratio(q(self.decision, 50), floor_med),
             "iterations_median": q(self.iterations, 50),
             "samples": len(self.wall),
         }

@@ -34,8 +34,10 @@ __all__ = [
     "aggregate",
     "draw",
     "execute",
+    "finished_runs",
     "quantiles",
     "run_campaign",
+    "throughput",
 ]
 
 SCENARIOS = ("example1", "asteroid")
@@ -147,6 +149,30 @@ def _finished(folder: Path, scenario: str) -> set[int]:
         except ValueError:
             continue
     return done
+
+
+def finished_runs(out: Path, scenario: str, runs: int) -> int:
+    """How many of the first ``runs`` runs of a campaign folder are already on disk."""
+    return len(_finished(Path(out) / "runs", scenario) & set(range(runs)))
+
+
+def throughput(results: Sequence[dict[str, Any]], executed: int, wall_s: float,
+               workers: int) -> dict[str, Any]:
+    """Campaign throughput: one *run* is one draw with every formulation, nominal and robust.
+
+    ``runs_per_minute`` counts the runs this invocation executed (resumed ones
+    excluded) over its wall time; ``runs_per_minute_per_core`` divides by the
+    workers; ``run_wall_median_s`` is the median wall time of one run on one
+    worker (over every result, resumed ones included).
+    """
+    walls = [float(r["wall_time_s"]) for r in results if "wall_time_s" in r]
+    rate = executed / (wall_s / 60.0) if executed and wall_s > 0 else None
+    return {
+        "invocation_wall_s": float(wall_s), "runs_executed": int(executed),
+        "workers": int(workers), "runs_per_minute": rate,
+        "runs_per_minute_per_core": None if rate is None else rate / max(1, workers),
+        "run_wall_median_s": float(np.median(walls)) if walls else None,
+    }
 
 
 def run_campaign(
