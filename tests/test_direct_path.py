@@ -146,3 +146,34 @@ def test_a_clarabel_exception_in_the_exact_safety_test_counts_as_unsafe(monkeypa
     s_star, _, ok = exact_piece_clearance(np.array([5.0, 0.0]), np.eye(2) * 0.1,
                                           Ball([0.0, 0.0], 1.0), 0.0, (1, 1))
     assert not ok and s_star == -np.inf
+
+
+@pytest.mark.parametrize("name", CONIC)
+def test_lean_map_reproduces_cvxpys_problem_data_for_every_parameter_value(name):
+    import cvxpy.settings as cs
+    import scipy.sparse as sp
+
+    from robust_myopic.solvers.conic.direct import LeanMap
+
+    formulation = make_solver(name)
+    checked = 0
+    for k, spec in enumerate(SPECS):
+        problem = random_problem(3000 + k, spec)
+        formulation.solve(problem)
+        program = formulation._compiled.program
+        assert program.ready  # the lean map was built and matched the first data
+        rng = np.random.default_rng(k)
+        for _ in range(3):  # new parameter values: a new linearisation point
+            u = rng.uniform(problem.decision_set.lower, problem.decision_set.upper)
+            formulation._assign_fitting(problem, u)
+            program = formulation._compiled.program
+            data, _, _ = program.problem.get_problem_data("CLARABEL", enforce_dpp=True)
+            P, q, A, b = program.lean.apply()
+            np.testing.assert_array_equal(q, data[cs.C])
+            np.testing.assert_array_equal(b, data[cs.B])
+            assert abs(A - sp.csc_matrix(data[cs.A])).max() == 0.0
+            if data.get(cs.P) is not None:
+                assert abs(P - sp.triu(data[cs.P]).tocsc()).max() == 0.0
+            checked += 1
+        assert LeanMap.of({}) is None  # unusable data: the slow path stays
+    assert checked == 3 * len(SPECS)

@@ -366,19 +366,26 @@ class ConicFormulation(ABC):
     def _run_direct(self, program: Program) -> tuple[str, float, int]:
         """DPP parameter update on cvxpy's cached parametric program, then Clarabel directly.
 
-        ``get_problem_data`` re-applies the current parameter values to the
-        cached canonical program (no recompilation); Clarabel is called on that
-        data exactly as cvxpy's interface would, with the cones of this same
-        program (:class:`Program`), and the primal values are read back by the
-        variables' column offsets. Saves cvxpy's per-solve chain/solution
-        overhead (see the benchmark's overhead ratio).
+        The first solve of a program calls ``get_problem_data`` (which compiles
+        it) and builds the lean map from that data (:class:`LeanMap`, checked
+        against it); later solves apply the parameter values through that map
+        in numpy. Clarabel is called on the data exactly as cvxpy's interface
+        would, with the cones of this same program (:class:`Program`), and the
+        primal values are read back by the variables' column offsets. Saves
+        cvxpy's per-solve chain/solution overhead (see the benchmark's
+        overhead ratio).
         """
         prob = program.problem
-        data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
-        cache = program.cache(data)
-        if cache is None:
-            return self._run_cvxpy(prob)
-        sol = cache.solve(data, self.solver_options)
+        if program.ready:  # the lean map: parameter values -> Clarabel data in numpy
+            cache = program.cache({})
+            assert cache is not None and program.lean is not None
+            sol = cache.solve_arrays(*program.lean.apply(), self.solver_options)
+        else:
+            data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
+            cache = program.cache(data)
+            if cache is None:
+                return self._run_cvxpy(prob)
+            sol = cache.solve(data, self.solver_options)
         self.solves += 1
         status = CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):

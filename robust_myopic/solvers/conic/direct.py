@@ -17,6 +17,7 @@ import cvxpy as cp
 import cvxpy.settings as s
 import numpy as np
 import scipy.sparse as sp
+from cvxpy.lin_ops.lin_op import CONSTANT_ID
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import (
     CLARABEL,
     dims_to_solver_cones,
@@ -25,12 +26,91 @@ from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 
 from ..._validate import FloatArray
 
-__all__ = ["CLARABEL_STATUS", "DirectCache", "Program"]
+__all__ = ["CLARABEL_STATUS", "DirectCache", "LeanMap", "Program"]
 
 
 #: Clarabel status name -> cvxpy status, exactly as cvxpy's own Clarabel interface maps it
 #: (so the direct path and ``Problem.solve`` report the same statuses).
 CLARABEL_STATUS: dict[str, str] = dict(CLARABEL.STATUS_MAP)
+
+
+class LeanMap:
+    """The affine map from parameter values to Clarabel's data, applied in numpy.
+
+    cvxpy's parametric program stores, for a DPP problem, the problem data as a
+    fixed sparse matrix times the vector of parameter values (its
+    ``ReducedMat``). ``get_problem_data`` applies it through the whole solving
+    chain and scipy's generic constructors on every call; this applies the same
+    products directly — ``values = R @ params`` on the cached sparsity pattern,
+    ``A`` negated and ``b`` read off the offset column exactly as cvxpy's conic
+    interface does — so one re-solve costs little more than Clarabel itself.
+    Built from the first ``get_problem_data`` of the problem and checked
+    against it (:meth:`of` returns None on any mismatch: the slow path stays).
+    """
+
+    def __init__(self, param_prog: Any) -> None:
+        pp = param_prog
+        self.size = int(pp.total_param_size) + 1
+        self.const_col = int(pp.param_id_to_col[CONSTANT_ID])
+        self.slots = [(pp.id_to_param[pid], int(col), int(pp.param_id_to_size[pid]))
+                      for pid, col in pp.param_id_to_col.items() if pid != CONSTANT_ID]
+        self.n = int(pp.x.size)
+        ra = pp.reduced_A
+        ra.cache(False)
+        indices, indptr, shape = ra.problem_data_index
+        self.R_A = sp.csr_matrix(ra.reduced_mat)
+        self.rows = int(shape[0])
+        cut = int(indptr[self.n])
+        self.cut = cut
+        self.A_indices = np.asarray(indices[:cut], dtype=np.int64)
+        self.A_indptr = np.asarray(indptr[: self.n + 1], dtype=np.int64)
+        self.b_rows = np.asarray(indices[cut:], dtype=np.int64)
+        self.R_q = sp.csr_matrix(pp.q)
+        self.P: tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None = None
+        if getattr(pp, "P", None) is not None:
+            rp = pp.reduced_P
+            rp.cache(False)
+            p_idx, p_ptr, _ = rp.problem_data_index
+            cols = np.repeat(np.arange(len(p_ptr) - 1), np.diff(p_ptr))
+            upper = np.asarray(p_idx) <= cols  # the upper triangle Clarabel takes
+            counts = np.bincount(cols[upper], minlength=self.n)
+            self.P = (sp.csr_matrix(rp.reduced_mat), upper,
+                      np.asarray(p_idx)[upper].astype(np.int64),
+                      np.concatenate([[0], np.cumsum(counts)]).astype(np.int64))
+
+    @classmethod
+    def of(cls, data: dict[str, Any]) -> LeanMap | None:
+        """The map of the problem behind ``data``, if it reproduces ``data`` exactly."""
+        try:
+            lean = cls(data[s.PARAM_PROB])
+            P, q, A, b = lean.apply()
+            ref_P = data.get(s.P)
+            same = (np.array_equal(q, np.asarray(data[s.C], dtype=float))
+                    and np.array_equal(b, np.asarray(data[s.B], dtype=float))
+                    and abs(A - sp.csc_matrix(data[s.A])).max() == 0.0)
+            if ref_P is not None:
+                same = same and P is not None and abs(P - sp.triu(ref_P).tocsc()).max() == 0.0
+            return lean if same else None
+        except Exception:  # any other layout of cvxpy's internals: keep the slow path
+            return None
+
+    def apply(self) -> tuple[Any, FloatArray, Any, FloatArray]:
+        """``(P upper triangle or None, q, A, b)`` for the parameters' current values."""
+        vec = np.zeros(self.size)
+        vec[self.const_col] = 1.0
+        for param, col, size in self.slots:
+            vec[col : col + size] = np.asarray(param.value, dtype=float).reshape(-1, order="F")
+        vals = self.R_A @ vec
+        A = sp.csc_matrix((-vals[: self.cut], self.A_indices, self.A_indptr),
+                          shape=(self.rows, self.n))
+        b = np.zeros(self.rows)
+        b[self.b_rows] = vals[self.cut :]
+        q = np.asarray(self.R_q @ vec, dtype=float).reshape(-1)[: self.n]
+        P = None
+        if self.P is not None:
+            R_P, upper, p_idx, p_ptr = self.P
+            P = sp.csc_matrix(((R_P @ vec)[upper], p_idx, p_ptr), shape=(self.n, self.n))
+        return P, q, A, b
 
 
 class DirectCache:
@@ -75,7 +155,18 @@ class DirectCache:
 
     def solve(self, data: dict[str, Any], options: dict[str, Any]) -> Any:
         """Clarabel on the current data with the cached cones."""
-        P, q, A, b = self.canonical(data)
+        return self.solve_arrays(*self.canonical(data), options)
+
+    def solve_arrays(self, P: Any, q: FloatArray, A: Any, b: FloatArray,
+                     options: dict[str, Any]) -> Any:
+        """Clarabel on ``(P, q, A, b)`` (P upper triangular or None) with the cached cones."""
+        if P is None:
+            P = sp.csc_matrix((q.size, q.size))
+        if A.shape != (self.rows, self.cols) or q.size != self.cols:
+            raise cp.SolverError(
+                f"canonical data of shape {A.shape} does not match the cached cones "
+                f"({self.rows}, {self.cols}); the direct cache is stale"
+            )
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         for key, value in options.items():
@@ -109,9 +200,18 @@ class Program:
     def __init__(self, problem: cp.Problem) -> None:
         self.problem = problem
         self._cache: Any = _UNBUILT
+        #: The lean parameter map (None: use ``get_problem_data`` every solve).
+        self.lean: LeanMap | None = None
 
     def cache(self, data: dict[str, Any]) -> DirectCache | None:
         """The direct cache, built from this problem's own data on first use."""
         if self._cache is _UNBUILT:
             self._cache = DirectCache.of(self.problem, data)
+            if self._cache is not None:
+                self.lean = LeanMap.of(data)
         return self._cache
+
+    @property
+    def ready(self) -> bool:
+        """Whether solves can skip ``get_problem_data`` (cache and lean map built)."""
+        return self._cache is not _UNBUILT and self._cache is not None and self.lean is not None
