@@ -2,8 +2,10 @@
 
 Run:  python examples/benchmark_solvers.py [--full] [OUT]
 
-What it should show: per-cycle latency of each formulation on the Example 1 and asteroid
-instances beside Clarabel's own floor (overhead ratio), the exact sampling solver's time, and how
+What it should show: per-cycle latency and whole-decision time of each formulation on the
+Example 1 and asteroid instances (and, outside the smoke size, the guarded landing and the Nolan
+mesh when its file is present) beside Clarabel's own floor (overhead and decision/floor ratios),
+the exact sampling solver's time, and how
 latency grows with the number of inputs m, the state dimension n, the uncertain scalars K and the
 number of obstacles (polynomial slopes for the conic formulations, steep growth for sampling in m
 and K).
@@ -19,10 +21,11 @@ from pathlib import Path
 
 from robust_myopic.jobs import BenchConfig, bench_job
 
-#: Smoke-test size: two cycles per scenario, two sizes per growth family, one repeat.
+#: Smoke-test size: two cycles per scenario, two sizes per growth family, one repeat, the two
+#: base families only.
 SMOKE_CONFIG = BenchConfig(example1_cycles=2, asteroid_cycles=1, repeats=1, sampling_problems=1,
                            matched_problems=1, scaling_instances=1, inputs=(1, 2), states=(2, 4),
-                           velocity_samples=(0, 1), obstacles=(1, 2))
+                           velocity_samples=(0, 1), obstacles=(1, 2), families=())
 
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if a != "--full"]
