@@ -113,3 +113,41 @@ def test_second_landing_pass_reuses_the_grid_start(landing_problems):
     fresh = make_solver("box-socp").solve(second)
     np.testing.assert_allclose(decision.u, fresh.u, atol=1e-6)
     assert decision.value == pytest.approx(fresh.value, rel=1e-6)
+
+
+def test_box_redundant_pairs_are_safe_for_every_input_and_the_screen_is_unchanged(
+        landing_problems, monkeypatch):
+    import importlib
+
+    from robust_myopic.solvers.exact import exact_piece_clearance
+
+    screen_mod = importlib.import_module("robust_myopic.solvers.exact.screen")
+    problems = [random_problem(seed, InstanceSpec(set_kind="box", obstacles=3))
+                for seed in range(4)] + landing_problems[:2]
+    rng = np.random.default_rng(0)
+    marked = 0
+    for problem in problems:
+        mask = screen_mod.box_redundant(problem)
+        pieces = problem.goodness.obstacle.pieces
+        pts = problem.check_points
+        box = problem.decision_set
+        # brute force: the exact clearance (SOCP) of marked pairs at random inputs of the box
+        for u in rng.uniform(box.lower, box.upper, size=(3, box.dim)):
+            c, E = pts.center(u[None])[0], pts.generators(u[None])[0]
+            for k, q in np.argwhere(mask)[:: max(1, int(mask.sum()) // 25)]:
+                s_star, _, ok = exact_piece_clearance(c[k], E[k], pieces[q],
+                                                      float(problem.check_radius[k]),
+                                                      problem.blocks)
+                assert ok and s_star > 0
+                marked += 1
+        grid = box.grid(5 if box.dim <= 2 else 3)
+        pruned = screen_mod.screen(problem, grid)
+        with monkeypatch.context() as m:
+            m.setattr(screen_mod, "box_redundant",
+                      lambda p: np.zeros((p.check_points.n_points,
+                                          len(p.goodness.obstacle.pieces)), dtype=bool))
+            full = screen_mod.screen(problem, grid)
+        np.testing.assert_array_equal(pruned.status, full.status)
+        assert np.all(pruned.pending <= full.pending)
+        assert np.all((pruned.constituent < 0) == mask[None])
+    assert marked > 50

@@ -243,10 +243,12 @@ class SamplingSolver:
         rho = problem.check_radius
         pieces = () if obstacle is None else obstacle.pieces
         exact_pairs = np.argwhere(scr.pending[0]) if pieces else np.zeros((0, 2), dtype=int)
+        # pairs the box-wide certificate decided (constituent -1) hold on the whole decision set
         cert_pairs = (
-            np.argwhere(~scr.pending[0] & (scr.pair_slack[0] > 0)) if pieces
-            else np.zeros((0, 2), dtype=int)
+            np.argwhere(~scr.pending[0] & (scr.pair_slack[0] > 0) & (scr.constituent[0] >= 0))
+            if pieces else np.zeros((0, 2), dtype=int)
         )
+        skip = (scr.constituent[0] < 0) if pieces else None
         chosen = scr.constituent[0] if pieces else np.zeros((0, 0), dtype=int)
         n_safety = exact_pairs.shape[0] + cert_pairs.shape[0]
         ck, cq = cert_pairs[:, 0], cert_pairs[:, 1]
@@ -257,7 +259,7 @@ class SamplingSolver:
                 return np.zeros(0)
             out = np.empty(n_safety)
             if cert_pairs.size:
-                out[: ck.size] = constituent_slacks(problem, u[None])[0][0][ck, cq, cc]
+                out[: ck.size] = constituent_slacks(problem, u[None], skip)[0][0][ck, cq, cc]
             if exact_pairs.size:
                 c = pts.center(u[None])[0]
                 E = pts.generators(u[None])[0]

@@ -23,6 +23,14 @@ vectorised over all candidates (:func:`constituent_slacks`):
 
 Only candidates no certificate decides go to the SOCP. With ``K = 0``
 (nominal) the distance bound is exact, so the certificates always decide.
+
+Before any of that, pairs a single constituent separates on the whole decision
+set are set aside (:func:`box_redundant`): a ball's radial half-space (from its
+centre toward the point's image at the box centre) or a half-space's complement
+whose robust slack has a positive lower bound over the box
+(:meth:`~robust_myopic.solvers.exact.halfspaces.HalfspaceRows.lower_bound`) is a
+certificate for every candidate in the box at once — with many pieces (the
+glideslope guard) most pairs are decided so, and nothing is computed for them.
 """
 
 from __future__ import annotations
@@ -34,9 +42,10 @@ import numpy as np
 from ..._validate import FloatArray
 from ...problem import Problem
 from ...uncertainty import support, support_frobenius, worst_direction
+from .halfspaces import HalfspaceRows
 
-__all__ = ["AMBIGUOUS", "SAFE", "UNSAFE", "UNSAFE_TOL", "SafetyScreen", "constituent_slacks",
-           "screen"]
+__all__ = ["AMBIGUOUS", "SAFE", "UNSAFE", "UNSAFE_TOL", "SafetyScreen", "box_redundant",
+           "constituent_slacks", "screen"]
 
 #: Screen statuses: certified safe, certified unsafe, undecided (needs the exact SOCP).
 SAFE = 1
@@ -64,18 +73,56 @@ class SafetyScreen:
     pair_slack : ndarray, shape (N, P, Q)
         That slack per (point, piece).
     constituent : ndarray of int, shape (N, P, Q)
-        Index of the constituent (balls first, then half-spaces) giving it.
+        Index of the constituent (balls first, then half-spaces) giving it;
+        -1 for pairs :func:`box_redundant` decided (their ``pair_slack`` is
+        +inf: they hold on the whole decision set).
     """
 
     status: FloatArray
-    pending: FloatArray
+    pending: np.ndarray
     slack: FloatArray
     pair_slack: FloatArray
     constituent: FloatArray
 
 
+def box_redundant(problem: Problem) -> np.ndarray:
+    """``(P, Q)`` mask of the (point, piece) pairs safe for every input of the decision set.
+
+    A pair is marked when one constituent's separating half-space — the radial
+    one of a ball (direction from its centre to the point's nominal image at the
+    box centre) or a half-space's complement — has a positive lower bound of its
+    robust slack (margin ρ included) over the whole box.
+    """
+    obstacle = problem.goodness.obstacle
+    pts = problem.check_points
+    out = np.zeros((pts.n_points, 0 if obstacle is None else len(obstacle.pieces)), dtype=bool)
+    if obstacle is None or pts.n_points == 0:
+        return out
+    box = problem.decision_set
+    slices = problem.block_slices()
+    mid = pts.center(box.center[None])[0]
+    rho = problem.check_radius
+    for q, piece in enumerate(obstacle.pieces):
+        cands = []
+        for center, radius in piece.balls:
+            rel = mid - center
+            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), np.eye(mid.shape[1])[0])
+            cands.append((a, a @ center + radius))
+        for normal, offset in piece.halfspaces:
+            cands.append((np.broadcast_to(-normal, mid.shape), np.full(mid.shape[0], -offset)))
+        for a, b in cands:
+            todo = ~out[:, q]
+            if not todo.any():
+                break
+            rows = HalfspaceRows.fold(a[todo], b[todo] + rho[todo], pts.c0[todo], pts.C[todo],
+                                      pts.E0[todo], pts.E1[todo])
+            out[np.flatnonzero(todo)[rows.lower_bound(box.lower, box.upper, slices) > 0], q] = True
+    return out
+
+
 def constituent_slacks(
-    problem: Problem, U: FloatArray
+    problem: Problem, U: FloatArray, skip: np.ndarray | None = None,
 ) -> tuple[FloatArray, list[list[FloatArray]]]:
     """Certified robust slacks of every (point, piece), and the deepest points.
 
@@ -90,6 +137,10 @@ def constituent_slacks(
     deepest : list (per piece) of lists of ndarray (N, P, d)
         The nominal point and, per constituent, the image point deepest
         along its normal (candidates for the unsafe certificate).
+
+    ``skip`` (``(P, Q)`` bool, e.g. :func:`box_redundant`) marks pairs not to
+    compute: their slacks stay ``-inf`` and their deepest points are the
+    nominal point.
     """
     obstacle = problem.goodness.obstacle
     pts = problem.check_points
@@ -104,7 +155,18 @@ def constituent_slacks(
     spread = support_frobenius(E, slices)  # (N, P): bound on max_z ‖E z‖
     deepest: list[list[FloatArray]] = []
     for q, piece in enumerate(pieces):
+        idx = np.arange(pts.n_points) if skip is None else np.flatnonzero(~skip[:, q])
         points = [c]
+        if idx.size == 0:
+            deepest.append(points)
+            continue
+        whole = idx.size == pts.n_points
+        c_all, E_all = c, E
+        c = c_all if whole else c_all[:, idx]
+        E = E_all if whole else E_all[:, idx]
+        rho_q = rho if whole else rho[:, idx]
+        spread_q = spread if whole else spread[:, idx]
+        out = slack[:, :, q] if whole else np.full((U.shape[0], idx.size, width), -np.inf)
         index = 0
         for center, radius in piece.balls:
             rel = c - center
@@ -112,8 +174,8 @@ def constituent_slacks(
             a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), 0.0)
             a[..., 0] = np.where(norm[..., 0] > 0, a[..., 0], 1.0)
             w = np.einsum("npdk,npd->npk", E, a)
-            slack[:, :, q, index] = (
-                np.einsum("npd,npd->np", a, rel) - support(w, slices) - (radius + rho)
+            out[:, :, index] = (
+                np.einsum("npd,npd->np", a, rel) - support(w, slices) - (radius + rho_q)
             )
             points.append(c - np.einsum("npdk,npk->npd", E, worst_direction(w, slices)))
             index += 1
@@ -122,8 +184,8 @@ def constituent_slacks(
             offsets = np.array([b for _, b in piece.halfspaces])
             w = np.einsum("npdk,fd->fnpk", E, normals)
             F = len(offsets)
-            slack[:, :, q, index : index + F] = np.moveaxis(
-                (offsets[:, None, None] - rho[None]) - (np.einsum("npd,fd->fnp", c, normals)
+            out[:, :, index : index + F] = np.moveaxis(
+                (offsets[:, None, None] - rho_q[None]) - (np.einsum("npd,fd->fnp", c, normals)
                                                         + support(w, slices)), 0, -1)
             deep = c[None] + np.einsum("npdk,fnpk->fnpd", E, worst_direction(w, slices))
             points.extend(list(deep))
@@ -131,10 +193,21 @@ def constituent_slacks(
         # a certified lower bound of sd(c) (exact for balls and half-balls; a polytope's
         # largest half-space violation — its exact distance only adds a certificate near
         # its edges, where the per-face certificates above and the SOCP decide)
-        slack[:, :, q, width - 1] = (piece.distance_lower_bound(c, exact_below=0.0)
-                                     - spread - rho)
+        out[:, :, width - 1] = (piece.distance_lower_bound(c, exact_below=0.0)
+                                - spread_q - rho_q)
+        if not whole:
+            slack[:, idx, q] = out
+            points = [c_all] + [_scatter(p, c_all, idx) for p in points[1:]]
         deepest.append(points)
+        c, E = c_all, E_all
     return slack, deepest
+
+
+def _scatter(sub: FloatArray, full: FloatArray, idx: np.ndarray) -> FloatArray:
+    """``full`` with the points ``idx`` (axis 1) replaced by ``sub``."""
+    out = full.copy()
+    out[:, idx] = sub
+    return out
 
 
 def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
@@ -147,10 +220,14 @@ def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
             np.full(N, SAFE), np.zeros((N, 0, 0), dtype=bool), np.full(N, np.inf),
             np.zeros((N, 0, 0)), np.zeros((N, 0, 0), dtype=int),
         )
-    slack, deepest = constituent_slacks(problem, U)
+    box = problem.decision_set
+    inside = bool(np.all(U >= box.lower - 1e-12) and np.all(U <= box.upper + 1e-12))
+    skip = box_redundant(problem) if inside else np.zeros((pts.n_points, len(obstacle.pieces)),
+                                                          dtype=bool)
+    slack, deepest = constituent_slacks(problem, U, skip)
     rho = problem.check_radius[None, :]
-    best_slack = slack.max(axis=3)
-    which = slack.argmax(axis=3)
+    best_slack = np.where(skip[None], np.inf, slack.max(axis=3))
+    which = np.where(skip[None], -1, slack.argmax(axis=3))
     safe = best_slack > 0
     unsafe = np.zeros_like(safe)
     radius = np.broadcast_to(rho, safe.shape[:2])
