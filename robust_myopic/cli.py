@@ -82,6 +82,10 @@ def _scenario_commands(sub: Any) -> None:
                        help="no glideslope guard (the paper's robust controller)")
     ast.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
                      help="observation-error model (default constant, as in the paper)")
+    ast.add_argument("--aim-depth", type=float, default=None, metavar="RATIO",
+                     help="the robust controller aims RATIO x delta below the site along its "
+                     "normal (default 0: at the site; 1 drives every consistent trajectory "
+                     "into the surface)")
 
 
 def _study_commands(sub: Any) -> None:
@@ -152,6 +156,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
                 approach_ring=args.approach_ring,
                 approach_guard="off" if args.no_approach_guard else args.approach_guard,
+                aim_depth=args.aim_depth,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,

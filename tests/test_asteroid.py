@@ -273,3 +273,33 @@ def test_the_glideslope_guard_is_the_robust_controllers_clears_the_start_and_lan
         approach_guard(replace(cfg, approach_guard=(2.0, 1.0)), scene, 8.0)
     with pytest.raises(InvalidParameterError, match="slope"):
         approach_guard(replace(cfg, approach_guard=(2.0, -1.0, 4.0)), scene, 8.0)
+
+
+def test_aim_depth_moves_the_robust_landing_target_below_the_site_only():
+    from dataclasses import replace
+
+    from robust_myopic.goodness import LandingTerm
+    from robust_myopic.studies.scenarios.asteroid import asteroid_controller
+
+    cfg = replace(AsteroidConfig(), aim_depth=1.0)
+    scene = build_scene(cfg)
+
+    def target(controller, delta):
+        ctrl = asteroid_controller(cfg, scene, controller, delta, "box-socp")
+        return next(t for t in ctrl.goodness.terms if isinstance(t, LandingTerm)).target
+
+    np.testing.assert_allclose(target("robust", 4.0), scene.target - 4.0 * scene.site_normal)
+    np.testing.assert_allclose(target("nominal", None), scene.target)
+    off = asteroid_controller(AsteroidConfig(), scene, "robust", 4.0, "box-socp")
+    np.testing.assert_allclose(
+        next(t for t in off.goodness.terms if isinstance(t, LandingTerm)).target, scene.target)
+    with pytest.raises(InvalidParameterError, match="aim_depth"):
+        asteroid_controller(replace(cfg, aim_depth=-1.0), scene, "robust", 4.0, "box-socp")
+
+
+def test_cli_rejects_a_negative_aim_depth(tmp_path, capsys):
+    from robust_myopic.cli import main
+
+    code = main(["asteroid", "--out", str(tmp_path), "--errors", "1", "--aim-depth", "-1",
+                 "--formulation", "box-socp"])
+    assert code == 2 and "aim_depth" in capsys.readouterr().err

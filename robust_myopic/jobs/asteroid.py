@@ -88,6 +88,7 @@ def asteroid_job(
     error_model: str = "constant",
     approach_ring: Sequence[float] | None = None,
     approach_guard: Sequence[float] | str | None = None,
+    aim_depth: float | None = None,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
     echo: bool = True,
@@ -110,6 +111,8 @@ def asteroid_job(
         cfg = replace(cfg, approach_ring=_checked_ring(approach_ring))
     if approach_guard is not None:
         cfg = replace(cfg, approach_guard=_checked_guard(approach_guard))
+    if aim_depth is not None:
+        cfg = replace(cfg, aim_depth=positive_float(aim_depth, "aim_depth", allow_zero=True))
     scene = build_scene(cfg)
     out = Path(out)
     runs: list[RunRecord] = []

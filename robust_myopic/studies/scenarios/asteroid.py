@@ -92,6 +92,15 @@ class AsteroidConfig:
     site whatever its observation error (``formulations/landing.md``). The
     nominal controller keeps the paper's goodness and obstacle (Δ = 0: its
     touchdown is not uncertain). The simulator's obstacle is unchanged.
+
+    ``aim_depth`` (default 0, off; opt-in, not in the paper): the *robust*
+    controller's landing term aims ``aim_depth · Δ`` below the site along its
+    local normal. A consistent trajectory may run up to Δ above the observed
+    one; aimed at the site itself, a lander whose observations put it on the
+    surface (an error that flips sign near the site, the adversarial model)
+    hovers up to Δ above the ground. Aiming below drives every consistent
+    trajectory into the surface. The reported landing error is still measured
+    from the site.
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -119,6 +128,7 @@ class AsteroidConfig:
     t_go: str = "map"
     approach_ring: tuple[float, float, int] | None = None
     approach_guard: tuple[float, float, float] | None = (2.0, 1.0, 4.0)
+    aim_depth: float = 0.0
     rtol: float = 1e-10
     formulation_options: dict[str, Any] = field(default_factory=dict)
 
@@ -209,8 +219,12 @@ def asteroid_controller(
     delta: float | None = None, formulation: str = "sampling", solver: str | None = None,
 ) -> MyopicController:
     """The nominal or robust landing controller (robust: a box of radius Δ on z)."""
+    aim = scene.target
+    if controller == "robust" and config.aim_depth:
+        depth = positive_float(config.aim_depth, "aim_depth", allow_zero=True) * float(delta or 0.0)
+        aim = scene.target - depth * scene.site_normal
     terms: list[Term] = [
-        LandingTerm(scene.target, scene.site_normal, config.t_max, t_min=config.horizon,
+        LandingTerm(aim, scene.site_normal, config.t_max, t_min=config.horizon,
                     surface=scene.shape if config.t_go == "map" else None),
         ObstacleRepulsion(scene.obstacle.center, config.tau, time=config.horizon),
     ]
