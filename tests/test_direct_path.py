@@ -55,8 +55,8 @@ def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
                 np.testing.assert_allclose(direct, ref_u, atol=1e-6)
                 compared += 1
             if comp.pairs is not None:  # the fallback problems: their own programs and caches
-                formulation._elastic_input(problem)
-                el = formulation._elastic
+                formulation._fallbacks.elastic_input(problem)
+                el = formulation._fallbacks.elastic
                 status_el, _, _ = formulation._run(el.program)
                 direct_el = None if el.u.value is None else float(el.problem.objective.value)
                 try:
@@ -67,8 +67,9 @@ def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
                 if ref_el is not None:
                     assert direct_el == pytest.approx(float(el.problem.value), rel=1e-5,
                                                       abs=1e-6)
-                formulation._max_clearance(problem)
-                prog, u_fb, _ = formulation._fallback
+                formulation._fallbacks.max_clearance(problem)
+                fb = formulation._fallbacks.clearance
+                prog, u_fb = fb.program, fb.u
                 status_fb, _, _ = formulation._run(prog)
                 direct_fb = None if u_fb.value is None else float(prog.problem.objective.value)
                 ref_status_fb, ref_fb = reference_solution(prog.problem, u_fb)
@@ -90,9 +91,10 @@ def test_fallback_values_of_direct_and_cvxpy_paths_agree():
             formulation.solve(problem)
             if formulation._compiled.pairs is None:
                 break
-            formulation._max_clearance(problem)
-            how = "max_clearance" if formulation._fallback[1].value is not None else "none"
-            prog = formulation._fallback[0]
+            formulation._fallbacks.max_clearance(problem)
+            fb = formulation._fallbacks.clearance
+            how = "max_clearance" if fb.u.value is not None else "none"
+            prog = fb.program
             values.append((how, prog.problem.objective.value))
         if len(values) == 2:
             assert values[0][0] == values[1][0]

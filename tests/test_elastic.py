@@ -58,7 +58,7 @@ def test_elastic_input_has_the_least_total_violation(name):
         best = min(_violation(formulation, u) for u in grid)
         mine = _violation(formulation, decision.u)
         assert mine <= best + 1e-3 * (1.0 + best)
-        u_mc = formulation._max_clearance(problem)
+        u_mc = formulation._fallbacks.max_clearance(problem)
         assert mine <= _violation(formulation, u_mc) * (1 + 1e-4) + 1e-6  # to solver tolerance
         tested += 1
     assert tested >= 3
@@ -73,7 +73,7 @@ def test_elastic_problem_has_the_hard_optimum_when_feasible(name):
         decision = formulation.solve(problem)
         if decision.status != "optimal" or formulation._compiled.pairs is None:
             continue
-        u_el = formulation._elastic_input(problem)  # same linearisation as the decision
+        u_el = formulation._fallbacks.elastic_input(problem)  # same linearisation as the decision
         np.testing.assert_allclose(u_el, decision.u, atol=2e-5)
         compared += 1
     assert compared >= 3

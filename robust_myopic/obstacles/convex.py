@@ -191,14 +191,17 @@ class ConvexObstacle(Obstacle):
         a = np.asarray(directions, dtype=float)
         return np.einsum("...d,...d->...", a, self.extreme_point(a))
 
-    def candidate_halfspaces(self, references: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def candidate_halfspaces(
+        self, references: FloatArray, project: bool = True,
+    ) -> tuple[FloatArray, FloatArray]:
         """Half-spaces ``a·p >= b`` disjoint from the piece, for ``(P, d)`` references.
 
         Returns ``A`` ``(C, P, d)`` and ``B`` ``(C, P)`` (``-inf`` marks an unused
         candidate): each ball's radial half-space ``a·(p - o) >= R`` with ``a``
         from its centre to the reference, each constituent half-space's
-        complement, and the supporting half-space at the projection of each
-        outside reference.
+        complement, and (``project``) the supporting half-space at the
+        projection of each outside reference — the only candidate that needs
+        the projection onto the piece.
         """
         ref = np.asarray(references, dtype=float)
         self._check_points(ref)
@@ -213,6 +216,8 @@ class ConvexObstacle(Obstacle):
         for n, b in self.halfspaces:
             cand_a.append(np.broadcast_to(-n, ref.shape))
             cand_b.append(np.full(ref.shape[0], -b))
+        if not project:
+            return np.stack(cand_a), np.stack(cand_b)
         outside = self.signed_distance(ref) > 1e-12
         if np.any(outside):
             q = self.project(ref)

@@ -23,54 +23,36 @@ of the true worst case at that ``u`` up to floating point.
 
 from __future__ import annotations
 
-import hashlib
 import time
-import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray, check_options, positive_float, positive_int
-from ...decision import Decision, Fallback, exhaustive_flags
+from ...decision import Decision, exhaustive_flags
 from ...errors import InvalidParameterError, UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
-from ...obstacles import ConvexObstacle
 from ...problem import Problem
-from ..exact import UNSAFE, robust_halfspaces, screen
+from ..exact import UNSAFE, screen
 from .compiled import Compiled
-from .direct import CLARABEL_STATUS, Program
-from .parameters import HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
+from .direct import Program, solve_cvxpy, solve_direct
+from .fallback import FALLBACKS, Fallbacks
+from .parameters import Structure, TargetBlock
+from .reuse import Chain, Reuse, fingerprint
+from .rows import SAFETY_TOL, PairRows, held_rows, pair_rows
 
 __all__ = ["FALLBACKS", "MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
 
 #: Numerical solvers accepted (must support SOC, and PSD for the SDP formulation).
 SOLVERS = ("CLARABEL", "SCS")
 
-#: Fallbacks of a decision with no certified optimum (option ``fallback``).
-FALLBACKS = ("elastic", "max_clearance")
-
 #: Robust half-space slots of a compiled problem at least (see the ``prune`` option), and the
 #: step they grow by (twice the rows needed, rounded up to it).
 MIN_SLOTS = 128
 SLOT_STEP = 32
 
-#: Extra slack (m) required of every robust half-space, so a solution that meets it to solver
-#: tolerance is still strictly safe in the exact test.
-SAFETY_TOL = 1e-6
-
-
-@dataclass
-class _Chain:
-    """The passes from one start: certified safe candidates, statuses and costs."""
-
-    candidates: list[tuple[float, FloatArray]] = field(default_factory=list)
-    statuses: list[str] = field(default_factory=list)
-    solver_time: float = 0.0
-    iterations: int = 0
 
 
 class ConicFormulation(ABC):
@@ -133,19 +115,14 @@ class ConicFormulation(ABC):
             raise InvalidParameterError(
                 f"fallback must be one of {list(FALLBACKS)}, got {fallback!r}"
             )
-        #: What an infeasible decision applies (see :meth:`_fallback_input`).
+        #: What an infeasible decision applies (see :mod:`.fallback`).
         self.fallback = str(fallback)
-        self._elastic: Compiled | None = None
-        self._least: tuple[Program, HalfspaceBlock, cp.Variable] | None = None
         self.last_solver_time = 0.0
         self._compiled: Compiled | None = None
-        self._fallback: tuple[Program, cp.Variable, HalfspaceBlock] | None = None
+        self._fallbacks: Fallbacks | None = None
         self.compilations = 0
         self.solves = 0
-        # passes of the last problem by start, and its grid starts (see _fingerprint)
-        self._memo_key: bytes | None = None
-        self._memo: dict[bytes, _Chain] = {}
-        self._memo_refs: tuple[bytes | None, list[FloatArray]] | None = None
+        self._reuse = Reuse()
 
     def forget_reuse(self) -> None:
         """Forget the passes kept for reuse: the next decision solves every start afresh.
@@ -155,7 +132,7 @@ class ConicFormulation(ABC):
         passes of the starts it shares with it; benchmarks call this so that
         every timed decision is a whole one.
         """
-        self._memo_key, self._memo, self._memo_refs = None, {}, None
+        self._reuse.begin(None)
 
     # -- formulation-specific ----------------------------------------------------------------
     @abstractmethod
@@ -185,19 +162,19 @@ class ConicFormulation(ABC):
         (default: those that may be active at the problem's reference input)."""
         start = time.perf_counter()
         slots = None
+        rows = None
         st = Structure.of(problem)
         total = st.n_checks * st.pieces
         if self.prune and total:
             if need is None:
-                need = self._pair_rows(problem, problem.reference_u)[3].size
+                rows = pair_rows(problem, problem.reference_u, self.prune)
+                need = rows.index.size
             # headroom so that the rows of the next cycles fit without another compilation
             # (problems of up to MIN_SLOTS rows hold them all: compiled once)
             slots = min(total, max(MIN_SLOTS, -(-2 * need // SLOT_STEP) * SLOT_STEP))
         self._compiled = Compiled(self, problem, slots)
-        self._fallback = None
-        self._elastic = None
-        self._least = None
-        self._assign(problem, problem.reference_u)
+        self._fallbacks = Fallbacks(self, self._compiled)
+        self._assign(problem, problem.reference_u, rows)
         self._compiled.problem.get_problem_data(self.solver, enforce_dpp=True)
         self.compilations += 1
         return time.perf_counter() - start
@@ -212,71 +189,11 @@ class ConicFormulation(ABC):
         self._assign(problem, reference)
         return spent
 
-    def _pair_rows(
-        self, problem: Problem, reference: FloatArray,
-    ) -> tuple[FloatArray, FloatArray, HalfspaceRows, np.ndarray]:
-        """Robust half-spaces of every (piece, check point) pair linearised at ``reference``.
-
-        Returns ``(A, b, rows, index)``: rows piece-major then check point,
-        ``b`` already shifted by the check radius and :data:`SAFETY_TOL`, their
-        slack rows, and the rows that may be active on the decision set (all
-        rows without ``prune``).
-        """
-        obstacle = problem.goodness.obstacle
-        assert obstacle is not None
-        cp_ = problem.check_points
-        ref_checks = cp_.center(reference[None])[0]
-        ref_gens = cp_.generators(reference[None])[0]
-        slices = problem.block_slices()
-        box = problem.decision_set
-        shift = problem.check_radius + SAFETY_TOL
-
-        def redundant(a: FloatArray, b: FloatArray, idx: np.ndarray) -> np.ndarray:
-            if not self.prune:
-                return np.zeros(idx.size, dtype=bool)
-            rows = HalfspaceRows.fold(a, b + shift[idx], cp_.c0[idx], cp_.C[idx], cp_.E0[idx],
-                                      cp_.E1[idx])
-            return np.asarray(rows.lower_bound(box.lower, box.upper, slices) > 0)
-
-        A, b = [], []
-        for piece in obstacle.pieces:
-            a_q = np.zeros_like(ref_checks)
-            b_q = np.zeros(ref_checks.shape[0])
-            open_ = np.arange(ref_checks.shape[0])
-            if self.prune:
-                # the piece's own half-spaces first (no projection): a pair one of them makes
-                # redundant on the whole decision set needs nothing better
-                done, a_c, b_c = _redundant_by_constituents(piece, ref_checks, redundant)
-                a_q[done], b_q[done] = a_c[done], b_c[done]
-                open_ = np.flatnonzero(~done)
-            if open_.size:
-
-                def redundant_open(a: FloatArray, b: FloatArray, idx: np.ndarray,
-                                   rows_of: np.ndarray = open_) -> np.ndarray:
-                    return redundant(a, b, rows_of[idx])
-
-                a_o, b_o, _ = robust_halfspaces(
-                    piece, ref_checks[open_], ref_gens[open_], slices,
-                    refine_below=float(problem.check_radius.max()) + 1e-9,
-                    redundant=redundant_open,
-                )
-                a_q[open_], b_q[open_] = a_o, b_o
-            A.append(a_q)
-            b.append(b_q + shift)
-        Q = len(obstacle.pieces)
-        A_all, b_all = np.concatenate(A), np.concatenate(b)
-        rows = HalfspaceRows.fold(A_all, b_all, np.tile(cp_.c0, (Q, 1)),
-                                  np.tile(cp_.C, (Q, 1, 1)), np.tile(cp_.E0, (Q, 1, 1)),
-                                  np.tile(cp_.E1, (Q, 1, 1, 1)))
-        if self.prune:
-            index = np.flatnonzero(rows.lower_bound(box.lower, box.upper, slices) <= 0)
-        else:
-            index = np.arange(rows.n)
-        return A_all, b_all, rows, index
-
-    def _assign(self, problem: Problem, reference: FloatArray) -> int:
+    def _assign(self, problem: Problem, reference: FloatArray,
+                rows: PairRows | None = None) -> int:
         """Write every parameter for ``problem``, linearising at ``reference``.
 
+        ``rows``: the robust half-space rows at ``reference`` if already computed.
         Returns 0, or the number of robust half-space rows needed when they do
         not fit the compiled slots (nothing is then written to the slots).
         """
@@ -297,25 +214,13 @@ class ConicFormulation(ABC):
             hs.assign(a[None], np.array([float(a @ term.center)]), tp.c0[t : t + 1],
                       tp.C[t : t + 1], tp.E0[t : t + 1], tp.E1[t : t + 1])
         if comp.pairs is not None:
-            A_all, b_all, rows, index = self._pair_rows(problem, reference)
-            comp.pair_halfspaces = (A_all, b_all)
-            comp.pair_rows = rows
-            comp.pair_index = index
-            if index.size > comp.pair_slots:
-                return int(index.size)
-            held = rows.take(index)
-            pad = comp.pair_slots - index.size
-            if pad:
-                # unused slots: copies of one row loosened by 1 + |g0| (so slack >= 1 wherever
-                # that row holds: never active; zero rows made Clarabel's infeasibility
-                # detection fail on some problems)
-                fill = rows.take(np.full(pad, index[0] if index.size else 0))
-                held = HalfspaceRows(
-                    np.concatenate([held.g0, fill.g0 + 1.0 + np.abs(fill.g0)]),
-                    np.concatenate([held.g1, fill.g1]), np.concatenate([held.W0, fill.W0]),
-                    np.concatenate([held.W1, fill.W1]),
-                )
-            comp.pairs.assign_rows(held)
+            pairs = rows if rows is not None else pair_rows(problem, reference, self.prune)
+            comp.pair_halfspaces = (pairs.A, pairs.b)
+            comp.pair_rows = pairs.rows
+            comp.pair_index = pairs.index
+            if pairs.index.size > comp.pair_slots:
+                return int(pairs.index.size)
+            comp.pairs.assign_rows(held_rows(pairs, comp.pair_slots))
         return 0
 
     # -- certification ------------------------------------------------------------------------
@@ -355,57 +260,18 @@ class ConicFormulation(ABC):
         traceback.
         """
         try:
+            found = None
             if self.solver == "CLARABEL" and self.direct:
-                return self._run_direct(program)
-            return self._run_cvxpy(program.problem)
+                found = solve_direct(program, self.solver_options)
+            if found is None:
+                found = solve_cvxpy(program.problem, self.solver, self.solver_options)
+            self.solves += 1
+            self.last_solver_time = found[1]
+            return found
         except Exception as exc:  # any solver failure is a recorded fallback
             for var in program.problem.variables():
                 var.value = None
             return f"solver_error: {type(exc).__name__}: {exc}", 0.0, 0
-
-    def _run_direct(self, program: Program) -> tuple[str, float, int]:
-        """DPP parameter update on cvxpy's cached parametric program, then Clarabel directly.
-
-        The first solve of a program calls ``get_problem_data`` (which compiles
-        it) and builds the lean map from that data (:class:`LeanMap`, checked
-        against it); later solves apply the parameter values through that map
-        in numpy. Clarabel is called on the data exactly as cvxpy's interface
-        would, with the cones of this same program (:class:`Program`), and the
-        primal values are read back by the variables' column offsets. Saves
-        cvxpy's per-solve chain/solution overhead (see the benchmark's
-        overhead ratio).
-        """
-        prob = program.problem
-        if program.ready:  # the lean map: parameter values -> Clarabel data in numpy
-            cache = program.cache({})
-            assert cache is not None and program.lean is not None
-            sol = cache.solve_arrays(*program.lean.apply(), self.solver_options)
-        else:
-            data, _, _ = prob.get_problem_data("CLARABEL", enforce_dpp=True)
-            cache = program.cache(data)
-            if cache is None:
-                return self._run_cvxpy(prob)
-            sol = cache.solve(data, self.solver_options)
-        self.solves += 1
-        status = CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            cache.write_values(np.asarray(sol.x, dtype=float))
-        else:
-            cache.clear_values()
-        self.last_solver_time = float(sol.solve_time)
-        return status, float(sol.solve_time), int(sol.iterations)
-
-    def _run_cvxpy(self, prob: cp.Problem) -> tuple[str, float, int]:
-        """``Problem.solve`` through cvxpy (any installed solver)."""
-        with warnings.catch_warnings():
-            # "solution may be inaccurate": the status says so and the value is certified
-            warnings.simplefilter("ignore", UserWarning)
-            prob.solve(solver=self.solver, **self.solver_options)
-        stats = prob.solver_stats
-        solve_time = float(stats.solve_time or 0.0) if stats is not None else 0.0
-        iters = int(stats.num_iters or 0) if stats is not None else 0
-        self.solves += 1
-        return str(prob.status), solve_time, iters
 
     def solve(self, problem: Problem) -> Decision:
         """One decision: solve, re-linearise (``passes``), certify, fall back if needed."""
@@ -421,18 +287,16 @@ class ConicFormulation(ABC):
         solver_time = 0.0
         iterations = 0
         statuses: list[str] = []
-        key = self._fingerprint(problem)
-        if self._memo_key != key:
-            self._memo_key, self._memo = key, {}
+        self._reuse.begin(fingerprint(problem, id(self._compiled), self.compilations))
         reused = 0
         first_status: str | None = None
         for start_u in self._references(problem):
-            chain = self._memo.get(start_u.tobytes())
+            chain = self._reuse.chains.get(start_u.tobytes())
             if chain is not None:  # the same problem from the same start: the same passes
                 reused += 1
             else:
                 chain, spent = self._chain(problem, start_u)
-                self._memo[start_u.tobytes()] = chain
+                self._reuse.chains[start_u.tobytes()] = chain
                 compile_time += spent
                 recompiled = recompiled or spent > 0
                 solver_time += chain.solver_time
@@ -457,7 +321,8 @@ class ConicFormulation(ABC):
                 details=details,
             )
         infeasible = first_status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
-        u_fb, how = self._fallback_input(problem)
+        assert self._fallbacks is not None
+        u_fb, how = self._fallbacks.input(problem)
         details["fallback_reason"] = statuses[-1] if statuses else "no solve"
         return Decision(
             u=u_fb, value=-np.inf, lower_bound=-np.inf,
@@ -467,10 +332,10 @@ class ConicFormulation(ABC):
             exhaustive=exhaustive_flags(outer=True), details=details,
         )
 
-    def _chain(self, problem: Problem, start_u: FloatArray) -> tuple[_Chain, float]:
+    def _chain(self, problem: Problem, start_u: FloatArray) -> tuple[Chain, float]:
         """The ``passes`` solves from one linearisation point (and the compile time spent)."""
         comp_time = 0.0
-        chain = _Chain()
+        chain = Chain()
         reference = start_u
         for p in range(self.passes):
             comp_time += self._assign_fitting(problem, reference)
@@ -490,30 +355,14 @@ class ConicFormulation(ABC):
                 reference = u
         return chain, comp_time
 
-    def _fingerprint(self, problem: Problem) -> bytes:
-        """A digest of everything a decision depends on except the reference input.
-
-        Two problems with the same digest (e.g. the controller's second landing-time
-        pass when the time did not change) give the same passes from the same start.
-        """
-        h = hashlib.blake2b(digest_size=16)
-        h.update(str((id(self._compiled), self.compilations, id(problem.goodness),
-                      problem.blocks)).encode())
-        for pts in (problem.term_points, problem.check_points):
-            for arr in (pts.c0, pts.C, pts.E0, pts.E1):
-                h.update(np.ascontiguousarray(arr).tobytes())
-        for arr in (problem.check_radius, problem.decision_set.lower, problem.decision_set.upper):
-            h.update(np.ascontiguousarray(arr).tobytes())
-        return h.digest()
-
     def _references(self, problem: Problem) -> list[FloatArray]:
         """Linearisation points: the previous decision, then the best coarse-grid points."""
         box = problem.decision_set
         refs = [box.clip(problem.reference_u)]
         if self.starts == 0:
             return refs
-        if self._memo_refs is not None and self._memo_refs[0] == self._memo_key:
-            return refs + self._memo_refs[1]
+        if self._reuse.starts is not None:  # the same data as the last decision
+            return refs + self._reuse.starts
         m = box.dim
         k = max(2, round(self.start_budget ** (1.0 / m)))
         grid = box.grid(k)
@@ -522,129 +371,5 @@ class ConicFormulation(ABC):
         value = np.where(status == UNSAFE, -np.inf, value)
         order = np.argsort(-value, kind="stable")
         extra = [grid[i] for i in order[: self.starts] if np.isfinite(value[i])]
-        self._memo_refs = (self._memo_key, extra)
+        self._reuse.starts = extra
         return refs + extra
-
-    def _fallback_input(self, problem: Problem) -> tuple[FloatArray, Fallback]:
-        """The input of a decision without a certified optimum.
-
-        ``"elastic"`` (the default ``fallback``): the optimum with the robust
-        half-spaces made soft (:meth:`_elastic_input`); if that fails or with
-        ``fallback="max_clearance"``, the input maximising the worst robust
-        half-space slack; else the previous input.
-        """
-        if self.fallback == "elastic":
-            u = self._elastic_input(problem)
-            if u is not None:
-                return u, "elastic"
-        u = self._max_clearance(problem)
-        if u is not None:
-            return u, "max_clearance"
-        return problem.decision_set.clip(problem.reference_u), "previous"
-
-    def _elastic_input(self, problem: Problem) -> FloatArray | None:
-        """The goal's optimum among the inputs of least total violation (None if it fails).
-
-        Two solves: the least total violation ``v* = min_u Σ_k max(0, -slack_k(u))``
-        of the robust half-spaces over the decision set (a convex program in ``u``
-        and the violations; an LP for box sets), then the formulation's own
-        problem with the rows made soft and the total violation capped at ``v*``
-        (plus 1e-6 relative). Unlike the
-        max-clearance input, a check point violated whatever the input (e.g. the
-        current state's image) does not dictate the input: the violations the
-        inputs can remove are removed and the goal (the landing, the target) is
-        pursued with the rest.
-        """
-        comp = self._compiled
-        assert comp is not None
-        if comp.pairs is None or comp.pair_rows is None:
-            return None
-        st = comp.structure
-        if self._least is None:
-            u = cp.Variable(st.m)
-            sigma = cp.Variable(comp.pair_rows.n)
-            hs = HalfspaceBlock(comp.pair_rows.n, int(sum(st.blocks)), st.m, st.blocks)
-            prob = cp.Problem(
-                cp.Minimize(cp.sum(sigma)),
-                [hs.slack(u) + sigma >= 0, sigma >= 0, u >= np.array(st.lower),
-                 u <= np.array(st.upper)],
-            )
-            self._least = (Program(prob), hs, u)
-        program, hs, u_least = self._least
-        hs.assign_rows(comp.pair_rows)
-        status, _, _ = self._run(program)
-        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or u_least.value is None:
-            return None
-        # the total violation at the solution, in numpy (the direct path sets no problem.value)
-        at = problem.decision_set.clip(np.asarray(u_least.value, dtype=float))
-        least = float(np.sum(np.maximum(0.0, -comp.pair_slack(at))))
-        if self._elastic is None or self._elastic.pair_slots != comp.pair_slots:
-            self._elastic = Compiled(self, problem, comp.pair_slots, elastic=True)
-        elastic = self._elastic
-        elastic.copy_values_from(comp)
-        assert elastic.cap is not None
-        elastic.cap.value = least * (1.0 + 1e-6) + 1e-9
-        status, _, _ = self._run(elastic.program)
-        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or elastic.u.value is None:
-            return None
-        found = problem.decision_set.clip(np.asarray(elastic.u.value, dtype=float))
-        return found if np.all(np.isfinite(found)) else None
-
-    def _max_clearance(self, problem: Problem) -> FloatArray | None:
-        """The input maximising the worst robust half-space slack (None without one)."""
-        comp = self._compiled
-        assert comp is not None
-        box = problem.decision_set
-        if comp.pairs is None or comp.pair_rows is None:
-            return None
-        if self._fallback is None:  # over every row (not only the slots of the main problem)
-            st = comp.structure
-            u = cp.Variable(st.m)
-            s = cp.Variable()
-            hs = HalfspaceBlock(comp.pair_rows.n, int(sum(st.blocks)), st.m, st.blocks)
-            prob = cp.Problem(
-                cp.Maximize(s),
-                [hs.slack(u) >= s, u >= np.array(st.lower), u <= np.array(st.upper)],
-            )
-            self._fallback = (Program(prob), u, hs)
-        program, u, hs = self._fallback
-        hs.assign_rows(comp.pair_rows)
-        status, _, _ = self._run(program)
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and u.value is not None:
-            return box.clip(np.asarray(u.value, dtype=float))
-        return None
-
-
-def _redundant_by_constituents(
-    piece: ConvexObstacle, points: FloatArray,
-    redundant: Callable[[FloatArray, FloatArray, np.ndarray], np.ndarray],
-) -> tuple[np.ndarray, FloatArray, FloatArray]:
-    """Which points a constituent of ``piece`` alone separates on the whole decision set.
-
-    Candidates: each ball's radial half-space (from its centre towards the
-    point) and each constituent half-space's complement — every one disjoint
-    from the piece. Returns ``(done, A, B)``: the points some candidate makes
-    redundant (``redundant(a, b, index)``) and that candidate.
-    """
-    P, d = points.shape
-    idx = np.arange(P)
-    done = np.zeros(P, dtype=bool)
-    A = np.zeros((P, d))
-    B = np.zeros(P)
-    cands: list[tuple[FloatArray, FloatArray]] = []
-    for c, r in piece.balls:
-        rel = points - c
-        norm = np.linalg.norm(rel, axis=-1, keepdims=True)
-        a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), np.eye(d)[0])
-        cands.append((a, a @ c + r))
-    for n, off in piece.halfspaces:
-        cands.append((np.broadcast_to(-n, (P, d)), np.full(P, -off)))
-    for a, b in cands:
-        if done.all():
-            break
-        todo = idx[~done]
-        hit = redundant(a[todo], b[todo], todo)
-        sel = todo[hit]
-        A[sel], B[sel] = a[sel], b[sel]
-        done[sel] = True
-    return done, A, B

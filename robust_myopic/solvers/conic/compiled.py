@@ -39,7 +39,7 @@ class Compiled:
     ``elastic``: the robust half-space rows become soft — ``slack + σ >= 0``,
     ``σ >= 0``, ``Σ σ <= cap`` (a parameter): the goal's optimum among the
     inputs whose total violation is at most ``cap``. The second stage of the
-    fallback of an infeasible decision (:meth:`ConicFormulation._elastic_input`).
+    fallback of an infeasible decision (:mod:`.fallback`).
     """
 
     def __init__(

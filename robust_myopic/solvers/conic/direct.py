@@ -10,6 +10,7 @@ program's cones.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import clarabel
@@ -26,7 +27,7 @@ from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 
 from ..._validate import FloatArray
 
-__all__ = ["CLARABEL_STATUS", "DirectCache", "LeanMap", "Program"]
+__all__ = ["CLARABEL_STATUS", "DirectCache", "LeanMap", "Program", "solve_cvxpy", "solve_direct"]
 
 
 #: Clarabel status name -> cvxpy status, exactly as cvxpy's own Clarabel interface maps it
@@ -215,3 +216,44 @@ class Program:
     def ready(self) -> bool:
         """Whether solves can skip ``get_problem_data`` (cache and lean map built)."""
         return self._cache is not _UNBUILT and self._cache is not None and self.lean is not None
+
+
+def solve_direct(program: Program, options: dict[str, Any]) -> tuple[str, float, int] | None:
+    """DPP parameter update on cvxpy's cached parametric program, then Clarabel directly.
+
+    The first solve of a program calls ``get_problem_data`` (which compiles it)
+    and builds the lean map from that data (:class:`LeanMap`, checked against
+    it); later solves apply the parameter values through that map in numpy.
+    Clarabel is called on the data exactly as cvxpy's interface would, with the
+    cones of this same program, and the primal values are read back by the
+    variables' column offsets. Returns ``(status, solver time, iterations)``, or
+    None when the program has no direct cache (then use :func:`solve_cvxpy`).
+    """
+    if program.ready:  # the lean map: parameter values -> Clarabel data in numpy
+        cache = program.cache({})
+        assert cache is not None and program.lean is not None
+        sol = cache.solve_arrays(*program.lean.apply(), options)
+    else:
+        data, _, _ = program.problem.get_problem_data("CLARABEL", enforce_dpp=True)
+        cache = program.cache(data)
+        if cache is None:
+            return None
+        sol = cache.solve(data, options)
+    status = CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
+    if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        cache.write_values(np.asarray(sol.x, dtype=float))
+    else:
+        cache.clear_values()
+    return status, float(sol.solve_time), int(sol.iterations)
+
+
+def solve_cvxpy(prob: cp.Problem, solver: str, options: dict[str, Any]) -> tuple[str, float, int]:
+    """``Problem.solve`` through cvxpy (any installed solver): ``(status, time, iterations)``."""
+    with warnings.catch_warnings():
+        # "solution may be inaccurate": the status says so and the value is certified
+        warnings.simplefilter("ignore", UserWarning)
+        prob.solve(solver=solver, **options)
+    stats = prob.solver_stats
+    solve_time = float(stats.solve_time or 0.0) if stats is not None else 0.0
+    iters = int(stats.num_iters or 0) if stats is not None else 0
+    return str(prob.status), solve_time, iters

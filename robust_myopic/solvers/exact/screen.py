@@ -103,15 +103,8 @@ def box_redundant(problem: Problem) -> np.ndarray:
     mid = pts.center(box.center[None])[0]
     rho = problem.check_radius
     for q, piece in enumerate(obstacle.pieces):
-        cands = []
-        for center, radius in piece.balls:
-            rel = mid - center
-            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
-            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), np.eye(mid.shape[1])[0])
-            cands.append((a, a @ center + radius))
-        for normal, offset in piece.halfspaces:
-            cands.append((np.broadcast_to(-normal, mid.shape), np.full(mid.shape[0], -offset)))
-        for a, b in cands:
+        cand_a, cand_b = piece.candidate_halfspaces(mid, project=False)
+        for a, b in zip(cand_a, cand_b, strict=True):
             todo = ~out[:, q]
             if not todo.any():
                 break

@@ -1,0 +1,130 @@
+"""What a conic decision applies when no start gives a certified optimum.
+
+``"elastic"`` (default): two solves — the least total violation
+``v* = min_u Σ_k max(0, -slack_k(u))`` of the robust half-spaces over the decision
+box (a convex program in ``u`` and the violations; an LP for box sets), then the
+formulation's own problem with the rows made soft and the total violation capped at
+``v*`` (plus 1e-6 relative). Unlike the max-clearance input, a check point violated
+whatever the input (e.g. the current state's image) does not dictate the input: the
+violations the inputs can remove are removed and the goal is pursued with the rest.
+``"max_clearance"``: the input maximising the worst robust slack (also the elastic
+one's backup). Both see every row, not only the slots of the main problem
+(``formulations/conic-common.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import cvxpy as cp
+import numpy as np
+
+from ..._validate import FloatArray
+from ...decision import Fallback
+from ...problem import Problem
+from .compiled import Compiled
+from .direct import Program
+from .parameters import HalfspaceBlock, Structure
+
+if TYPE_CHECKING:
+    from .base import ConicFormulation
+
+__all__ = ["FALLBACKS", "Fallbacks", "SlackProgram"]
+
+#: Fallbacks of a decision with no certified optimum (option ``fallback``).
+FALLBACKS = ("elastic", "max_clearance")
+
+_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+
+@dataclass(frozen=True)
+class SlackProgram:
+    """A program over ``u`` and the robust half-space rows ``hs`` (every row)."""
+
+    program: Program
+    u: cp.Variable
+    hs: HalfspaceBlock
+
+    @classmethod
+    def build(cls, st: Structure, n: int, kind: str) -> SlackProgram:
+        """``"clearance"``: max ``s`` s.t. every slack >= ``s``; ``"violation"``: min ``Σ σ``
+        s.t. ``slack + σ >= 0``, ``σ >= 0`` (σ by constraint: the direct path reads
+        variables by column, and cvxpy substitutes attributed ones)."""
+        u = cp.Variable(st.m)
+        hs = HalfspaceBlock(n, int(sum(st.blocks)), st.m, st.blocks)
+        box = [u >= np.array(st.lower), u <= np.array(st.upper)]
+        if kind == "clearance":
+            s = cp.Variable()
+            prob = cp.Problem(cp.Maximize(s), [hs.slack(u) >= s, *box])
+        else:
+            sigma = cp.Variable(n)
+            prob = cp.Problem(cp.Minimize(cp.sum(sigma)),
+                              [hs.slack(u) + sigma >= 0, sigma >= 0, *box])
+        return cls(Program(prob), u, hs)
+
+
+class Fallbacks:
+    """The fallback programs of one compiled problem, each built on first use."""
+
+    def __init__(self, formulation: ConicFormulation, comp: Compiled) -> None:
+        self.formulation = formulation
+        self.comp = comp
+        self.clearance: SlackProgram | None = None
+        self.least: SlackProgram | None = None
+        self.elastic: Compiled | None = None
+
+    def input(self, problem: Problem) -> tuple[FloatArray, Fallback]:
+        """The fallback input and its name (``"previous"`` when every program fails)."""
+        if self.formulation.fallback == "elastic":
+            u = self.elastic_input(problem)
+            if u is not None:
+                return u, "elastic"
+        u = self.max_clearance(problem)
+        if u is not None:
+            return u, "max_clearance"
+        return problem.decision_set.clip(problem.reference_u), "previous"
+
+    def _solve_rows(self, kind: str) -> SlackProgram | None:
+        """Solve the slack program ``kind`` on the current rows (None if it fails)."""
+        rows = self.comp.pair_rows
+        assert rows is not None
+        attr = "clearance" if kind == "clearance" else "least"
+        prog = getattr(self, attr)
+        if prog is None:
+            prog = SlackProgram.build(self.comp.structure, rows.n, kind)
+            setattr(self, attr, prog)
+        prog.hs.assign_rows(rows)
+        status, _, _ = self.formulation._run(prog.program)
+        return prog if status in _SOLVED and prog.u.value is not None else None
+
+    def max_clearance(self, problem: Problem) -> FloatArray | None:
+        """The input maximising the worst robust half-space slack (None without one)."""
+        if self.comp.pairs is None or self.comp.pair_rows is None:
+            return None
+        prog = self._solve_rows("clearance")
+        return None if prog is None else problem.decision_set.clip(
+            np.asarray(prog.u.value, dtype=float))
+
+    def elastic_input(self, problem: Problem) -> FloatArray | None:
+        """The goal's optimum among the inputs of least total violation (None if it fails)."""
+        comp = self.comp
+        if comp.pairs is None or comp.pair_rows is None:
+            return None
+        prog = self._solve_rows("violation")
+        if prog is None:
+            return None
+        # the total violation at the solution, in numpy (the direct path sets no problem.value)
+        at = problem.decision_set.clip(np.asarray(prog.u.value, dtype=float))
+        least = float(np.sum(np.maximum(0.0, -comp.pair_slack(at))))
+        if self.elastic is None:
+            self.elastic = Compiled(self.formulation, problem, comp.pair_slots, elastic=True)
+        elastic = self.elastic
+        elastic.copy_values_from(comp)
+        assert elastic.cap is not None
+        elastic.cap.value = least * (1.0 + 1e-6) + 1e-9
+        status, _, _ = self.formulation._run(elastic.program)
+        if status not in _SOLVED or elastic.u.value is None:
+            return None
+        found = problem.decision_set.clip(np.asarray(elastic.u.value, dtype=float))
+        return found if np.all(np.isfinite(found)) else None

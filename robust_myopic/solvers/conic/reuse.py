@@ -1,0 +1,57 @@
+"""Work a decision can take from the last one on the same problem data.
+
+The controller's second landing-time pass builds the same problem data (the landing
+time did not change) at a new reference input: the passes from a start it shares
+with the last decision — the grid start — are the same solves, and the start grid's
+screen is the same. :class:`Reuse` keeps them, keyed by :func:`fingerprint`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..._validate import FloatArray
+from ...problem import Problem
+
+__all__ = ["Chain", "Reuse", "fingerprint"]
+
+
+@dataclass
+class Chain:
+    """The passes from one start: certified safe candidates, statuses and costs."""
+
+    candidates: list[tuple[float, FloatArray]] = field(default_factory=list)
+    statuses: list[str] = field(default_factory=list)
+    solver_time: float = 0.0
+    iterations: int = 0
+
+
+def fingerprint(problem: Problem, *salt: Any) -> bytes:
+    """A digest of everything a decision depends on except the reference input (and
+    ``salt``, e.g. the compiled problem's identity)."""
+    h = hashlib.blake2b(digest_size=16)
+    h.update(str((*salt, id(problem.goodness), problem.blocks)).encode())
+    for pts in (problem.term_points, problem.check_points):
+        for arr in (pts.c0, pts.C, pts.E0, pts.E1):
+            h.update(np.ascontiguousarray(arr).tobytes())
+    for arr in (problem.check_radius, problem.decision_set.lower, problem.decision_set.upper):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    return h.digest()
+
+
+class Reuse:
+    """The chains by start and the grid starts of the last problem data."""
+
+    def __init__(self) -> None:
+        self.key: bytes | None = None
+        self.chains: dict[bytes, Chain] = {}
+        self.starts: list[FloatArray] | None = None
+
+    def begin(self, key: bytes | None) -> None:
+        """Keep what was found for ``key``; forget everything else."""
+        if key is None or key != self.key:
+            self.key, self.chains, self.starts = key, {}, None

@@ -1,0 +1,118 @@
+"""The robust half-space rows of one decision: one per (obstacle piece, check point).
+
+Each row is the robust slack ``a·c(u) - h_Z(E(u)ᵀa) - b`` of a half-space separating
+the piece from the check point's consistent image, chosen at the reference input
+(:func:`~robust_myopic.solvers.exact.robust_halfspaces`). With ``prune``, a row
+whose lower bound over the whole decision box is positive
+(:meth:`~robust_myopic.solvers.exact.halfspaces.HalfspaceRows.lower_bound`) holds on
+all of it: the compiled problem need not hold it (``formulations/conic-common.md``,
+"Rows that cannot be active"). The piece's own constituents (ball radial half-spaces,
+half-space complements) are tried first, so such pairs need no closest-point search.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..._validate import FloatArray
+from ...problem import Problem
+from ..exact import robust_halfspaces
+from ..exact.halfspaces import HalfspaceRows
+
+__all__ = ["SAFETY_TOL", "PairRows", "held_rows", "pair_rows"]
+
+#: Extra slack (m) required of every robust half-space, so a solution that meets it to solver
+#: tolerance is still strictly safe in the exact test.
+SAFETY_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class PairRows:
+    """Every robust half-space of one linearisation, piece-major then check point.
+
+    ``A``, ``b``: the half-spaces (``b`` shifted by the check radius and
+    :data:`SAFETY_TOL`); ``rows``: their slack rows; ``index``: the rows that
+    may be active on the decision set (all rows without pruning).
+    """
+
+    A: FloatArray
+    b: FloatArray
+    rows: HalfspaceRows
+    index: np.ndarray
+
+
+def pair_rows(problem: Problem, reference: FloatArray, prune: bool = True) -> PairRows:
+    """The robust half-space rows of ``problem`` linearised at ``reference``."""
+    obstacle = problem.goodness.obstacle
+    assert obstacle is not None
+    pts = problem.check_points
+    ref_checks = pts.center(reference[None])[0]
+    ref_gens = pts.generators(reference[None])[0]
+    slices = problem.block_slices()
+    box = problem.decision_set
+    shift = problem.check_radius + SAFETY_TOL
+    P = ref_checks.shape[0]
+
+    def redundant(a: FloatArray, b: FloatArray, idx: np.ndarray) -> np.ndarray:
+        if not prune:
+            return np.zeros(idx.size, dtype=bool)
+        rows = HalfspaceRows.fold(a, b + shift[idx], pts.c0[idx], pts.C[idx], pts.E0[idx],
+                                  pts.E1[idx])
+        return np.asarray(rows.lower_bound(box.lower, box.upper, slices) > 0)
+
+    A, b = [], []
+    for piece in obstacle.pieces:
+        a_q = np.zeros_like(ref_checks)
+        b_q = np.zeros(P)
+        open_ = np.arange(P)
+        if prune:  # the piece's own half-spaces first (no projection)
+            cand_a, cand_b = piece.candidate_halfspaces(ref_checks, project=False)
+            for a_c, b_c in zip(cand_a, cand_b, strict=True):
+                if open_.size == 0:
+                    break
+                hit = open_[redundant(a_c[open_], b_c[open_], open_)]
+                a_q[hit], b_q[hit] = a_c[hit], b_c[hit]
+                open_ = np.setdiff1d(open_, hit)
+        if open_.size:
+
+            def redundant_open(a: FloatArray, b: FloatArray, idx: np.ndarray,
+                               rows_of: np.ndarray = open_) -> np.ndarray:
+                return redundant(a, b, rows_of[idx])
+
+            a_o, b_o, _ = robust_halfspaces(
+                piece, ref_checks[open_], ref_gens[open_], slices,
+                refine_below=float(problem.check_radius.max()) + 1e-9,
+                redundant=redundant_open,
+            )
+            a_q[open_], b_q[open_] = a_o, b_o
+        A.append(a_q)
+        b.append(b_q + shift)
+    Q = len(obstacle.pieces)
+    A_all, b_all = np.concatenate(A), np.concatenate(b)
+    rows = HalfspaceRows.fold(A_all, b_all, np.tile(pts.c0, (Q, 1)), np.tile(pts.C, (Q, 1, 1)),
+                              np.tile(pts.E0, (Q, 1, 1)), np.tile(pts.E1, (Q, 1, 1, 1)))
+    index = (np.flatnonzero(rows.lower_bound(box.lower, box.upper, slices) <= 0) if prune
+             else np.arange(rows.n))
+    return PairRows(A_all, b_all, rows, index)
+
+
+def held_rows(pairs: PairRows, slots: int) -> HalfspaceRows:
+    """The ``slots`` rows a compiled problem holds: the possibly active ones, then fill.
+
+    Unused slots hold copies of one row loosened by ``1 + |g0|`` (slack >= 1
+    wherever that row holds: never active); all-zero rows made Clarabel's
+    infeasibility detection fail on some problems.
+    """
+    index = pairs.index
+    held = pairs.rows.take(index)
+    pad = slots - index.size
+    if pad <= 0:
+        return held
+    fill = pairs.rows.take(np.full(pad, index[0] if index.size else 0))
+    return HalfspaceRows(
+        np.concatenate([held.g0, fill.g0 + 1.0 + np.abs(fill.g0)]),
+        np.concatenate([held.g1, fill.g1]), np.concatenate([held.W0, fill.W0]),
+        np.concatenate([held.W1, fill.W1]),
+    )
