@@ -81,7 +81,9 @@ VALIDATION_FIELDS = {
 TOUCHDOWN_FIELDS = {
     "touchdown_instances", "touchdown_conservative_fraction", "touchdown_gap_median",
     "touchdown_gap_p95", "touchdown_error_median_m", "touchdown_error_p95_m",
-    "reference_touchdown_error_median_m",
+    "reference_touchdown_error_median_m", "touchdown_certified_instances",
+    "touchdown_certified_conservative_fraction", "touchdown_bound_median_m",
+    "touchdown_bound_excess_median_m", "touchdown_bound_excess_p95_m",
 }
 
 
@@ -100,11 +102,16 @@ def test_validate_cli_on_a_tiny_configuration(tmp_path):
         landing = report["by_source"]["landing"][name]
         assert landing["instances"] == 2 and landing["touchdown_instances"] == 2
         assert TOUCHDOWN_FIELDS <= set(landing)
+        if landing["touchdown_certified_instances"]:
+            assert landing["touchdown_certified_conservative_fraction"] == 1.0
     for row in report["instances_detail"]:
         if row["source"] == "landing:random":
             assert row["reference_touchdown_error_m"] >= 0.0
             for f in row["formulations"].values():
                 assert f["touchdown_error_m"] >= 0.0 and f["touchdown_conservative"] is not None
+                if f["status"] == "optimal":
+                    assert f["touchdown_bound_m"] >= f["touchdown_error_m"] - 1e-9
+                    assert f["touchdown_certified"] <= f["touchdown"] + 1e-6 * abs(f["touchdown"])
         else:
             assert row["reference_touchdown"] is None
     assert (tmp_path / "validation.png").exists() and (tmp_path / "validation.md").exists()

@@ -192,3 +192,14 @@ def test_a_small_mesh_and_explicit_cells():
     np.testing.assert_allclose(winding, [0, 0, 0, 1, 1], atol=1e-9)
     np.testing.assert_array_equal(tetra.contains(outside), False)
     np.testing.assert_array_equal(tetra.contains(inside), True)
+
+
+def test_signed_distance_is_the_distance_signed_by_the_inside_test():
+    from robust_myopic.sim.plant import ellipsoid_mesh
+
+    shape = ellipsoid_mesh((300.0, 250.0, 200.0), subdivisions=3)
+    pts = np.random.default_rng(5).uniform(-400.0, 400.0, (300, 3))
+    sd = shape.signed_distance(pts)
+    dist, inside = shape.surface_distance(pts), shape.contains(pts)
+    np.testing.assert_allclose(np.abs(sd), dist, rtol=0, atol=1e-12)
+    assert np.array_equal(sd < 0, inside) and inside.any() and (~inside).any()

@@ -23,7 +23,7 @@ from ..studies.scenarios.example1 import Example1Config, run_example1
 from ..studies.validation import summarize, validate_problems
 from .common import format_table, write_summary
 
-__all__ = ["CONIC", "TABLE_COLUMNS", "asteroid_problems", "random_landing_problems",
+__all__ = ["CONIC", "LANDING_COLUMNS", "TABLE_COLUMNS", "asteroid_problems", "random_landing_problems",
            "validate_job"]
 
 #: The conic formulations validated by default.
@@ -33,6 +33,13 @@ CONIC = formulations_tagged("conic")
 TABLE_COLUMNS = (
     "formulation", "instances", "conservative_fraction", "unsafe_count", "infeasible_count",
     "gap_median", "gap_p95", "gap_max", "wall_time_median_s",
+)
+
+#: Columns of the landing family's table (printed and in ``validation.md`` when it is run).
+LANDING_COLUMNS = (
+    "formulation", "touchdown_instances", "touchdown_conservative_fraction",
+    "touchdown_certified_conservative_fraction", "touchdown_gap_median", "touchdown_gap_p95",
+    "touchdown_error_median_m", "touchdown_bound_median_m", "touchdown_bound_excess_p95_m",
 )
 
 
@@ -177,6 +184,10 @@ def validate_job(
     }
     write_summary(out, "validation.json", "validate", parameters, body)
     table = format_table(rows, TABLE_COLUMNS)
+    if sections["landing"]:
+        landing = [{"formulation": f, **figures["landing"][f]} for f in formulations]
+        table += "\n\nlanding family (per-trajectory touchdown)\n" + format_table(
+            landing, LANDING_COLUMNS)
     atomic_write_bytes(out / "validation.md", (table + "\n").encode())
     plot_validation(results, formulations, out / "validation.png")
     if echo:

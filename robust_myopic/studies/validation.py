@@ -36,14 +36,15 @@ from typing import Any
 import numpy as np
 
 from .._validate import FloatArray
+from ..errors import InvalidParameterError
 from ..goodness import LandingTerm
 from ..problem import Problem
 from ..solvers import Solver, make_solver
-from ..solvers.exact.touchdown import landing_worst_case
+from ..solvers.exact.touchdown import landing_worst_case, touchdown_bound
 from ..solvers.sampling import SamplingSolver
 
-__all__ = ["FormulationOutcome", "InstanceResult", "summarize", "touchdown_value",
-           "validate_problems"]
+__all__ = ["FormulationOutcome", "InstanceResult", "summarize", "touchdown_certified_value",
+           "touchdown_value", "validate_problems"]
 
 #: Relative tolerance of the conservativeness check.
 CONSERVATIVE_RTOL = 1e-6
@@ -62,6 +63,21 @@ class FormulationOutcome:
     u: FloatArray
     touchdown: float | None = None
     touchdown_error_m: float | None = None
+    touchdown_certified: float | None = None
+    touchdown_bound_m: float | None = None
+
+    @property
+    def touchdown_certified_conservative(self) -> bool | None:
+        """Per-trajectory certified value (:func:`touchdown_certified_value`) <= ``G_td``
+        (+1e-6 relative); None without a landing term or a per-trajectory certificate."""
+        if self.touchdown is None or self.touchdown_certified is None:
+            return None
+        if self.status != "optimal":
+            return True
+        if not np.isfinite(self.touchdown):
+            return False
+        return bool(self.touchdown_certified
+                    <= self.touchdown + CONSERVATIVE_RTOL * max(1.0, abs(self.touchdown)))
 
     @property
     def touchdown_conservative(self) -> bool | None:
@@ -142,6 +158,9 @@ class InstanceResult:
                     "touchdown": o.touchdown, "touchdown_error_m": o.touchdown_error_m,
                     "touchdown_conservative": o.touchdown_conservative,
                     "touchdown_gap": self.touchdown_gap(name),
+                    "touchdown_certified": o.touchdown_certified,
+                    "touchdown_bound_m": o.touchdown_bound_m,
+                    "touchdown_certified_conservative": o.touchdown_certified_conservative,
                 }
                 for name, o in self.outcomes.items()
             },
@@ -166,6 +185,35 @@ def touchdown_value(problem: Problem, u: FloatArray, exact: float) -> tuple[floa
         value += term.weight * (worst.fixed_time_error_m ** 2 - worst.error_m ** 2)
         error = max(error, worst.error_m)
     return value, error
+
+
+def touchdown_certified_value(
+    problem: Problem, u: FloatArray, certified_terms: Sequence[float]
+) -> tuple[float, float] | None:
+    """A certified lower bound of the per-trajectory worst-case goodness at ``u``.
+
+    ``certified_terms``: a formulation's certified lower bound of each term's own worst case
+    (``Decision.details["certified_terms"]``). Each landing term's fixed-time bound is
+    replaced by ``-w U²``, ``U`` the certified bound of every consistent trajectory's own
+    touchdown distance (:func:`~robust_myopic.solvers.exact.touchdown.touchdown_bound`).
+    Returns ``(value, largest U)``; None without a landing term or when a map offers no
+    signed distance.
+    """
+    if not problem.landing_paths:
+        return None
+    terms = [float(v) for v in certified_terms]
+    if len(terms) != len(problem.goodness.terms):
+        raise InvalidParameterError(
+            f"certified_terms has {len(terms)} values for {len(problem.goodness.terms)} "
+            "goodness terms; pass Decision.details['certified_terms'] of this problem")
+    worst = 0.0
+    for t in problem.landing_paths:
+        bound = touchdown_bound(problem, u, t)
+        if bound is None:
+            return None
+        terms[t] = bound.value
+        worst = max(worst, bound.error_m)
+    return float(sum(terms, 0.0)), worst
 
 
 def validate_problems(
@@ -207,12 +255,18 @@ def validate_problems(
             d = s.solve(problem)
             exact, lower, exhaustive = ref.evaluate(problem, d.u)
             td = touchdown_value(problem, np.asarray(d.u), float(exact))
+            cert = None
+            if td is not None and d.status == "optimal" and "certified_terms" in d.details:
+                cert = touchdown_certified_value(problem, np.asarray(d.u),
+                                                 d.details["certified_terms"])
             result.outcomes[name] = FormulationOutcome(
                 status=d.status, certified=float(d.value), exact=float(exact),
                 exact_lower=float(lower), exhaustive=bool(exhaustive),
                 wall_time_s=d.wall_time_s, u=np.asarray(d.u),
                 touchdown=None if td is None else td[0],
                 touchdown_error_m=None if td is None else td[1],
+                touchdown_certified=None if cert is None else cert[0],
+                touchdown_bound_m=None if cert is None else cert[1],
             )
         results.append(result)
         if progress is not None:
@@ -270,5 +324,19 @@ def summarize(results: Sequence[InstanceResult], formulations: Sequence[str]) ->
                 "touchdown_error_median_m": _quantile(errs, 0.5),
                 "touchdown_error_p95_m": _quantile(errs, 0.95),
                 "reference_touchdown_error_median_m": _quantile(ref_errs, 0.5),
+            })
+            cert = [o for o in opt if o.touchdown_certified is not None]
+            excess = [o.touchdown_bound_m - o.touchdown_error_m for o in cert
+                      if o.touchdown_bound_m is not None and o.touchdown_error_m is not None
+                      and np.isfinite(o.touchdown_error_m)]
+            out[name].update({
+                "touchdown_certified_instances": len(cert),
+                "touchdown_certified_conservative_fraction": (
+                    sum(bool(o.touchdown_certified_conservative) for o in cert) / len(cert)
+                    if cert else None),
+                "touchdown_bound_median_m": _quantile(
+                    [o.touchdown_bound_m for o in cert if o.touchdown_bound_m is not None], 0.5),
+                "touchdown_bound_excess_median_m": _quantile(excess, 0.5),
+                "touchdown_bound_excess_p95_m": _quantile(excess, 0.95),
             })
     return out

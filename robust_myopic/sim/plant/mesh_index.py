@@ -246,3 +246,10 @@ class MeshIndex:
         _, q, face, region = self.closest(points)
         normal = self.pseudonormals(face, region)
         return np.einsum("ni,ni->n", points - q, normal) < 0.0
+
+    def signed_distance(self, points: FloatArray) -> FloatArray:
+        """Distance to the surface, negative inside (one closest-point query per point)."""
+        dist, q, face, region = self.closest(points)
+        normal = self.pseudonormals(face, region)
+        inside = np.einsum("ni,ni->n", points - q, normal) < 0.0
+        return np.where(inside, -dist, dist)

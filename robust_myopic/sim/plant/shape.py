@@ -185,6 +185,15 @@ class ShapeModel:
             out[s : s + chunk] = self.index.closest(p[s : s + chunk])[0]
         return out
 
+    def signed_distance(self, points: ArrayLike, chunk: int = 256) -> FloatArray:
+        """Distance of each point to the surface, negative inside (:meth:`surface_distance`
+        signed as :meth:`contains` decides, one closest-point query per point)."""
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        out = np.empty(p.shape[0])
+        for s in range(0, p.shape[0], max(1, chunk)):
+            out[s : s + chunk] = self.index.signed_distance(p[s : s + chunk])
+        return out
+
     def first_intersection(
         self, start: ArrayLike, end: ArrayLike, chunk: int = 256
     ) -> tuple[int | None, float, FloatArray | None]:

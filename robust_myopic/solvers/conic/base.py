@@ -229,10 +229,16 @@ class ConicFormulation(ABC):
 
         Uses the current parameter values (the linearisation of the last pass).
         """
+        terms, safe = self.certified_terms(problem, u)
+        return float(sum(terms.tolist(), 0.0)), safe
+
+    def certified_terms(self, problem: Problem, u: FloatArray) -> tuple[FloatArray, bool]:
+        """Per goodness term, the certified lower bound of its own worst case at ``u`` (their
+        sum is :meth:`certified_value`), and whether the hard constraints are certified."""
         comp = self._compiled
         assert comp is not None
         tp = problem.term_points
-        value = 0.0
+        values = np.zeros(len(problem.goodness.terms))
         for t, term in enumerate(problem.goodness.terms):
             if t in comp.targets:
                 assert isinstance(term, (TargetDistance, LandingTerm))
@@ -240,16 +246,16 @@ class ConicFormulation(ABC):
                                             tp.E1[t], u)
                 extra = {k: (None if v.value is None else np.asarray(v.value))
                          for k, v in comp.target_vars[t].items()}
-                value -= term.weight * self.certify_target(a, B, problem.blocks, extra)
+                values[t] = -term.weight * self.certify_target(a, B, problem.blocks, extra)
             elif t in comp.repulsions:
                 assert isinstance(term, ObstacleRepulsion)
                 h = float(comp.repulsions[t][0].evaluate(u)[0])
-                value += -np.inf if h <= 0 else -term.tau / h**2
+                values[t] = -np.inf if h <= 0 else -term.tau / h**2
         safe = True
         if comp.pairs is not None:  # every row, also those not held in the problem
             slack = comp.pair_slack(u)
             safe = bool(np.all(slack >= -SAFETY_TOL * 0.5))
-        return value, safe
+        return values, safe
 
     # -- solve ------------------------------------------------------------------------------
     def _run(self, program: Program) -> tuple[str, float, int]:
@@ -283,7 +289,7 @@ class ConicFormulation(ABC):
             compile_time = self._compile(problem)
         comp = self._compiled
         assert comp is not None
-        best: tuple[float, FloatArray] | None = None
+        best: tuple[float, FloatArray, FloatArray] | None = None
         solver_time = 0.0
         iterations = 0
         statuses: list[str] = []
@@ -304,15 +310,16 @@ class ConicFormulation(ABC):
                 statuses.extend(chain.statuses)
             if first_status is None and chain.statuses:
                 first_status = chain.statuses[0]
-            for value, u in chain.candidates:
+            for value, u, terms in chain.candidates:
                 if best is None or value > best[0]:
-                    best = (value, u)
+                    best = (value, u, terms)
         details: dict[str, Any] = {
             "solver": self.solver, "statuses": statuses, "recompiled": recompiled,
             "compilations": self.compilations, "reused_starts": reused,
         }
         if best is not None:
-            value, u = best
+            value, u, terms = best
+            details["certified_terms"] = [float(v) for v in terms]
             return Decision(
                 u=u, value=value, lower_bound=value, status="optimal", formulation=self.name,
                 wall_time_s=time.perf_counter() - start, compile_time_s=compile_time,
@@ -348,9 +355,10 @@ class ConicFormulation(ABC):
             if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
                 break
             u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
-            value, safe = self.certified_value(problem, u)
+            terms, safe = self.certified_terms(problem, u)
+            value = float(sum(terms.tolist(), 0.0))
             if safe and np.isfinite(value):
-                chain.candidates.append((value, u))
+                chain.candidates.append((value, u, terms))
             if p + 1 < self.passes:
                 reference = u
         return chain, comp_time

@@ -22,9 +22,10 @@ __all__ = ["Chain", "Reuse", "fingerprint"]
 
 @dataclass
 class Chain:
-    """The passes from one start: certified safe candidates, statuses and costs."""
+    """The passes from one start: certified safe candidates ``(value, u, per-term values)``,
+    statuses and costs."""
 
-    candidates: list[tuple[float, FloatArray]] = field(default_factory=list)
+    candidates: list[tuple[float, FloatArray, FloatArray]] = field(default_factory=list)
     statuses: list[str] = field(default_factory=list)
     solver_time: float = 0.0
     iterations: int = 0
