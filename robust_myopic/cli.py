@@ -84,8 +84,8 @@ def _scenario_commands(sub: Any) -> None:
                      help="observation-error model (default constant, as in the paper)")
     ast.add_argument("--aim-depth", type=float, default=None, metavar="RATIO",
                      help="the robust controller aims RATIO x delta below the site along its "
-                     "normal (default 0: at the site; 1 drives every consistent trajectory "
-                     "into the surface)")
+                     "normal (default 1: drives every consistent trajectory into the "
+                     "surface; 0: at the site, the paper's aim)")
 
 
 def _study_commands(sub: Any) -> None:

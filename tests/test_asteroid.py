@@ -290,7 +290,8 @@ def test_aim_depth_moves_the_robust_landing_target_below_the_site_only():
 
     np.testing.assert_allclose(target("robust", 4.0), scene.target - 4.0 * scene.site_normal)
     np.testing.assert_allclose(target("nominal", None), scene.target)
-    off = asteroid_controller(AsteroidConfig(), scene, "robust", 4.0, "box-socp")
+    assert AsteroidConfig().aim_depth == 1.0  # the default
+    off = asteroid_controller(replace(cfg, aim_depth=0.0), scene, "robust", 4.0, "box-socp")
     np.testing.assert_allclose(
         next(t for t in off.goodness.terms if isinstance(t, LandingTerm)).target, scene.target)
     with pytest.raises(InvalidParameterError, match="aim_depth"):

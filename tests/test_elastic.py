@@ -85,3 +85,55 @@ def test_max_clearance_fallback_is_kept_as_an_option():
     assert decision.status == "infeasible" and decision.fallback == "max_clearance"
     with pytest.raises(InvalidParameterError, match="fallback"):
         make_solver("box-socp", {"fallback": "nearest"})
+
+
+def _square(centre, half, advisory):
+    from robust_myopic.obstacles import Polytope
+
+    x, y = centre
+    return Polytope([((1.0, 0.0), x - half), ((-1.0, 0.0), -(x + half)),
+                     ((0.0, 1.0), y - half), ((0.0, -1.0), -(y + half))], advisory=advisory)
+
+
+def test_advisory_rows_may_keep_the_previous_inputs_violation_the_others_may_not():
+    """The elastic cap of advisory pieces (the approach guard's wedges): the larger of their
+    violation at the least-violation input and at the previous input; the other pieces' rows
+    keep their violation at the least-violation input."""
+    from robust_myopic.obstacles import Union
+
+    tested = differs = 0
+    for seed in range(6):
+        base = _infeasible(seed)
+        probe = build_problem_like(base, base.goodness)
+        square = probe.check_points.c0[-1]
+        decisions = {}
+        for advisory in (True, False):
+            obstacle = Union([base.goodness.obstacle, _square(square, 1.5, advisory)])
+            goodness = Goodness(list(base.goodness.terms), horizon=base.goodness.horizon,
+                                obstacle=obstacle)
+            problem = build_problem_like(base, goodness)
+            formulation = make_solver("box-socp")
+            decision = formulation.solve(problem)
+            decisions[advisory] = decision
+            if decision.status != "infeasible" or not advisory:
+                continue
+            assert decision.fallback == "elastic"
+            comp = formulation._compiled
+            st = comp.structure
+            assert st.advisory == (1,)
+            soft = np.arange(st.n_checks * st.pieces) // st.n_checks == 1
+
+            def parts(u, comp=comp, soft=soft, problem=problem):
+                v = np.maximum(0.0, -comp.pair_slack(problem.decision_set.clip(u)))
+                return float(v[soft].sum()), float(v[~soft].sum())
+
+            least = formulation._fallbacks.least
+            soft_least, hard_least = parts(np.asarray(least.u.value, dtype=float))
+            soft_prev, _ = parts(problem.reference_u)
+            soft_u, hard_u = parts(decision.u)
+            assert hard_u <= hard_least * (1 + 1e-5) + 1e-6
+            assert soft_u <= max(soft_least, soft_prev) * (1 + 1e-5) + 1e-6
+            tested += 1
+        if decisions[True].status == "infeasible":
+            differs += not np.allclose(decisions[True].u, decisions[False].u, atol=1e-6)
+    assert tested >= 3 and differs >= 1

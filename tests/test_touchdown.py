@@ -15,9 +15,9 @@ from robust_myopic import (
     build_problem,
     learn,
 )
+from robust_myopic.errors import InvalidParameterError
 from robust_myopic.goodness import LandingTerm
 from robust_myopic.sim.plant import DoubleIntegrator
-from robust_myopic.errors import InvalidParameterError
 from robust_myopic.solvers import make_solver
 from robust_myopic.solvers.exact.touchdown import (
     BOUND_TOL_M,
@@ -183,4 +183,4 @@ def test_the_per_trajectory_certificate_of_a_conic_decision_is_conservative(rng,
     assert e_td <= dense + 1e-9 <= bound + 1e-9
     assert certified <= g_td + 1e-9
     with pytest.raises(InvalidParameterError, match="certified_terms"):
-        touchdown_certified_value(problem, decision.u, terms + [0.0])
+        touchdown_certified_value(problem, decision.u, [*terms, 0.0])

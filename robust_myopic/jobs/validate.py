@@ -23,8 +23,8 @@ from ..studies.scenarios.example1 import Example1Config, run_example1
 from ..studies.validation import summarize, validate_problems
 from .common import format_table, write_summary
 
-__all__ = ["CONIC", "LANDING_COLUMNS", "TABLE_COLUMNS", "asteroid_problems", "random_landing_problems",
-           "validate_job"]
+__all__ = ["CONIC", "LANDING_COLUMNS", "TABLE_COLUMNS", "asteroid_problems",
+           "random_landing_problems", "validate_job"]
 
 #: The conic formulations validated by default.
 #: The formulations validated by default: every conic formulation of the registry.

@@ -29,6 +29,9 @@ class ConvexObstacle(Obstacle):
 
     balls: tuple[tuple[FloatArray, float], ...]
     halfspaces: tuple[tuple[FloatArray, float], ...]
+    #: True for a piece that shapes the approach rather than bounding a real obstacle
+    #: (:class:`~robust_myopic.obstacles.Polytope` ``advisory``); False for every other piece.
+    advisory: bool = False
 
     def __init__(
         self,

@@ -44,6 +44,12 @@ class Polytope(ConvexObstacle):
     ----------
     halfspaces : sequence of (normal, offset)
         At least ``d + 1`` constituents; normals are normalised (offsets with them).
+    advisory : bool, optional
+        True for a piece that shapes the approach rather than bounding a real
+        obstacle (the approach guard's wedges): the exact and conic safety tests
+        treat it as every piece, but when no input is certified the elastic
+        fallback may keep its violation at the previous input's level instead
+        of the least achievable (``formulations/conic-common.md``). Default False.
 
     Raises
     ------
@@ -56,8 +62,12 @@ class Polytope(ConvexObstacle):
     _normals: FloatArray
     _offsets: FloatArray
 
-    def __init__(self, halfspaces: Sequence[tuple[ArrayLike, float]]) -> None:
+    def __init__(self, halfspaces: Sequence[tuple[ArrayLike, float]],
+                 advisory: bool = False) -> None:
         super().__init__(halfspaces=halfspaces)
+        if not isinstance(advisory, (bool, np.bool_)):
+            raise InvalidParameterError(f"advisory must be True or False, got {advisory!r}")
+        object.__setattr__(self, "advisory", bool(advisory))
         N = np.array([n for n, _ in self.halfspaces])
         b = np.array([o for _, o in self.halfspaces])
         d = N.shape[1]
@@ -141,8 +151,12 @@ class Polytope(ConvexObstacle):
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
-        return {"type": "polytope",
-                "halfspaces": [{"normal": n.tolist(), "offset": b} for n, b in self.halfspaces]}
+        out: dict[str, object] = {
+            "type": "polytope",
+            "halfspaces": [{"normal": n.tolist(), "offset": b} for n, b in self.halfspaces]}
+        if self.advisory:
+            out["advisory"] = True
+        return out
 
 
 def _bounded(N: FloatArray, b: FloatArray) -> bool:
@@ -240,5 +254,5 @@ def glideslope_guard(
             (a1 * d - n, float((a1 * d - n) @ c + a1 * rho)),   # h <= a1 (d·x - rho)
             (a2 * d - n, float((a2 * d - n) @ c + a2 * ell_k - h_k)),  # h <= height + ...
             (-d, float(-d @ c - R)),                            # d·x <= extent
-        ]))
+        ], advisory=True))
     return Union(pieces)

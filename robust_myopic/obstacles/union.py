@@ -88,7 +88,8 @@ def obstacle_from_dict(data: dict[str, object]) -> Obstacle:
     if kind == "polytope":
         from .polytope import Polytope
 
-        return Polytope([(h["normal"], h["offset"]) for h in data["halfspaces"]])  # type: ignore[attr-defined]
+        halfspaces = [(h["normal"], h["offset"]) for h in data["halfspaces"]]  # type: ignore[attr-defined]
+        return Polytope(halfspaces, advisory=bool(data.get("advisory", False)))
     if kind == "convex":
         balls = [(b["center"], b["radius"]) for b in data["balls"]]  # type: ignore[attr-defined]
         hs = [(h["normal"], h["offset"]) for h in data["halfspaces"]]  # type: ignore[attr-defined]

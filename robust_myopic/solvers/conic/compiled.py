@@ -87,8 +87,13 @@ class Compiled:
         self.pair_index: np.ndarray = np.zeros(0, dtype=int)
         total = st.n_checks * st.pieces
         self.pair_slots = total if pair_slots is None else max(1, min(int(pair_slots), total))
-        #: Largest total violation of the robust half-spaces (elastic problems only).
+        #: Largest total violation of the robust half-spaces (elastic problems only; with
+        #: advisory pieces, of the rows of the other pieces).
         self.cap: cp.Parameter | None = None
+        #: With advisory pieces (elastic problems only): 1 for each slot holding a row of an
+        #: advisory piece, 0 otherwise, and the largest total violation of those rows.
+        self.soft: cp.Parameter | None = None
+        self.soft_cap: cp.Parameter | None = None
         if total:
             self.pairs = HalfspaceBlock(self.pair_slots, K, st.m, st.blocks)
             if elastic:
@@ -96,8 +101,14 @@ class Compiled:
                 # an attributed variable, and the direct path reads variables by column
                 sigma = cp.Variable(self.pair_slots)
                 self.cap = cp.Parameter(nonneg=True)
-                constraints += [self.pairs.slack(u) + sigma >= 0, sigma >= 0,
-                                cp.sum(sigma) <= self.cap]
+                constraints += [self.pairs.slack(u) + sigma >= 0, sigma >= 0]
+                if st.advisory:
+                    self.soft = cp.Parameter(self.pair_slots, nonneg=True)
+                    self.soft_cap = cp.Parameter(nonneg=True)
+                    constraints += [(1.0 - self.soft) @ sigma <= self.cap,
+                                    self.soft @ sigma <= self.soft_cap]
+                else:
+                    constraints.append(cp.sum(sigma) <= self.cap)
             else:
                 constraints.append(self.pairs.slack(u) >= 0)
         goal = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)

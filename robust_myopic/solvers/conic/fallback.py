@@ -7,6 +7,10 @@ formulation's own problem with the rows made soft and the total violation capped
 ``v*`` (plus 1e-6 relative). Unlike the max-clearance input, a check point violated
 whatever the input (e.g. the current state's image) does not dictate the input: the
 violations the inputs can remove are removed and the goal is pursued with the rest.
+Rows of *advisory* pieces (the approach guard's wedges, ``Polytope(advisory=True)``)
+have their own cap: their violation at the least-violation input or at the previous
+input, whichever is larger — the goal is pursued among the inputs no worse for the
+guard than holding course, while the other pieces' rows keep the least violation.
 ``"max_clearance"``: the input maximising the worst robust slack (also the elastic
 one's backup). Both see every row, not only the slots of the main problem
 (``formulations/conic-common.md``).
@@ -116,12 +120,25 @@ class Fallbacks:
             return None
         # the total violation at the solution, in numpy (the direct path sets no problem.value)
         at = problem.decision_set.clip(np.asarray(prog.u.value, dtype=float))
-        least = float(np.sum(np.maximum(0.0, -comp.pair_slack(at))))
+        violation = np.maximum(0.0, -comp.pair_slack(at))
         if self.elastic is None:
             self.elastic = Compiled(self.formulation, problem, comp.pair_slots, elastic=True)
         elastic = self.elastic
         elastic.copy_values_from(comp)
         assert elastic.cap is not None
+        st = comp.structure
+        if elastic.soft is not None and elastic.soft_cap is not None:
+            # rows piece-major: row r belongs to piece r // n_checks
+            soft = np.isin(np.arange(violation.size) // st.n_checks, st.advisory)
+            held = np.zeros(comp.pair_slots)
+            held[: comp.pair_index.size] = soft[comp.pair_index]
+            elastic.soft.value = held
+            previous = problem.decision_set.clip(problem.reference_u)
+            before = float(np.sum(np.maximum(0.0, -comp.pair_slack(previous))[soft]))
+            allowed = max(float(np.sum(violation[soft])), before)
+            elastic.soft_cap.value = allowed * (1.0 + 1e-6) + 1e-9
+            violation = violation[~soft]
+        least = float(np.sum(violation))
         elastic.cap.value = least * (1.0 + 1e-6) + 1e-9
         status, _, _ = self.formulation._run(elastic.program)
         if status not in _SOLVED or elastic.u.value is None:

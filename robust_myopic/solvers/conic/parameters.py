@@ -75,6 +75,8 @@ class Structure:
     pieces: int
     lower: tuple[float, ...]
     upper: tuple[float, ...]
+    #: Indices of the obstacle's advisory pieces (``ConvexObstacle.advisory``).
+    advisory: tuple[int, ...] = ()
 
     @classmethod
     def of(cls, problem: Problem) -> Structure:
@@ -94,6 +96,8 @@ class Structure:
             pieces=0 if obstacle is None else len(obstacle.pieces),
             lower=tuple(problem.decision_set.lower.tolist()),
             upper=tuple(problem.decision_set.upper.tolist()),
+            advisory=() if obstacle is None else tuple(
+                k for k, piece in enumerate(obstacle.pieces) if piece.advisory),
         )
 
 

@@ -93,9 +93,9 @@ class AsteroidConfig:
     nominal controller keeps the paper's goodness and obstacle (Δ = 0: its
     touchdown is not uncertain). The simulator's obstacle is unchanged.
 
-    ``aim_depth`` (default 0, off; opt-in, not in the paper): the *robust*
-    controller's landing term aims ``aim_depth · Δ`` below the site along its
-    local normal. A consistent trajectory may run up to Δ above the observed
+    ``aim_depth`` (default 1; 0 is the paper's aim, not in the paper): the
+    *robust* controller's landing term aims ``aim_depth · Δ`` below the site
+    along its local normal. A consistent trajectory may run up to Δ above the observed
     one; aimed at the site itself, a lander whose observations put it on the
     surface (an error that flips sign near the site, the adversarial model)
     hovers up to Δ above the ground. Aiming below drives every consistent
@@ -128,7 +128,7 @@ class AsteroidConfig:
     t_go: str = "map"
     approach_ring: tuple[float, float, int] | None = None
     approach_guard: tuple[float, float, float] | None = (2.0, 1.0, 4.0)
-    aim_depth: float = 0.0
+    aim_depth: float = 1.0
     rtol: float = 1e-10
     formulation_options: dict[str, Any] = field(default_factory=dict)
 
