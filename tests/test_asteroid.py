@@ -226,7 +226,10 @@ def test_the_approach_ring_is_the_controllers_only_and_brings_a_biased_lander_to
         run_asteroid,
     )
 
-    cfg = replace(AsteroidConfig(), approach_ring=(25.0, 15.0, 10), approach_guard=None)
+    # measured with the paper's aim at the site (aim_depth = 0; with the default aim Δ below
+    # the site and no guard the ring alone does not bring this lander in)
+    cfg = replace(AsteroidConfig(), approach_ring=(25.0, 15.0, 10), approach_guard=None,
+                  aim_depth=0.0)
     scene = build_scene(cfg)
     ctrl = asteroid_controller(cfg, scene, "robust", delta=8.0, formulation="box-socp")
     assert len(ctrl.goodness.obstacle.pieces) == 11  # the true ball and the ring

@@ -304,7 +304,7 @@ def _windows(paths: _Paths, term: LandingTerm, sd: Callable[[FloatArray], FloatA
     below = (high < 0.0) & (cols >= lo[:, None]) & (cols <= k1[:, None]) & clear[:, None]
     found = below.any(axis=1)
     hi = np.where(found, np.argmax(below, axis=1), k1)
-    all_cross = found | parent_all
+    all_cross = (found | parent_all) & any_touch  # no touching cell: no proof of a crossing
     return lo, np.maximum(hi, lo), np.asarray(any_touch), np.asarray(all_cross)
 
 
