@@ -132,7 +132,10 @@ def test_advisory_rows_may_keep_the_previous_inputs_violation_the_others_may_not
             soft_prev, _ = parts(problem.reference_u)
             soft_u, hard_u = parts(decision.u)
             assert hard_u <= hard_least * (1 + 1e-5) + 1e-6
-            assert soft_u <= max(soft_least, soft_prev) * (1 + 1e-5) + 1e-6
+            from robust_myopic.solvers.conic.fallback import ADVISORY_HOLD
+
+            cap = soft_least + ADVISORY_HOLD * max(0.0, soft_prev - soft_least)
+            assert soft_u <= cap * (1 + 1e-5) + 1e-6
             tested += 1
         if decisions[True].status == "infeasible":
             differs += not np.allclose(decisions[True].u, decisions[False].u, atol=1e-6)

@@ -8,9 +8,10 @@ formulation's own problem with the rows made soft and the total violation capped
 whatever the input (e.g. the current state's image) does not dictate the input: the
 violations the inputs can remove are removed and the goal is pursued with the rest.
 Rows of *advisory* pieces (the approach guard's wedges, ``Polytope(advisory=True)``)
-have their own cap: their violation at the least-violation input or at the previous
-input, whichever is larger — the goal is pursued among the inputs no worse for the
-guard than holding course, while the other pieces' rows keep the least violation.
+have their own cap: their violation at the least-violation input plus
+:data:`ADVISORY_HOLD` (one half) of the previous input's excess over it — the goal is
+pursued among inputs that remove only part of the guard's violation the previous input
+would keep, while the other pieces' rows keep the least violation.
 ``"max_clearance"``: the input maximising the worst robust slack (also the elastic
 one's backup). Both see every row, not only the slots of the main problem
 (``formulations/conic-common.md``).
@@ -40,6 +41,10 @@ __all__ = ["FALLBACKS", "Fallbacks", "SlackProgram"]
 FALLBACKS = ("elastic", "max_clearance")
 
 _SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+#: How much of the previous input's excess violation of advisory rows the elastic input may
+#: keep: their cap is ``least + ADVISORY_HOLD × max(0, previous - least)``.
+ADVISORY_HOLD = 0.5
 
 
 @dataclass(frozen=True)
@@ -135,7 +140,8 @@ class Fallbacks:
             elastic.soft.value = held
             previous = problem.decision_set.clip(problem.reference_u)
             before = float(np.sum(np.maximum(0.0, -comp.pair_slack(previous))[soft]))
-            allowed = max(float(np.sum(violation[soft])), before)
+            least_soft = float(np.sum(violation[soft]))
+            allowed = least_soft + ADVISORY_HOLD * max(0.0, before - least_soft)
             elastic.soft_cap.value = allowed * (1.0 + 1e-6) + 1e-9
             violation = violation[~soft]
         least = float(np.sum(violation))
