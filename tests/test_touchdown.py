@@ -20,12 +20,14 @@ from robust_myopic.goodness import LandingTerm
 from robust_myopic.sim.plant import DoubleIntegrator
 from robust_myopic.solvers import make_solver
 from robust_myopic.solvers.exact.touchdown import (
-    BOUND_TOL_M,
-    BOUND_TOL_REL,
     landing_worst_case,
     path_touchdown,
-    touchdown_bound,
     touchdown_points,
+)
+from robust_myopic.solvers.exact.touchdown_bound import (
+    BOUND_TOL_M,
+    BOUND_TOL_REL,
+    touchdown_bound,
 )
 from robust_myopic.studies.validation import touchdown_certified_value, touchdown_value
 

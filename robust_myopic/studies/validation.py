@@ -40,7 +40,8 @@ from ..errors import InvalidParameterError
 from ..goodness import LandingTerm
 from ..problem import Problem
 from ..solvers import Solver, make_solver
-from ..solvers.exact.touchdown import landing_worst_case, touchdown_bound
+from ..solvers.exact.touchdown import landing_worst_case
+from ..solvers.exact.touchdown_bound import touchdown_bound
 from ..solvers.sampling import SamplingSolver
 
 __all__ = ["FormulationOutcome", "InstanceResult", "summarize", "touchdown_certified_value",
@@ -66,39 +67,34 @@ class FormulationOutcome:
     touchdown_certified: float | None = None
     touchdown_bound_m: float | None = None
 
+    def _at_most(self, value: float, reference: float | None) -> bool | None:
+        """``value <= reference`` (+1e-6 relative) for an optimal decision; True if not
+        optimal; False when the reference is not finite; None without a reference."""
+        if reference is None:
+            return None
+        if self.status != "optimal":
+            return True
+        if not np.isfinite(reference):
+            return False
+        return bool(value <= reference + CONSERVATIVE_RTOL * max(1.0, abs(reference)))
+
     @property
     def touchdown_certified_conservative(self) -> bool | None:
         """Per-trajectory certified value (:func:`touchdown_certified_value`) <= ``G_td``
         (+1e-6 relative); None without a landing term or a per-trajectory certificate."""
-        if self.touchdown is None or self.touchdown_certified is None:
+        if self.touchdown_certified is None:
             return None
-        if self.status != "optimal":
-            return True
-        if not np.isfinite(self.touchdown):
-            return False
-        return bool(self.touchdown_certified
-                    <= self.touchdown + CONSERVATIVE_RTOL * max(1.0, abs(self.touchdown)))
+        return self._at_most(self.touchdown_certified, self.touchdown)
 
     @property
     def touchdown_conservative(self) -> bool | None:
         """Certified value <= ``G_td`` (+1e-6 relative); None without a landing term."""
-        if self.touchdown is None:
-            return None
-        if self.status != "optimal":
-            return True
-        if not np.isfinite(self.touchdown):
-            return False
-        return bool(self.certified
-                    <= self.touchdown + CONSERVATIVE_RTOL * max(1.0, abs(self.touchdown)))
+        return self._at_most(self.certified, self.touchdown)
 
     @property
     def conservative(self) -> bool:
         """Certified value <= exact worst case (+1e-6 relative); True if not optimal."""
-        if self.status != "optimal":
-            return True
-        if not np.isfinite(self.exact):
-            return False
-        return bool(self.certified <= self.exact + CONSERVATIVE_RTOL * max(1.0, abs(self.exact)))
+        return bool(self._at_most(self.certified, self.exact))
 
     @property
     def unsafe(self) -> bool:
