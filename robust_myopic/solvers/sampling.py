@@ -127,7 +127,7 @@ class SamplingSolver:
                 stats.socp_solves += int(scr.pending[i].sum())
                 if exact_clearance(problem, U[i], scr.pending[i]) <= UNSAFE_TOL:
                     continue
-            res = inner.exact(U[i])
+            res = inner.exact(U[i], cutoff=best_val)
             stats.exact_evaluations += 1
             if res.value > best_val:
                 best_i, best_val, best_low = int(i), res.value, res.lower

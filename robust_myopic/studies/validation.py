@@ -114,6 +114,12 @@ class InstanceResult:
     outcomes: dict[str, FormulationOutcome] = field(default_factory=dict)
     reference_touchdown: float | None = None
     reference_touchdown_error_m: float | None = None
+    #: The reference decision's worst case is exact (``exhaustive["inner"]``).
+    reference_exact: bool = True
+
+    def exact_pair(self, name: str) -> bool:
+        """Both the reference value and formulation ``name``'s evaluation are exact."""
+        return self.reference_exact and self.outcomes[name].exhaustive
 
     def touchdown_gap(self, name: str) -> float | None:
         """``(G_td(u_ref) - G_td(u_f)) / |G_td(u_ref)|`` (None if undefined)."""
@@ -126,12 +132,15 @@ class InstanceResult:
     def best_known(self) -> float:
         """Best exact worst case known (reference optimum or a formulation's u)."""
         values = [self.reference_value] + [
-            o.exact for o in self.outcomes.values() if np.isfinite(o.exact)
+            o.exact for o in self.outcomes.values() if np.isfinite(o.exact) and o.exhaustive
         ]
         return float(max(values))
 
     def gap(self, name: str, against: str = "best") -> float | None:
-        """Relative gap of formulation ``name`` (None if undefined)."""
+        """Relative gap of formulation ``name`` (None if undefined, or if the reference or
+        the evaluation is not exact: :meth:`exact_pair`)."""
+        if not self.exact_pair(name):
+            return None
         ref = self.best_known if against == "best" else self.reference_value
         exact = self.outcomes[name].exact
         if not (np.isfinite(ref) and np.isfinite(exact)):
@@ -145,10 +154,12 @@ class InstanceResult:
             "index": self.index,
             "reference_value": self.reference_value,
             "reference_status": self.reference_status,
+            "reference_exact": self.reference_exact,
             "best_known": self.best_known,
             "formulations": {
                 name: {
                     "status": o.status, "certified": o.certified, "exact": o.exact,
+                    "exhaustive": o.exhaustive,
                     "gap": self.gap(name), "conservative": o.conservative, "unsafe": o.unsafe,
                     "wall_time_s": o.wall_time_s, "u": o.u.tolist(),
                     "touchdown": o.touchdown, "touchdown_error_m": o.touchdown_error_m,
@@ -243,6 +254,7 @@ def validate_problems(
             source=source, index=index, reference_value=float(decision.value),
             reference_status=decision.status,
             reference_time_s=time.perf_counter() - start,
+            reference_exact=bool(decision.exhaustive.get("inner", False)),
         )
         td = touchdown_value(problem, decision.u, float(decision.value))
         if td is not None:
@@ -301,6 +313,9 @@ def summarize(results: Sequence[InstanceResult], formulations: Sequence[str]) ->
                 if np.isfinite(r.reference_value) and r.outcomes[name].status != "optimal"
             ),
             "wall_time_median_s": _quantile(times, 0.5),
+            "reference_inexact_count": sum(1 for r in results if not r.reference_exact),
+            "evaluation_inexact_count": sum(1 for o in outcomes if not o.exhaustive),
+            "gap_instances": len(gaps),
         }
         landing = [(r, r.outcomes[name]) for r in results if r.outcomes[name].touchdown is not None]
         if landing:

@@ -13,11 +13,16 @@ For fixed ``u`` the goodness terms are functions of the predicted points
 * an :class:`~robust_myopic.goodness.ObstacleRepulsion` term is minimised at
   the consistent point closest to its centre — an exact SOCP.
 
-The minimum of the sum is not the sum of the minima, so with repulsion terms
-the found value (minimum over vertices and the repulsion minimisers) is an
-upper bound of the true worst case and the sum of per-term minima a certified
-lower bound; both are reported, and the result is flagged exhaustive only when
-they coincide or every term is concave and all vertices were enumerated.
+The minimum of the sum is not the sum of the minima, and with repulsion terms
+the sum is not concave in ``z`` (the worst perturbation may lie inside an edge
+or a face of the box). Over a box whose vertices are all enumerated, a
+branch and bound with a certified concave underestimator
+(:mod:`.box_inner`) then proves the minimum to a relative tolerance of 1e-9:
+the result is exhaustive when that proof closes. Otherwise (ball sets, boxes
+beyond the vertex cap) the found value (minimum over vertices and the repulsion
+minimisers) is an upper bound of the true worst case and the sum of per-term
+minima a certified lower bound; both are reported, and the result is flagged
+exhaustive only when they coincide.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from scipy.optimize import brentq
 from ..._validate import FloatArray
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
+from .box_inner import DEFAULT_MAX_BOXES, DEFAULT_TOL, BoxMinimum, RepulsionPart, box_minimum
 from .socp import min_distance
 
 __all__ = ["InnerMinimizer", "InnerResult", "max_norm_on_ball"]
@@ -115,12 +121,20 @@ class InnerMinimizer:
         Largest number of box vertices enumerated (default 4096).
     seed : int, optional
         Seed of the vertex / boundary sampling when the cap is exceeded.
+    tol : float, optional
+        Relative tolerance of the branch-and-bound proof over a box (default 1e-9).
+    max_boxes : int, optional
+        Boxes the branch and bound may examine per input (default 20000; beyond it the
+        result is not exhaustive).
     """
 
     def __init__(
-        self, problem: Problem, vertex_cap: int = DEFAULT_VERTEX_CAP, seed: int = 0
+        self, problem: Problem, vertex_cap: int = DEFAULT_VERTEX_CAP, seed: int = 0,
+        tol: float = DEFAULT_TOL, max_boxes: int = DEFAULT_MAX_BOXES,
     ) -> None:
         self.problem = problem
+        self.tol = float(tol)
+        self.max_boxes = int(max_boxes)
         K = problem.n_uncertain
         rng = np.random.default_rng(seed)
         self.slices = problem.block_slices()
@@ -170,8 +184,12 @@ class InnerMinimizer:
             )
         return out
 
-    def exact(self, u: FloatArray) -> InnerResult:
-        """Worst case at ``u`` with its certified lower bound."""
+    def exact(self, u: FloatArray, cutoff: float = -np.inf) -> InnerResult:
+        """Worst case at ``u`` with its certified lower bound.
+
+        ``cutoff``: the caller only needs the worst case if it exceeds ``cutoff``; the
+        search may stop (not exhaustive) once a perturbation with value ``<= cutoff`` is found.
+        """
         problem = self.problem
         terms = problem.goodness.terms
         c = problem.term_points.center(u[None])[0]  # (T, d)
@@ -208,9 +226,37 @@ class InnerMinimizer:
             or (len(terms) == 1 and term_exact)
             or (np.isfinite(lower) and value - lower <= tol)
             or problem.is_nominal
+            or value == -np.inf
         )
+        if not exhaustive and problem.is_box and self.vertices_complete and value > cutoff:
+            found = self._box_bnb(c, E, Z, cutoff)
+            if found.value < value:
+                value, i_z = found.value, found.z
+            else:
+                i_z = Z[i]
+            lower = max(min(lower, value), min(found.lower, value))
+            exhaustive = found.proved
+            return InnerResult(value=value, lower=value if exhaustive else lower,
+                               exhaustive=bool(exhaustive), z=i_z)
         lower = value if exhaustive else min(lower, value)
         return InnerResult(value=value, lower=lower, exhaustive=bool(exhaustive), z=Z[i])
+
+    def _box_bnb(self, c: FloatArray, E: FloatArray, start: FloatArray,
+                 cutoff: float) -> BoxMinimum:
+        """Branch and bound of the whole real-valued goodness over the box (:mod:`.box_inner`)."""
+        K = self.problem.n_uncertain
+        b_parts: list[FloatArray] = [np.zeros(0)]
+        a_parts: list[FloatArray] = [np.zeros((0, K))]
+        reps: list[RepulsionPart] = []
+        for t, term in enumerate(self.problem.goodness.terms):
+            if isinstance(term, (TargetDistance, LandingTerm)):
+                w = np.sqrt(term.weight)
+                b_parts.append(w * (c[t] - term.target))
+                a_parts.append(w * E[t])
+            elif isinstance(term, ObstacleRepulsion) and term.tau > 0:
+                reps.append(RepulsionPart(c[t] - term.center, E[t], float(term.tau)))
+        return box_minimum(np.concatenate(b_parts), np.vstack(a_parts), reps, start=start,
+                           tol=self.tol, max_boxes=self.max_boxes, cutoff=cutoff)
 
     def _target_min(
         self, a: FloatArray, E: FloatArray, weight: float
