@@ -2,9 +2,11 @@
 
 Run:  python examples/validate_exact_vs_convex.py [N] [OUT]
 
-What it should show: for each of box-socp, ellipsoid-socp and ellipsoid-sdp, 100 % of certified
-values below the exact worst case at the same input, 0 unsafe decisions, and the distribution of
-the optimality gap (ellipsoid-sdp's median gap is the smallest; the SOCP bounds are looser); for
+What it should show: for each of box-socp, ellipsoid-socp, ellipsoid-sdp and cutting-set, 100 % of
+certified values below the exact worst case at the same input, 0 unsafe decisions, and the
+distribution of the optimality gap (cutting-set's gap is near zero: it joins the terms per
+perturbation and certifies the exact worst case; among the per-term bounds ellipsoid-sdp's median
+gap is the smallest); for
 the few random landing problems, the per-trajectory touchdown columns (`robust-myopic validate`
 adds every cycle of robust landings).
 

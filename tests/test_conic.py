@@ -16,7 +16,7 @@ from robust_myopic.solvers.sampling import SamplingSolver
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios import Example1Config, run_example1
 
-CONIC = ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"]
+CONIC = ["box-socp", "ellipsoid-socp", "ellipsoid-sdp", "cutting-set"]
 
 
 @pytest.mark.parametrize("name", CONIC)

@@ -54,6 +54,6 @@ def test_the_readme_module_table_matches_the_tree():
                 continue
             stem = path.stem if path.suffix == ".py" else path.name
             if folder == "solvers/conic/" and stem in ("box_socp", "ellipsoid_socp",
-                                                        "ellipsoid_sdp"):
+                                                        "ellipsoid_sdp", "cutting_set"):
                 continue  # "one module per formulation"
             assert stem in row, f"{folder}{path.name} is not described in the README table"

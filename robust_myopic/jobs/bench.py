@@ -53,7 +53,8 @@ FORMULATIONS = (*formulations_tagged("exact"), *formulations_tagged("conic"))
 TABLE_COLUMNS = (
     "family", "formulation", "decision_median_s", "decision_p95_s", "floor_median_s",
     "decision_floor_ratio", "resolve_overhead_ratio", "compile_s", "wall_median_s",
-    "solver_median_s", "overhead_ratio", "speedup_vs_sampling",
+    "solver_median_s", "overhead_ratio", "speedup_vs_sampling", "decision_ratio_vs_box_socp",
+    "cuts_median", "cut_iterations_median",
 )
 
 
@@ -164,6 +165,12 @@ def _family_results(cfg: BenchConfig, families: dict[str, list[Problem]],
             "time_median_s": matched_time, "budgets": [m["budget"] for m in matched],
         }
         bar.update()
+    for family_rows in results.values():  # every formulation's decision against box-socp's
+        base = family_rows.get("box-socp", {}).get("decision_median_s")
+        for name, row in family_rows.items():
+            if not name.startswith("_") and name in conic:
+                mine = row.get("decision_median_s")
+                row["decision_ratio_vs_box_socp"] = mine / base if mine and base else None
     for family in ("asteroid_guard", "asteroid_nolan"):
         for name, row in results.get(family, {}).items():
             base = results["asteroid"].get(name, {}).get("decision_median_s")

@@ -119,7 +119,7 @@ register_formulation("sampling", _sampling, tags=("exact",))
 
 
 def _register_conic() -> None:
-    from .conic import BoxSOCP, ConicFormulation, EllipsoidSDP, EllipsoidSOCP
+    from .conic import BoxSOCP, ConicFormulation, CuttingSet, EllipsoidSDP, EllipsoidSOCP
 
     def factory(cls: type[ConicFormulation]) -> SolverFactory:
         def make(options: dict[str, Any] | None, solver: str | None) -> Solver:
@@ -127,7 +127,8 @@ def _register_conic() -> None:
 
         return make
 
-    for cls, cone in ((BoxSOCP, "socp"), (EllipsoidSOCP, "socp"), (EllipsoidSDP, "sdp")):
+    for cls, cone in ((BoxSOCP, "socp"), (EllipsoidSOCP, "socp"), (EllipsoidSDP, "sdp"),
+                      (CuttingSet, "socp")):
         register_formulation(cls.name, factory(cls), tags=("conic", cone))
 
 

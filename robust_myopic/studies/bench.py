@@ -74,6 +74,9 @@ class FormulationTiming:
     floor: list[float] = field(default_factory=list)
     decision: list[float] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
+    #: Per decision, the working-set size and the solves of the cut loops (``cutting-set``).
+    cuts: list[int] = field(default_factory=list)
+    cut_iterations: list[int] = field(default_factory=list)
 
     def summary(self) -> dict[str, float | None]:
         """Medians, p95 and max (seconds)."""
@@ -99,6 +102,10 @@ class FormulationTiming:
             "decision_floor_ratio": _ratio(q(self.decision, 50), floor_med),
             "iterations_median": q(self.iterations, 50),
             "samples": len(self.wall),
+            "cuts_median": q(self.cuts, 50),
+            "cuts_max": max(self.cuts) if self.cuts else None,
+            "cut_iterations_median": q(self.cut_iterations, 50),
+            "cut_iterations_max": max(self.cut_iterations) if self.cut_iterations else None,
         }
 
 
@@ -121,8 +128,11 @@ def time_conic(
         for _ in range(repeats):
             formulation.forget_reuse()  # a whole decision, not a repeat of the last one
             t0 = time.perf_counter()
-            formulation.solve(problem)
+            decision = formulation.solve(problem)
             timing.decision.append(time.perf_counter() - t0)
+            if "cuts" in decision.details:
+                timing.cuts.append(int(decision.details["cuts"]))
+                timing.cut_iterations.append(int(decision.details["cut_iterations"]))
             t0 = time.perf_counter()
             formulation._assign_fitting(problem, problem.decision_set.clip(problem.reference_u))
             comp = formulation._compiled

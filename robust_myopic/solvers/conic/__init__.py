@@ -2,7 +2,8 @@
 
 from .base import ConicFormulation
 from .box_socp import BoxSOCP
+from .cutting_set import CuttingSet
 from .ellipsoid_sdp import EllipsoidSDP
 from .ellipsoid_socp import EllipsoidSOCP
 
-__all__ = ["BoxSOCP", "ConicFormulation", "EllipsoidSDP", "EllipsoidSOCP"]
+__all__ = ["BoxSOCP", "ConicFormulation", "CuttingSet", "EllipsoidSDP", "EllipsoidSOCP"]

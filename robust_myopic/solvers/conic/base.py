@@ -172,12 +172,16 @@ class ConicFormulation(ABC):
             # headroom so that the rows of the next cycles fit without another compilation
             # (problems of up to MIN_SLOTS rows hold them all: compiled once)
             slots = min(total, max(MIN_SLOTS, -(-2 * need // SLOT_STEP) * SLOT_STEP))
-        self._compiled = Compiled(self, problem, slots)
+        self._compiled = self._new_compiled(problem, slots)
         self._fallbacks = Fallbacks(self, self._compiled)
         self._assign(problem, problem.reference_u, rows)
         self._compiled.problem.get_problem_data(self.solver, enforce_dpp=True)
         self.compilations += 1
         return time.perf_counter() - start
+
+    def _new_compiled(self, problem: Problem, slots: int | None) -> Compiled:
+        """The compiled problem of this formulation (hook: the cutting set adds cut slots)."""
+        return Compiled(self, problem, slots)
 
     def _assign_fitting(self, problem: Problem, reference: FloatArray) -> float:
         """:meth:`_assign`, recompiling with more slots if the active rows do not fit

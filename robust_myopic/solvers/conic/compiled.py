@@ -19,7 +19,7 @@ from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
 from ...uncertainty import block_slices
 from .direct import Program
-from .parameters import HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
+from .parameters import CutBlock, HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
 
 if TYPE_CHECKING:
     from .base import ConicFormulation
@@ -36,6 +36,11 @@ class Compiled:
     others hold on all of it, see :meth:`HalfspaceRows.lower_bound`) and fills
     the unused slots with never-active rows.
 
+    ``cuts``: with ``cuts > 0`` (the ``cutting-set`` formulation) the objective is the
+    epigraph ``max t`` s.t. ``t <= Ĝ(u, z_k)`` for ``cuts`` slots of perturbations
+    ``z_k`` (:class:`CutBlock`), every term joined per perturbation; the per-term blocks
+    still hold their values (the fallback programs copy them) but are not in the problem.
+
     ``elastic``: the robust half-space rows become soft — ``slack + σ >= 0``,
     ``σ >= 0``, ``Σ σ <= cap`` (a parameter): the goal's optimum among the
     inputs whose total violation is at most ``cap``. The second stage of the
@@ -44,7 +49,7 @@ class Compiled:
 
     def __init__(
         self, formulation: ConicFormulation, problem: Problem, pair_slots: int | None = None,
-        elastic: bool = False,
+        elastic: bool = False, cuts: int = 0,
     ) -> None:
         self.structure = Structure.of(problem)
         st = self.structure
@@ -63,21 +68,31 @@ class Compiled:
                 block = TargetBlock(st.dim, K, st.m)
                 cons: list[Any] = []
                 extra: dict[str, Any] = {}
-                if K == 0:  # nominal: the term is its squared distance, for every formulation
+                if cuts:
+                    bound = None
+                elif K == 0:  # nominal: the term is its squared distance, for every formulation
                     bound = cp.sum_squares(block.a(u))
                 else:
                     bound, cons, extra = formulation.target_bound(block, u, st.blocks)
                 self.targets[t] = block
                 self.target_vars[t] = extra
-                objective.append(term.weight * bound)
+                if bound is not None:
+                    objective.append(term.weight * bound)
                 constraints += cons
             elif kind == "repulsion":
                 assert isinstance(term, ObstacleRepulsion)
                 hs = HalfspaceBlock(1, K, st.m, st.blocks)
                 h = cp.Variable()
                 self.repulsions[t] = (hs, h)
-                constraints += [h <= hs.slack(u)[0], h >= formulation.h_min]
-                objective.append(term.tau * cp.power(h, -2))
+                if not cuts:
+                    constraints += [h <= hs.slack(u)[0], h >= formulation.h_min]
+                    objective.append(term.tau * cp.power(h, -2))
+        #: The cut slots (``cuts > 0`` only).
+        self.cuts: CutBlock | None = None
+        if cuts:
+            self.cuts = CutBlock(problem, cuts, u, formulation.h_min)
+            constraints += self.cuts.constraints
+            objective = [-self.cuts.t]
         self.pairs: HalfspaceBlock | None = None
         #: The separating half-spaces ``(A, b)`` of the last linearisation (rows as in pairs).
         self.pair_halfspaces: tuple[FloatArray, FloatArray] | None = None

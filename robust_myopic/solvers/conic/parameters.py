@@ -23,7 +23,8 @@ from ...problem import Problem
 from ...uncertainty import block_slices, support
 from ..exact.halfspaces import HalfspaceRows
 
-__all__ = ["HalfspaceBlock", "HalfspaceRows", "Structure", "TargetBlock", "block_frobenius",
+__all__ = ["CutBlock", "HalfspaceBlock", "HalfspaceRows", "Structure", "TargetBlock",
+           "block_frobenius",
            "block_norms", "frobenius_bound", "triangle_bound"]
 
 
@@ -189,3 +190,67 @@ class HalfspaceBlock:
             W = (np.asarray(self.W0.value) + np.asarray(self.W1.value) @ u).reshape(self.n, self.K)
             val = val - support(W, block_slices(self.blocks))
         return np.asarray(val)
+
+
+class CutBlock:
+    """The epigraph rows of the ``cutting-set`` formulation: ``t <= Ĝ(u, z_k)`` per slot ``k``.
+
+    For a fixed perturbation ``z`` a predicted point is affine in ``u``:
+    ``p(u, z) - r = (c0 - r + E0 z) + (C + Σ_j z_j E1_j) u``. Per slot and target term
+    the residual's constant and matrix are parameters (``alpha``, ``gamma``); per slot and
+    repulsion term the distance along a unit direction ``n`` (fixed per slot, at the
+    linearisation point) is ``beta + delta u <= ‖p(u, z) - r_B‖``. Each row is
+    ``t + Σ_t w_t ‖alpha + gamma u‖² + Σ_r τ_r / h_r² <= 0`` with ``h_r <= beta + delta u``,
+    ``h_r >= h_min``: second-order and power cones, DPP.
+    """
+
+    def __init__(self, problem: Problem, slots: int, u: cp.Variable, h_min: float) -> None:
+        self.slots = S = int(slots)
+        m = problem.n_inputs
+        d = problem.term_points.dim
+        self.t = cp.Variable()
+        self.alpha: dict[int, cp.Parameter] = {}
+        self.gamma: dict[int, cp.Parameter] = {}
+        self.beta: dict[int, cp.Parameter] = {}
+        self.delta: dict[int, cp.Parameter] = {}
+        self.h: dict[int, cp.Variable] = {}
+        row: Any = self.t * np.ones(S)
+        self.constraints: list[Any] = []
+        for t, term in enumerate(problem.goodness.terms):
+            if isinstance(term, (TargetDistance, LandingTerm)):
+                self.alpha[t] = cp.Parameter(S * d)
+                self.gamma[t] = cp.Parameter((S * d, m))
+                resid = cp.reshape(self.alpha[t] + self.gamma[t] @ u, (S, d), order="C")
+                row = row + term.weight * cp.sum(cp.square(resid), axis=1)
+            elif getattr(term, "tau", 0.0) > 0:
+                self.beta[t] = cp.Parameter(S)
+                self.delta[t] = cp.Parameter((S, m))
+                h = cp.Variable(S)
+                self.h[t] = h
+                self.constraints += [h <= self.beta[t] + self.delta[t] @ u, h >= h_min]
+                row = row + float(term.tau) * cp.power(h, -2)
+        self.constraints.append(row <= 0)
+
+    def assign(self, problem: Problem, Z: FloatArray, reference: FloatArray) -> None:
+        """Write the perturbations ``Z`` (``(S, K)``; rows repeated to fill the slots) with the
+        repulsion directions taken at ``p(reference, z_k)``."""
+        S = self.slots
+        Z = np.asarray(Z, dtype=float)
+        if Z.shape[0] < S:
+            Z = np.vstack([Z, np.repeat(Z[-1:], S - Z.shape[0], axis=0)])
+        Z = Z[:S]
+        tp = problem.term_points
+        for t, term in enumerate(problem.goodness.terms):
+            const = tp.c0[t][None, :] + Z @ tp.E0[t].T  # (S, d)
+            mat = tp.C[t][None, :, :] + np.einsum("dkm,sk->sdm", tp.E1[t], Z)  # (S, d, m)
+            if t in self.alpha:
+                self.alpha[t].value = (const - term.target[None, :]).reshape(-1)
+                self.gamma[t].value = mat.reshape(-1, mat.shape[2])
+            elif t in self.beta:
+                rel = const - term.center[None, :]
+                at_ref = rel + np.einsum("sdm,m->sd", mat, reference)
+                norm = np.linalg.norm(at_ref, axis=1, keepdims=True)
+                n = np.where(norm > 1e-12, at_ref / np.where(norm > 1e-12, norm, 1.0),
+                             np.eye(rel.shape[1])[0][None, :])
+                self.beta[t].value = np.einsum("sd,sd->s", n, rel)
+                self.delta[t].value = np.einsum("sd,sdm->sm", n, mat)

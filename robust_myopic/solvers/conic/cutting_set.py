@@ -1,0 +1,211 @@
+"""``cutting-set``: the joint worst case by a working set of perturbations (``formulations/cutting-set.md``).
+
+The other conic formulations bound each goodness term's worst case separately and
+add the bounds; the worst case of the sum can be much higher. Here the epigraph
+``max t`` s.t. ``t <= Ĝ(u, z_k)`` joins every term per perturbation ``z_k`` of a
+working set (Mutapcic & Boyd, 2009): ``Ĝ`` is the goodness with each repulsion
+distance replaced by its component along a fixed unit direction (a lower bound, so
+``Ĝ <= G``). After each solve the exact worst perturbation at the solution
+(:class:`~robust_myopic.solvers.exact.inner.InnerMinimizer`: vertices, then the
+branch and bound of :mod:`~robust_myopic.solvers.exact.box_inner`) is added when it
+violates the epigraph by more than ``cut_tol``; the loop stops on convergence, the
+iteration cap or the time budget. The problem is compiled once with ``cuts`` slots
+(unused slots repeat a cut), so each iteration writes parameters only.
+
+The value reported is the exact worst case at the returned input where the inner
+minimum is exact (its certified lower bound, within 1e-9 relative), else the larger
+of the inner lower bound and the sum of the per-term triangle bounds. Hard
+constraints are the robust half-spaces of every conic formulation (feasible ⇒ safe).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..._validate import FloatArray, positive_float, positive_int
+from ...decision import Decision, exhaustive_flags
+from ...errors import InvalidParameterError
+from ...problem import Problem
+from ..exact import AMBIGUOUS, UNSAFE, UNSAFE_TOL, exact_clearance, screen
+from ..exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
+from .base import ConicFormulation
+from .compiled import Compiled
+from .parameters import TargetBlock, block_frobenius, triangle_bound
+from .reuse import Chain
+
+__all__ = ["CuttingSet"]
+
+#: Perturbations at the start input taken into the first working set (the worst vertices).
+START_CUTS = 3
+#: The cut loop has converged when no cut is violated and the input moved less than this
+#: (relative) since the last linearisation: the repulsion directions and the robust
+#: half-spaces are re-linearised at each solution, as the other formulations' passes do.
+MOVE_TOL = 1e-4
+#: Grid inputs proved safe that the second look of an infeasible decision starts from, at most.
+SECOND_LOOKS = 2
+
+
+class CuttingSet(ConicFormulation):
+    """Epigraph over a working set of perturbations, every term joined per perturbation.
+
+    Parameters
+    ----------
+    options : dict, optional
+        Those of :class:`~robust_myopic.solvers.conic.base.ConicFormulation` (``passes``
+        is not used: each start runs the cut loop instead), and ``cuts`` (int, default 16):
+        compiled cut slots (the working set keeps the latest ones); ``max_iterations``
+        (int, default 8): solves per start; ``cut_tol`` (float, default 1e-6): a
+        perturbation is added when the epigraph exceeds its exact value by more than
+        ``cut_tol·(1 + |t|)``; ``time_budget`` (float, seconds, default none): no new
+        iteration after it; ``vertex_cap`` (int, default 4096): the inner minimiser's
+        vertex enumeration cap.
+    solver : str, optional
+        As for every conic formulation.
+    """
+
+    name = "cutting-set"
+    OPTIONS = ConicFormulation.OPTIONS + ("cuts", "max_iterations", "cut_tol", "time_budget",
+                                          "vertex_cap")
+
+    def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
+        super().__init__(options, solver)
+        opts = dict(options or {})
+        self.cuts = positive_int(opts.get("cuts", 16), "cuts", minimum=2)
+        self.max_iterations = positive_int(opts.get("max_iterations", 8), "max_iterations")
+        self.cut_tol = positive_float(opts.get("cut_tol", 1e-6), "cut_tol")
+        budget = opts.get("time_budget")
+        self.time_budget = None if budget is None else positive_float(budget, "time_budget")
+        self.vertex_cap = positive_int(opts.get("vertex_cap", DEFAULT_VERTEX_CAP), "vertex_cap")
+        if self.cuts > 4096:
+            raise InvalidParameterError(
+                f"cuts must be at most 4096 (one cone row per slot), got {self.cuts}")
+        self._inner: tuple[int, InnerMinimizer] | None = None
+        self._cut_log: list[tuple[int, int]] = []
+
+    # the per-term bound (fallback programs, per-term certificates): the triangle bound
+    def target_bound(
+        self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
+    ) -> tuple[Any, list[Any], dict[str, Any]]:
+        """``square(‖a(u)‖ + Σ_j ‖column_j(u)‖)`` (used by the fallback programs only)."""
+        spread = block_frobenius(block.columns(u), (1,) * block.K)
+        return cp.square(cp.norm(block.a(u), 2) + spread), [], {}
+
+    def certify_target(
+        self, a: FloatArray, B: FloatArray, blocks: tuple[int, ...], extra: dict[str, Any]
+    ) -> float:
+        """``(‖a‖ + Σ_j ‖B_j‖)²``."""
+        return triangle_bound(a, B)
+
+    def _new_compiled(self, problem: Problem, slots: int | None) -> Compiled:
+        return Compiled(self, problem, slots, cuts=self.cuts)
+
+    def _inner_for(self, problem: Problem) -> InnerMinimizer:
+        if self._inner is None or self._inner[0] != id(problem):
+            self._inner = (id(problem), InnerMinimizer(problem, self.vertex_cap))
+        return self._inner[1]
+
+    def _value(self, problem: Problem, u: FloatArray, inner: InnerMinimizer
+               ) -> tuple[float, FloatArray, FloatArray, bool, float]:
+        """(certified value, worst perturbation, per-term bounds, safe, value at it) at ``u``."""
+        terms, safe = ConicFormulation.certified_terms(self, problem, u)
+        res = inner.exact(u)
+        value = res.lower if res.exhaustive else max(res.lower, float(np.sum(terms)))
+        return float(value), res.z, terms, safe, float(res.value)
+
+    def _chain(self, problem: Problem, start_u: FloatArray) -> tuple[Chain, float]:
+        """The cut loop from one start (and the compile time spent)."""
+        began = time.perf_counter()
+        inner = self._inner_for(problem)
+        chain = Chain()
+        comp_time = 0.0
+        reference = start_u
+        vals = inner.values(start_u[None], inner.candidates)[0]
+        order = np.argsort(vals, kind="stable")[:START_CUTS]
+        work = [inner.candidates[i] for i in order] + [inner.exact(start_u).z]
+        iterations = 0
+        for _ in range(self.max_iterations):
+            comp_time += self._assign_fitting(problem, reference)
+            comp = self._compiled
+            assert comp is not None and comp.cuts is not None
+            comp.cuts.assign(problem, np.array(work[-self.cuts:]), reference)
+            status, t_solve, iters = self._run(comp.program)
+            iterations += 1
+            chain.solver_time += t_solve
+            chain.iterations += iters
+            chain.statuses.append(status)
+            if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
+                break
+            u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
+            value, z, terms, safe, at_z = self._value(problem, u, inner)
+            if safe and np.isfinite(value):
+                chain.candidates.append((value, u, terms))
+            t = float(comp.cuts.t.value) if comp.cuts.t.value is not None else np.inf
+            violated = at_z < t - self.cut_tol * (1.0 + abs(t))
+            if violated and not any(np.array_equal(z, w) for w in work[-self.cuts:]):
+                work.append(z)
+            elif float(np.max(np.abs(u - reference))) <= MOVE_TOL * (1.0 + float(np.max(
+                    np.abs(reference)))):
+                break  # no violated cut and the linearisation point settled: converged
+            reference = u
+            if self.time_budget is not None and time.perf_counter() - began > self.time_budget:
+                break
+        self._cut_log.append((min(len(work), self.cuts), iterations))
+        self.last_work = np.array(work[-self.cuts:])
+        return chain, comp_time
+
+    def solve(self, problem: Problem) -> Decision:
+        """One decision (see the module docstring); ``details`` adds ``cuts`` (largest working
+        set over the starts) and ``cut_iterations`` (solves of the cut loops)."""
+        self._cut_log = []
+        began = time.perf_counter()
+        decision = super().solve(problem)
+        if decision.status != "optimal":
+            second = self._second_look(problem)
+            if second is not None:
+                decision = replace(
+                    second, wall_time_s=time.perf_counter() - began,
+                    compile_time_s=second.compile_time_s + decision.compile_time_s,
+                    solve_time_s=second.solve_time_s + decision.solve_time_s)
+        log = self._cut_log
+        decision.details["cuts"] = max((c for c, _ in log), default=0)
+        decision.details["cut_iterations"] = int(sum(i for _, i in log))
+        return decision
+
+    def _second_look(self, problem: Problem) -> Decision | None:
+        """Where every start reported infeasible: the cut loop linearised at a grid input the
+        exact safety test proves safe (best nominal goodness first; at most
+        :data:`SECOND_LOOKS` tried). The robust half-spaces chosen there separate every
+        check point's consistent set from the obstacle at that input, so the linearised
+        problem is feasible there. None if no such input is found."""
+        box = problem.decision_set
+        k = max(2, round(self.start_budget ** (1.0 / box.dim)))
+        grid = box.grid(k)
+        scr = screen(problem, grid)
+        value = np.where(scr.status == UNSAFE, -np.inf, problem.nominal_value(grid))
+        began = time.perf_counter()
+        tried = 0
+        for i in np.argsort(-value, kind="stable"):
+            if not np.isfinite(value[i]) or tried >= SECOND_LOOKS:
+                break
+            if scr.status[i] == AMBIGUOUS and exact_clearance(
+                    problem, grid[i], scr.pending[i]) <= UNSAFE_TOL:
+                continue
+            tried += 1
+            chain, comp_time = self._chain(problem, grid[i])
+            if not chain.candidates:
+                continue
+            best, u, terms = max(chain.candidates, key=lambda c: c[0])
+            return Decision(
+                u=u, value=best, lower_bound=best, status="optimal", formulation=self.name,
+                wall_time_s=time.perf_counter() - began, compile_time_s=comp_time,
+                solve_time_s=chain.solver_time, iterations=chain.iterations,
+                exhaustive=exhaustive_flags(outer=True),
+                details={"solver": self.solver, "statuses": chain.statuses, "second_look": True,
+                         "certified_terms": [float(v) for v in terms]},
+            )
+        return None

@@ -1,0 +1,86 @@
+"""The ``cutting-set`` formulation: joint worst case per perturbation, exact certified value.
+
+Worst cases are checked against a dense brute-force grid of the uncertainty box written
+here (no package bound or search reused), and against the issue's three instances.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from robust_myopic.errors import InvalidParameterError, UnknownOptionError
+from robust_myopic.solvers import make_solver
+from robust_myopic.solvers.sampling import SamplingSolver
+from robust_myopic.studies.instances import InstanceSpec, random_problem
+
+
+def _brute_worst(problem, u, points=801):
+    """Worst real-valued goodness at ``u`` over a dense grid of the box (K <= 2)."""
+    K = problem.n_uncertain
+    axes = [np.linspace(-1.0, 1.0, points)] * K
+    Z = np.array(list(itertools.product(*axes)))
+    pts = problem.term_points.points(np.asarray(u, dtype=float)[None], Z)  # (1, T, V, d)
+    return float(problem.goodness.value(np.swapaxes(pts, 1, 2))[0].min())
+
+
+@pytest.mark.parametrize("seed", [2, 7, 11, 21])
+def test_certified_value_is_the_worst_case_at_the_returned_input(seed):
+    problem = random_problem(seed)
+    assert problem.is_box and problem.n_uncertain == 2
+    d = make_solver("cutting-set").solve(problem)
+    assert d.status == "optimal"
+    brute = _brute_worst(problem, d.u)
+    # conservative: never above the true worst case (grid minimum >= true minimum) ...
+    assert d.value <= brute + 1e-9 * (1 + abs(brute))
+    # ... and exact: the grid (spacing 2.5e-3) is within 1e-4 relative of it
+    assert d.value == pytest.approx(brute, rel=1e-4)
+    exact, _, exhaustive = SamplingSolver().evaluate(problem, d.u)
+    assert exhaustive and d.value == pytest.approx(exact, rel=1e-8)
+
+
+def test_issue_instance_1017_gap_within_one_percent():
+    """``random_problem(1017, m=3, box, one velocity sample)``: box-socp's gap was 1.21."""
+    problem = random_problem(1017, InstanceSpec(m=3, set_kind="box", velocity_samples=1))
+    ref = SamplingSolver()
+    reference = ref.solve(problem)
+    cut = make_solver("cutting-set").solve(problem)
+    box = make_solver("box-socp").solve(problem)
+    cut_exact = ref.evaluate(problem, cut.u)[0]
+    box_exact = ref.evaluate(problem, box.u)[0]
+    best = max(reference.value, cut_exact)
+    assert (best - cut_exact) / abs(best) <= 0.01
+    assert (best - box_exact) / abs(best) > 0.5  # the per-term bound's decision, for contrast
+
+
+def test_issue_instance_1029_is_solved():
+    """``random_problem(1029, box, uncertain velocity)``: every other formulation reports
+    infeasible although a safe input of value -23.35 exists."""
+    problem = random_problem(1029, InstanceSpec(set_kind="box", uncertain_velocity=True))
+    box = make_solver("box-socp").solve(problem)
+    assert box.status != "optimal"
+    d = make_solver("cutting-set").solve(problem)
+    assert d.status == "optimal"
+    exact, _, exhaustive = SamplingSolver().evaluate(problem, d.u)
+    assert np.isfinite(exact) and exhaustive  # safe: the exact test, not the half-spaces
+    assert d.value <= exact + 1e-9 * abs(exact)
+    assert exact >= -23.35 - 0.01 * 23.35
+
+
+def test_reports_cuts_and_iterations():
+    d = make_solver("cutting-set", {"cuts": 4, "max_iterations": 3}).solve(random_problem(1))
+    assert 1 <= d.details["cuts"] <= 4
+    assert 1 <= d.details["cut_iterations"] <= 3 * 2  # two starts
+
+
+def test_bad_options_name_the_parameter():
+    with pytest.raises(UnknownOptionError, match="cut_slots"):
+        make_solver("cutting-set", {"cut_slots": 4})
+    with pytest.raises(InvalidParameterError, match="cuts"):
+        make_solver("cutting-set", {"cuts": 1})
+    with pytest.raises(InvalidParameterError, match="cut_tol"):
+        make_solver("cutting-set", {"cut_tol": -1.0})
+    with pytest.raises(ValueError, match="time_budget"):
+        make_solver("cutting-set", {"time_budget": 0.0})
