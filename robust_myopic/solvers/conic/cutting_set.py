@@ -1,4 +1,6 @@
-"""``cutting-set``: the joint worst case by a working set of perturbations (``formulations/cutting-set.md``).
+"""``cutting-set``: the joint worst case by a working set of perturbations.
+
+Derivation: ``formulations/cutting-set.md``.
 
 The other conic formulations bound each goodness term's worst case separately and
 add the bounds; the worst case of the sum can be much higher. Here the epigraph
@@ -69,8 +71,8 @@ class CuttingSet(ConicFormulation):
     """
 
     name = "cutting-set"
-    OPTIONS = ConicFormulation.OPTIONS + ("cuts", "max_iterations", "cut_tol", "time_budget",
-                                          "vertex_cap")
+    OPTIONS = (*ConicFormulation.OPTIONS, "cuts", "max_iterations", "cut_tol", "time_budget",
+               "vertex_cap")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
         super().__init__(options, solver)
