@@ -87,8 +87,8 @@ class ConicFormulation(ABC):
 
     #: Registry name.
     name: str
-    OPTIONS = ("passes", "h_min", "solver_options", "starts", "start_budget", "direct", "prune",
-               "fallback")
+    OPTIONS: tuple[str, ...] = ("passes", "h_min", "solver_options", "starts", "start_budget",
+                                "direct", "prune", "fallback")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
         check_options(options, self.OPTIONS, f"the {self.name} formulation")

@@ -18,7 +18,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray
-from ...goodness import LandingTerm, TargetDistance
+from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
 from ...uncertainty import block_slices, support
 from ..exact.halfspaces import HalfspaceRows
@@ -244,9 +244,11 @@ class CutBlock:
             const = tp.c0[t][None, :] + Z @ tp.E0[t].T  # (S, d)
             mat = tp.C[t][None, :, :] + np.einsum("dkm,sk->sdm", tp.E1[t], Z)  # (S, d, m)
             if t in self.alpha:
+                assert isinstance(term, (TargetDistance, LandingTerm))
                 self.alpha[t].value = (const - term.target[None, :]).reshape(-1)
                 self.gamma[t].value = mat.reshape(-1, mat.shape[2])
             elif t in self.beta:
+                assert isinstance(term, ObstacleRepulsion)
                 rel = const - term.center[None, :]
                 at_ref = rel + np.einsum("sdm,m->sd", mat, reference)
                 norm = np.linalg.norm(at_ref, axis=1, keepdims=True)
