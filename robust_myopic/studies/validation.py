@@ -116,6 +116,8 @@ class InstanceResult:
     reference_touchdown_error_m: float | None = None
     #: The reference decision's worst case is exact (``exhaustive["inner"]``).
     reference_exact: bool = True
+    #: The uncertainty set is a box (box or bias sets), where the reference must be exact.
+    box: bool = False
 
     def exact_pair(self, name: str) -> bool:
         """Both the reference value and formulation ``name``'s evaluation are exact."""
@@ -155,6 +157,7 @@ class InstanceResult:
             "reference_value": self.reference_value,
             "reference_status": self.reference_status,
             "reference_exact": self.reference_exact,
+            "box": self.box,
             "best_known": self.best_known,
             "formulations": {
                 name: {
@@ -255,6 +258,7 @@ def validate_problems(
             reference_status=decision.status,
             reference_time_s=time.perf_counter() - start,
             reference_exact=bool(decision.exhaustive.get("inner", False)),
+            box=bool(problem.is_box),
         )
         td = touchdown_value(problem, decision.u, float(decision.value))
         if td is not None:
@@ -314,6 +318,8 @@ def summarize(results: Sequence[InstanceResult], formulations: Sequence[str]) ->
             ),
             "wall_time_median_s": _quantile(times, 0.5),
             "reference_inexact_count": sum(1 for r in results if not r.reference_exact),
+            "reference_inexact_box_count": sum(1 for r in results
+                                               if r.box and not r.reference_exact),
             "evaluation_inexact_count": sum(1 for o in outcomes if not o.exhaustive),
             "gap_instances": len(gaps),
         }
