@@ -84,3 +84,26 @@ def test_bad_options_name_the_parameter():
         make_solver("cutting-set", {"cut_tol": -1.0})
     with pytest.raises(ValueError, match="time_budget"):
         make_solver("cutting-set", {"time_budget": 0.0})
+
+
+def test_repair_moves_an_infeasible_solution_back_onto_the_rows():
+    """A solution violating the robust half-space rows by solver tolerance is moved towards
+    the (feasible) linearisation point just enough that every row holds; the exact safety
+    test then agrees."""
+    problem = random_problem(2)
+    f = make_solver("cutting-set")
+    d = f.solve(problem)
+    comp = f._compiled
+    slack = comp.pair_slack(d.u)
+    assert slack.size and slack.min() >= -1e-6
+    ref = d.u
+    # a point outside the rows: far along the direction that decreases the tightest row
+    candidates = problem.decision_set.grid(9)
+    worst = candidates[int(np.argmin([comp.pair_slack(c).min() for c in candidates]))]
+    assert comp.pair_slack(worst).min() < 0
+    fixed = f._repair(worst, ref)
+    assert comp.pair_slack(fixed).min() >= 0.0
+    assert np.isfinite(SamplingSolver().evaluate(problem, fixed)[0])  # exactly safe
+    # as far along the segment as the rows allow: a little further violates one
+    beyond = ref + (fixed - ref) * 1.01
+    assert comp.pair_slack(beyond).min() < 0

@@ -142,7 +142,8 @@ class CuttingSet(ConicFormulation):
             chain.statuses.append(status)
             if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
                 break
-            u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
+            u = self._repair(problem.decision_set.clip(np.asarray(comp.u.value, dtype=float)),
+                             reference)
             value, z, terms, safe, at_z = self._value(problem, u, inner)
             if safe and np.isfinite(value):
                 chain.candidates.append((value, u, terms))
@@ -159,6 +160,29 @@ class CuttingSet(ConicFormulation):
         self._cut_log.append((min(len(work), self.cuts), iterations))
         self.last_work = np.array(work[-self.cuts:])
         return chain, comp_time
+
+    def _repair(self, u: FloatArray, reference: FloatArray) -> FloatArray:
+        """``u`` moved towards ``reference`` just enough that every robust half-space row holds.
+
+        The epigraph rows make the solver's solution feasible only to its tolerance (a few
+        1e-6 on landing problems). Each row's slack is concave in ``u``, so when the
+        linearisation point satisfies every row, the slack on the segment is at least the
+        interpolation of its end values: the largest step keeping each row non-negative is
+        closed form. Without a feasible reference ``u`` is returned as it is.
+        """
+        comp = self._compiled
+        assert comp is not None
+        if comp.pairs is None:
+            return u
+        at_u = comp.pair_slack(u)
+        low = at_u < 0.0
+        if not np.any(low):
+            return u
+        at_ref = comp.pair_slack(reference)
+        if np.any(at_ref[low] <= 0.0):
+            return u
+        step = float(np.min(at_ref[low] / (at_ref[low] - at_u[low]))) * (1.0 - 1e-9)
+        return np.asarray(reference + step * (u - reference))
 
     def solve(self, problem: Problem) -> Decision:
         """One decision (see the module docstring); ``details`` adds ``cuts`` (largest working
