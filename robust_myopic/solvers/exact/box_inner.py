@@ -126,11 +126,7 @@ class _Goodness:
         separate = float(L.min())  # zero-order bound: each part's own minimum
         D = P - z0[None, :]
         for rep, col in zip(self.reps, self.col, strict=True):
-            dc = rep.q + rep.E @ centre
-            # two lower bounds of the distance on the box: triangle, and the tangent of ‖·‖²
-            rho = max(float(np.linalg.norm(dc)) - float(col @ half),
-                      float(np.sqrt(max(0.0, float(dc @ dc) - 2.0 * float(
-                          np.abs(rep.E.T @ dc) @ half)))))
+            rho = _distance_floor(rep, centre, half, col)
             if rho <= 0.0:
                 return -np.inf, P[0]
             separate -= rep.tau / rho**2
@@ -146,6 +142,17 @@ class _Goodness:
         # rounding of the sums above: a relative margin keeps the bound certified
         scale = float(np.abs(L).max()) if L.size else 0.0
         return max(float(L[i]), separate) - 1e-13 * (1.0 + scale + abs(separate)), P[i]
+
+
+def _distance_floor(rep: RepulsionPart, centre: FloatArray, half: FloatArray,
+                    col: FloatArray | None = None) -> float:
+    """A lower bound of ``‖q + E z‖`` on the box ``centre ± half``: the larger of the triangle
+    bound and the tangent bound of the convex ``‖·‖²`` at the centre."""
+    col = np.linalg.norm(rep.E, axis=0) if col is None else col
+    dc = rep.q + rep.E @ centre
+    return max(float(np.linalg.norm(dc)) - float(col @ half),
+               float(np.sqrt(max(0.0, float(dc @ dc) - 2.0 * float(
+                   np.abs(rep.E.T @ dc) @ half)))))
 
 
 def _polish(g: _Goodness, z: FloatArray) -> tuple[float, FloatArray]:
@@ -343,6 +350,8 @@ def box_minimum(
     if best <= cutoff:
         return BoxMinimum(best, -np.inf, best_z, False, 0)
     for rep in reps:  # a consistent point at a repulsion centre: the worst case is -inf
+        if _distance_floor(rep, np.zeros(K), np.ones(K)) > 0.0:
+            continue  # certified away from the centre on the whole box
         near = np.asarray(lsq_linear(rep.E, -rep.q, bounds=(-1.0, 1.0), tol=1e-14).x)
         scale = 1.0 + float(np.linalg.norm(rep.q)) + float(np.abs(rep.E).sum())
         if float(np.linalg.norm(rep.q + rep.E @ near)) <= CENTRE_TOL * scale:
