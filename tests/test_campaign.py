@@ -188,10 +188,16 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] not in ("Z", "X")
 
 
+#: Runs of the interrupted campaigns (minutes of work: never done before the signal).
+BUSY_RUNS = 400
+
+
 def _busy_campaign(out: Path) -> tuple[subprocess.Popen, set[int]]:
     """A 2-worker process-pool campaign, returned once its workers are computing runs."""
+    # far more runs than finish before the signal: the campaign must still be running then
+    # (with 40 runs a quiet machine could finish them all first and the test saw exit 0)
     cmd = [sys.executable, "-m", "robust_myopic.cli", "campaign", "--scenario", "example1",
-           "--runs", "40", "--cycles", "10", "--workers", "2", "--out", str(out)]
+           "--runs", str(BUSY_RUNS), "--cycles", "10", "--workers", "2", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             start_new_session=True, text=True)
     deadline = time.time() + 120
@@ -228,7 +234,7 @@ def test_ctrl_c_ends_the_pool_and_keeps_the_finished_runs(tmp_path):
     assert time.time() - started < 15  # running runs are not waited for
     assert "interrupted" in err and "resume" in err and "Traceback" not in err
     kept = sorted((tmp_path / "runs").glob("*.json"))
-    assert 1 <= len(kept) < 40 and f"{len(kept)} finished runs" in err
+    assert 1 <= len(kept) < BUSY_RUNS and f"{len(kept)} finished runs" in err
     for path in kept:  # every kept result is complete
         assert json.loads(path.read_text())["results"]
     assert not list((tmp_path / "runs").glob(".*.tmp"))
