@@ -188,6 +188,10 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] not in ("Z", "X")
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 #: Runs of the interrupted campaigns (minutes of work: never done before the signal).
 BUSY_RUNS = 400
 
@@ -195,11 +199,13 @@ BUSY_RUNS = 400
 def _busy_campaign(out: Path) -> tuple[subprocess.Popen, set[int]]:
     """A 2-worker process-pool campaign, returned once its workers are computing runs."""
     # far more runs than finish before the signal: the campaign must still be running then
-    # (with 40 runs a quiet machine could finish them all first and the test saw exit 0)
     cmd = [sys.executable, "-m", "robust_myopic.cli", "campaign", "--scenario", "example1",
            "--runs", str(BUSY_RUNS), "--cycles", "10", "--workers", "2", "--out", str(out)]
+    # SIGINT at its default in the campaign even when this test runs where it is ignored (a
+    # background job of a non-interactive shell inherits SIG_IGN, and Python then installs no
+    # KeyboardInterrupt handler): the test is about a terminal's Ctrl-C
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True, text=True)
+                            start_new_session=True, text=True, preexec_fn=_default_sigint)
     deadline = time.time() + 120
     while time.time() < deadline and not list((out / "runs").glob("*.json")):
         time.sleep(0.1)
