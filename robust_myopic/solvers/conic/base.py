@@ -35,7 +35,7 @@ from ...decision import Decision, exhaustive_flags
 from ...errors import InvalidParameterError, UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
-from ..exact import UNSAFE, screen
+from ..exact import UNSAFE, SafetyScreen, screen
 from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
 from .fallback import FALLBACKS, Fallbacks
@@ -375,13 +375,17 @@ class ConicFormulation(ABC):
             return refs
         if self._reuse.starts is not None:  # the same data as the last decision
             return refs + self._reuse.starts
-        m = box.dim
-        k = max(2, round(self.start_budget ** (1.0 / m)))
-        grid = box.grid(k)
-        value = problem.nominal_value(grid)
-        status = screen(problem, grid).status
-        value = np.where(status == UNSAFE, -np.inf, value)
+        grid, value, _ = self._start_grid(problem)
         order = np.argsort(-value, kind="stable")
         extra = [grid[i] for i in order[: self.starts] if np.isfinite(value[i])]
         self._reuse.starts = extra
         return refs + extra
+
+    def _start_grid(self, problem: Problem) -> tuple[FloatArray, FloatArray, SafetyScreen]:
+        """The coarse grid of ``start_budget`` decision points, their nominal goodness
+        (``-inf`` where the certified screen proves a collision) and that screen."""
+        box = problem.decision_set
+        grid = box.grid(max(2, round(self.start_budget ** (1.0 / box.dim))))
+        scr = screen(problem, grid)
+        value = np.where(scr.status == UNSAFE, -np.inf, problem.nominal_value(grid))
+        return grid, value, scr

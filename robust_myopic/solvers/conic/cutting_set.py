@@ -33,11 +33,10 @@ from ..._validate import FloatArray, positive_float, positive_int
 from ...decision import Decision, exhaustive_flags
 from ...errors import InvalidParameterError
 from ...problem import Problem
-from ..exact import AMBIGUOUS, UNSAFE, UNSAFE_TOL, exact_clearance, screen
+from ..exact import AMBIGUOUS, UNSAFE_TOL, exact_clearance
 from ..exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
-from .base import ConicFormulation
+from .box_socp import BoxSOCP
 from .compiled import Compiled
-from .parameters import TargetBlock, block_frobenius, triangle_bound
 from .reuse import Chain
 
 __all__ = ["CuttingSet"]
@@ -52,8 +51,11 @@ MOVE_TOL = 1e-4
 SECOND_LOOKS = 2
 
 
-class CuttingSet(ConicFormulation):
+class CuttingSet(BoxSOCP):
     """Epigraph over a working set of perturbations, every term joined per perturbation.
+
+    The per-term triangle bound of :class:`BoxSOCP` (inherited) serves the fallback programs
+    and the per-term certificates (``details["certified_terms"]``).
 
     Parameters
     ----------
@@ -71,7 +73,7 @@ class CuttingSet(ConicFormulation):
     """
 
     name = "cutting-set"
-    OPTIONS = (*ConicFormulation.OPTIONS, "cuts", "max_iterations", "cut_tol", "time_budget",
+    OPTIONS = (*BoxSOCP.OPTIONS, "cuts", "max_iterations", "cut_tol", "time_budget",
                "vertex_cap")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
@@ -86,35 +88,21 @@ class CuttingSet(ConicFormulation):
         if self.cuts > 4096:
             raise InvalidParameterError(
                 f"cuts must be at most 4096 (one cone row per slot), got {self.cuts}")
-        self._inner: tuple[int, InnerMinimizer] | None = None
+        self._inner: InnerMinimizer | None = None
         self._cut_log: list[tuple[int, int]] = []
-
-    # the per-term bound (fallback programs, per-term certificates): the triangle bound
-    def target_bound(
-        self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
-    ) -> tuple[Any, list[Any], dict[str, Any]]:
-        """``square(‖a(u)‖ + Σ_j ‖column_j(u)‖)`` (used by the fallback programs only)."""
-        spread = block_frobenius(block.columns(u), (1,) * block.K)
-        return cp.square(cp.norm(block.a(u), 2) + spread), [], {}
-
-    def certify_target(
-        self, a: FloatArray, B: FloatArray, blocks: tuple[int, ...], extra: dict[str, Any]
-    ) -> float:
-        """``(‖a‖ + Σ_j ‖B_j‖)²``."""
-        return triangle_bound(a, B)
 
     def _new_compiled(self, problem: Problem, slots: int | None) -> Compiled:
         return Compiled(self, problem, slots, cuts=self.cuts)
 
     def _inner_for(self, problem: Problem) -> InnerMinimizer:
-        if self._inner is None or self._inner[0] != id(problem):
-            self._inner = (id(problem), InnerMinimizer(problem, self.vertex_cap))
-        return self._inner[1]
+        if self._inner is None or self._inner.problem is not problem:
+            self._inner = InnerMinimizer(problem, self.vertex_cap)
+        return self._inner
 
     def _value(self, problem: Problem, u: FloatArray, inner: InnerMinimizer
                ) -> tuple[float, FloatArray, FloatArray, bool, float]:
         """(certified value, worst perturbation, per-term bounds, safe, value at it) at ``u``."""
-        terms, safe = ConicFormulation.certified_terms(self, problem, u)
+        terms, safe = self.certified_terms(problem, u)
         res = inner.exact(u)
         value = res.lower if res.exhaustive else max(res.lower, float(np.sum(terms)))
         return float(value), res.z, terms, safe, float(res.value)
@@ -208,11 +196,7 @@ class CuttingSet(ConicFormulation):
         :data:`SECOND_LOOKS` tried). The robust half-spaces chosen there separate every
         check point's consistent set from the obstacle at that input, so the linearised
         problem is feasible there. None if no such input is found."""
-        box = problem.decision_set
-        k = max(2, round(self.start_budget ** (1.0 / box.dim)))
-        grid = box.grid(k)
-        scr = screen(problem, grid)
-        value = np.where(scr.status == UNSAFE, -np.inf, problem.nominal_value(grid))
+        grid, value, scr = self._start_grid(problem)
         began = time.perf_counter()
         tried = 0
         for i in np.argsort(-value, kind="stable"):
