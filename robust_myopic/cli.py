@@ -83,9 +83,14 @@ def _scenario_commands(sub: Any) -> None:
     ast.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
                      help="observation-error model (default constant, as in the paper)")
     ast.add_argument("--aim-depth", type=float, default=None, metavar="RATIO",
-                     help="the robust controller aims RATIO x delta below the site along its "
-                     "normal (default 1: drives every consistent trajectory into the "
+                     help="the robust controller aims RATIO x delta below the site along the "
+                     "aim axis (default 1: drives every consistent trajectory into the "
                      "surface; 0: at the site, the paper's aim)")
+    ast.add_argument("--aim-axis", choices=("error", "normal"), default=None,
+                     help="the robust controller's aim axis and landing-error frame: 'error' "
+                     "(default) the observation error's axis, the landing error measured in "
+                     "the oblique frame of it and the site's plane; 'normal' the site's "
+                     "normal and the Euclidean error (the aim before)")
 
 
 def _study_commands(sub: Any) -> None:
@@ -156,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
                 approach_ring=args.approach_ring,
                 approach_guard="off" if args.no_approach_guard else args.approach_guard,
-                aim_depth=args.aim_depth,
+                aim_depth=args.aim_depth, aim_axis=args.aim_axis,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,

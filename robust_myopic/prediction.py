@@ -261,6 +261,16 @@ class AffinePoints:
             E1=np.einsum("pdkm,kj->pdjm", self.E1, T),
         )
 
+    def mapped(self, M: FloatArray, origin: FloatArray) -> AffinePoints:
+        """The points ``origin + M (p - origin)`` (``M`` of shape ``(dim, dim)``)."""
+        return AffinePoints(
+            times=self.times,
+            c0=origin + (self.c0 - origin) @ M.T,
+            C=np.einsum("ed,pdm->pem", M, self.C),
+            E0=np.einsum("ed,pdk->pek", M, self.E0),
+            E1=np.einsum("ed,pdkm->pekm", M, self.E1),
+        )
+
     def take(self, index: ArrayLike) -> AffinePoints:
         """The subset of points ``index``."""
         idx = np.asarray(index, dtype=int)

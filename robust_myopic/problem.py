@@ -185,9 +185,13 @@ def _term_points(
             return _reach(model, predictor, decision_set, times, target)
 
     times = goodness.term_times(latest_path, reach)
-    return AffinePoints.concatenate([
-        predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)]) for t in times
-    ]), times
+    parts = []
+    for term, t in zip(goodness.terms, times, strict=True):
+        pts = predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)])
+        if isinstance(term, LandingTerm) and term.axis is not None:
+            pts = pts.mapped(term.metric, term.target)  # the oblique landing frame
+        parts.append(pts)
+    return AffinePoints.concatenate(parts), times
 
 
 def _check_points(

@@ -291,9 +291,15 @@ def test_aim_depth_moves_the_robust_landing_target_below_the_site_only():
         ctrl = asteroid_controller(cfg, scene, controller, delta, "box-socp")
         return next(t for t in ctrl.goodness.terms if isinstance(t, LandingTerm)).target
 
-    np.testing.assert_allclose(target("robust", 4.0), scene.target - 4.0 * scene.site_normal)
+    # the default aim lies along the error axis (z, error_component = 2), out of the surface
+    np.testing.assert_allclose(target("robust", 4.0), scene.target - [0.0, 0.0, 4.0])
     np.testing.assert_allclose(target("nominal", None), scene.target)
     assert AsteroidConfig().aim_depth == 1.0  # the default
+    normal = asteroid_controller(replace(cfg, aim_axis="normal"), scene, "robust", 4.0,
+                                 "box-socp")
+    np.testing.assert_allclose(
+        next(t for t in normal.goodness.terms if isinstance(t, LandingTerm)).target,
+        scene.target - 4.0 * scene.site_normal)
     off = asteroid_controller(replace(cfg, aim_depth=0.0), scene, "robust", 4.0, "box-socp")
     np.testing.assert_allclose(
         next(t for t in off.goodness.terms if isinstance(t, LandingTerm)).target, scene.target)
@@ -307,3 +313,38 @@ def test_cli_rejects_a_negative_aim_depth(tmp_path, capsys):
     code = main(["asteroid", "--out", str(tmp_path), "--errors", "1", "--aim-depth", "-1",
                  "--formulation", "box-socp"])
     assert code == 2 and "aim_depth" in capsys.readouterr().err
+
+
+def test_aim_axis_sets_the_robust_landing_frame_and_rejects_bad_axes():
+    from dataclasses import replace
+
+    from robust_myopic.goodness import LandingTerm
+    from robust_myopic.studies.scenarios.asteroid import aim_axis, asteroid_controller
+
+    cfg = AsteroidConfig()
+    scene = build_scene(cfg)
+
+    def landing(c, controller="robust"):
+        ctrl = asteroid_controller(c, scene, controller, 4.0 if controller == "robust" else None,
+                                   "box-socp")
+        return next(t for t in ctrl.goodness.terms if isinstance(t, LandingTerm))
+
+    np.testing.assert_allclose(landing(cfg).axis, [0.0, 0.0, 1.0])
+    assert landing(replace(cfg, aim_axis="normal")).axis is None  # Euclidean, as before
+    assert landing(cfg, "nominal").axis is None  # the paper's controller is unchanged
+    np.testing.assert_allclose(aim_axis(replace(cfg, error_component=0), scene),
+                               [-1.0, 0.0, 0.0])  # signed out of the surface (n_x < 0)
+    with pytest.raises(InvalidParameterError, match="aim_axis"):
+        aim_axis(replace(cfg, aim_axis="up"), scene)
+    with pytest.raises(InvalidParameterError, match="error_component"):
+        aim_axis(replace(cfg, error_component=4), scene)
+    with pytest.raises(InvalidParameterError, match="plane"):
+        aim_axis(replace(cfg, error_component=1), scene)  # y lies in this site's plane
+
+
+def test_cli_aim_axis_normal_is_the_previous_aim(tmp_path):
+    from robust_myopic.cli import build_parser
+
+    args = build_parser().parse_args(["asteroid", "--aim-axis", "normal"])
+    assert args.aim_axis == "normal"
+    assert build_parser().parse_args(["asteroid"]).aim_axis is None

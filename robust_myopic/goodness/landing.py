@@ -52,6 +52,21 @@ class LandingTerm:
         The map: if given, ``t_go`` is the first crossing of the predicted path
         with this surface (e.g. the shape model's mesh) instead of the local
         plane; ``normal`` is then only used to orient the plane fallback.
+    axis : array_like, optional
+        The direction the consistent trajectories differ along (the axis of the
+        observation error). If given, the landing error is measured in the oblique
+        frame of the site's plane and this axis: ``d = p - r_f = α w + q`` with
+        ``q`` in the plane, and the term is ``-w (‖q‖² + α²)`` — ``q`` is where the
+        line through ``p`` along the axis meets the plane, which a shift along the
+        axis does not move, and ``α`` the distance along the axis
+        (:attr:`metric`; ``formulations/landing.md``). With the axis along the
+        normal this is the Euclidean distance. Default None: Euclidean.
+
+    Raises
+    ------
+    InvalidParameterError
+        A zero normal or axis, an axis in the site's plane, non-positive times or
+        weights, or ``t_min >= t_max``.
     """
 
     target: FloatArray
@@ -61,10 +76,12 @@ class LandingTerm:
     weight: float = 1.0
     effort: float = 0.5
     surface: MapSurface | None = None
+    axis: FloatArray | None = None
 
     def __init__(
         self, target: ArrayLike, normal: ArrayLike, t_max: float, t_min: float = 1.0,
         weight: float = 1.0, effort: float = 0.5, surface: MapSurface | None = None,
+        axis: ArrayLike | None = None,
     ) -> None:
         tgt = as_vector(target, "target")
         n = as_vector(normal, "normal", tgt.size)
@@ -80,13 +97,43 @@ class LandingTerm:
         object.__setattr__(self, "weight", positive_float(weight, "weight"))
         object.__setattr__(self, "surface", surface)
         object.__setattr__(self, "effort", positive_float(effort, "effort"))
+        if axis is not None:
+            w = as_vector(axis, "axis", tgt.size)
+            w_norm = float(np.linalg.norm(w))
+            if w_norm == 0.0:
+                raise InvalidParameterError("axis must be a non-zero vector (or None)")
+            w = w / w_norm
+            along = float(w @ self.normal)
+            if abs(along) < 1e-6:
+                raise InvalidParameterError(
+                    "axis lies in the site's plane: the oblique landing frame needs an axis "
+                    "that crosses it; give axis=None for the Euclidean error")
+            object.__setattr__(self, "axis", w if along > 0 else -w)
+
+    @property
+    def metric(self) -> FloatArray:
+        """``M`` with ``‖M (p - r_f)‖² = ‖q‖² + α²`` for ``p - r_f = α w + q`` (``q`` in the plane).
+
+        Rows: an orthonormal basis of the plane applied to the oblique projection
+        ``q = (I - w nᵀ / (nᵀ w)) d``, then ``α = nᵀ d / (nᵀ w)``. The identity without an
+        axis; an orthogonal matrix when the axis is the normal.
+        """
+        n = self.normal
+        if self.axis is None:
+            return np.eye(n.size)
+        w = self.axis
+        basis = np.linalg.svd(np.eye(n.size) - np.outer(n, n))[0][:, : n.size - 1]
+        along = float(n @ w)
+        oblique = np.eye(n.size) - np.outer(w, n) / along
+        return np.vstack([basis.T @ oblique, n[None, :] / along])
 
     #: Concave in the point (at a fixed time).
     concave = True
     time = None
 
     def value(self, points: FloatArray) -> FloatArray:
-        """Term value at ``points``."""
+        """Term value at ``points`` (the term's points of a problem: with an axis, already in
+        the oblique frame, ``r_f + M (p - r_f)``; see :meth:`frame_points`)."""
         diff = points - self.target
         return -self.weight * np.einsum("...i,...i->...", diff, diff)
 
@@ -160,8 +207,13 @@ class LandingTerm:
         dist = [float(np.sum((c0 + c1 * s + c2 * s * s - self.target) ** 2)) for s in cands]
         return cands[int(np.argmin(dist))]
 
+    def frame_points(self, positions: FloatArray) -> FloatArray:
+        """Positions ``(..., dim)`` as the term's points, ``r_f + M (p - r_f)``."""
+        return self.target + (np.asarray(positions, dtype=float) - self.target) @ self.metric.T
+
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
         return {"type": "landing", "target": self.target.tolist(),
                 "normal": self.normal.tolist(), "t_max": self.t_max, "t_min": self.t_min,
-                "weight": self.weight, "t_go": "map" if self.surface is not None else "plane"}
+                "weight": self.weight, "t_go": "map" if self.surface is not None else "plane",
+                "axis": None if self.axis is None else self.axis.tolist()}

@@ -89,6 +89,7 @@ def asteroid_job(
     approach_ring: Sequence[float] | None = None,
     approach_guard: Sequence[float] | str | None = None,
     aim_depth: float | None = None,
+    aim_axis: str | None = None,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
     echo: bool = True,
@@ -113,6 +114,11 @@ def asteroid_job(
         cfg = replace(cfg, approach_guard=_checked_guard(approach_guard))
     if aim_depth is not None:
         cfg = replace(cfg, aim_depth=positive_float(aim_depth, "aim_depth", allow_zero=True))
+    if aim_axis is not None:
+        if aim_axis not in ("error", "normal"):
+            raise InvalidParameterError(
+                f"aim_axis must be 'error' or 'normal', got {aim_axis!r}")
+        cfg = replace(cfg, aim_axis=aim_axis)
     scene = build_scene(cfg)
     out = Path(out)
     runs: list[RunRecord] = []

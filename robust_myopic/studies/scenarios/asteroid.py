@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..._validate import positive_float
+from ..._validate import FloatArray, positive_float
 from ...controller import MyopicController
 from ...errors import InvalidParameterError
 from ...goodness import LandingTerm, ObstacleRepulsion, Term
@@ -45,7 +45,7 @@ from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
 from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
 
-__all__ = ["AsteroidConfig", "AsteroidScene", "approach_guard", "asteroid_controller",
+__all__ = ["AsteroidConfig", "AsteroidScene", "aim_axis", "approach_guard", "asteroid_controller",
            "build_scene", "perturbed_asteroid", "run_asteroid"]
 
 PAPER_R0 = (200.0, -100.0, 330.0)
@@ -129,6 +129,7 @@ class AsteroidConfig:
     approach_ring: tuple[float, float, int] | None = None
     approach_guard: tuple[float, float, float] | None = (2.0, 1.0, 4.0)
     aim_depth: float = 1.0
+    aim_axis: str = "error"
     rtol: float = 1e-10
     formulation_options: dict[str, Any] = field(default_factory=dict)
 
@@ -220,12 +221,17 @@ def asteroid_controller(
 ) -> MyopicController:
     """The nominal or robust landing controller (robust: a box of radius Δ on z)."""
     aim = scene.target
-    if controller == "robust" and config.aim_depth:
-        depth = positive_float(config.aim_depth, "aim_depth", allow_zero=True) * float(delta or 0.0)
-        aim = scene.target - depth * scene.site_normal
+    axis = None
+    if controller == "robust":
+        axis = aim_axis(config, scene)
+        if config.aim_depth:
+            depth = positive_float(config.aim_depth, "aim_depth", allow_zero=True) * float(
+                delta or 0.0)
+            aim = scene.target - depth * axis
     terms: list[Term] = [
         LandingTerm(aim, scene.site_normal, config.t_max, t_min=config.horizon,
-                    surface=scene.shape if config.t_go == "map" else None),
+                    surface=scene.shape if config.t_go == "map" else None,
+                    axis=None if config.aim_axis == "normal" else axis),
         ObstacleRepulsion(scene.obstacle.center, config.tau, time=config.horizon),
     ]
     obstacle: Obstacle = scene.obstacle
@@ -237,6 +243,43 @@ def asteroid_controller(
         obstacle = Union([obstacle, approach_guard(config, scene, float(delta or 0.0))])
     return scenario_controller(config, terms, obstacle, 3, controller, delta, formulation,
                                solver)
+
+
+def aim_axis(config: AsteroidConfig, scene: AsteroidScene) -> FloatArray:
+    """The unit direction along which the robust landing term's aim lies below the site.
+
+    ``config.aim_axis = "error"`` (default): the state axis the observation error and the
+    robust set lie on (``error_component``), signed to point out of the surface — the
+    consistent trajectories differ by a shift along it, so a consistent set whose observed
+    position comes down the line through the site along this axis meets the site's plane at
+    the site whichever of them is the truth. ``"normal"``: the site's local normal (the aim
+    before; on a site whose normal is tilted by θ from the error axis, the lowest consistent
+    position then sits ``Δ sin θ`` off the site's axis, beyond the guard's apex circle once
+    that exceeds ``apex_radius``, and a lander with an exact worst case hovers).
+
+    Raises
+    ------
+    InvalidParameterError
+        An ``aim_axis`` other than ``"error"`` or ``"normal"``, or an error axis parallel
+        to the site's plane.
+    """
+    if config.aim_axis == "normal":
+        return np.asarray(scene.site_normal, dtype=float)
+    if config.aim_axis != "error":
+        raise InvalidParameterError(
+            f"aim_axis must be 'error' or 'normal', got {config.aim_axis!r}")
+    if not 0 <= config.error_component < 3:
+        raise InvalidParameterError(
+            f"aim_axis='error' needs the error on a position component (0, 1 or 2), got "
+            f"error_component={config.error_component}; give aim_axis='normal'")
+    axis = np.zeros(3)
+    axis[config.error_component] = 1.0
+    along = float(axis @ scene.site_normal)
+    if abs(along) < 1e-6:
+        raise InvalidParameterError(
+            f"the error axis {config.error_component} lies in the site's plane; give "
+            f"aim_axis='normal'")
+    return axis if along > 0 else -axis
 
 
 def approach_guard(config: AsteroidConfig, scene: AsteroidScene, delta: float) -> Union:
