@@ -97,7 +97,9 @@ class LandingWorstCase:
     nominal_error_m : float
         Touchdown distance of the nominal trajectory (``z = 0``).
     fixed_time_error_m : float
-        What the fixed-time model assigns: the largest distance at ``t_go``.
+        What the fixed-time model assigns: the largest distance at ``t_go``, in the term's
+        frame (the oblique one of ``LandingTerm.axis`` when it has an axis: the problem's term
+        points).
     exhaustive : bool
         True only when the worst case is proven (a nominal problem).
     """

@@ -95,12 +95,25 @@ class AsteroidConfig:
 
     ``aim_depth`` (default 1; 0 is the paper's aim, not in the paper): the
     *robust* controller's landing term aims ``aim_depth · Δ`` below the site
-    along its local normal. A consistent trajectory may run up to Δ above the observed
+    along the aim axis. A consistent trajectory may run up to Δ above the observed
     one; aimed at the site itself, a lander whose observations put it on the
     surface (an error that flips sign near the site, the adversarial model)
     hovers up to Δ above the ground. Aiming below drives every consistent
     trajectory into the surface. The reported landing error is still measured
     from the site.
+
+    ``aim_axis`` (default ``"error"``; not in the paper): the *robust*
+    controller's aim axis and landing-error frame (:func:`aim_axis`). ``"error"``:
+    the axis of the observation error (``error_component``), and the landing error
+    measured in the oblique frame of that axis and the site's plane
+    (``LandingTerm(axis=...)``): the consistent trajectories differ by a shift
+    along the axis, which moves none of their crossings of the plane along it, so
+    the worst case is the certain crossing plus the uncertain distance along the
+    axis. With the Euclidean error (``"normal"``, the aim before) the worst case is
+    the highest consistent position, best directly above the aim — which puts the
+    lowest one ``2 Δ sin θ`` off the site's axis on a site whose normal is tilted by
+    θ from the error axis (22° on the Nolan mesh's site), into the glideslope
+    guard, and a lander with an exact worst case hovered there at Δ = 8 m.
     """
 
     r0: tuple[float, float, float] = PAPER_R0
