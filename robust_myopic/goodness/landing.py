@@ -1,7 +1,7 @@
 """The landing term: the landing error at the predicted touchdown time, and the map surface."""
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -10,11 +10,43 @@ from .._validate import FloatArray, as_vector, positive_float
 from ..errors import InvalidParameterError
 from ..geometry import Surface
 
-__all__ = ["LandingTerm", "MapSurface"]
+__all__ = ["LandingTerm", "MapSurface", "outward_axis"]
 
 
 #: The map surface the landing term may use (a :class:`~robust_myopic.geometry.Surface`).
 MapSurface = Surface
+
+
+def outward_axis(axis: ArrayLike, normal: FloatArray) -> FloatArray:
+    """``axis`` as a unit vector signed to point out of the plane of unit ``normal``.
+
+    Raises
+    ------
+    InvalidParameterError
+        A zero axis, or one in the plane (the oblique landing frame needs an axis that
+        crosses it).
+    """
+    w = as_vector(axis, "axis", normal.size)
+    w_norm = float(np.linalg.norm(w))
+    if w_norm == 0.0:
+        raise InvalidParameterError("axis must be a non-zero vector (or None)")
+    w = w / w_norm
+    along = float(w @ normal)
+    if abs(along) < 1e-6:
+        raise InvalidParameterError(
+            "axis lies in the site's plane: the oblique landing frame needs an axis "
+            "that crosses it; give axis=None for the Euclidean error")
+    return w if along > 0 else -w
+
+
+def _oblique_metric(n: FloatArray, w: FloatArray | None) -> FloatArray:
+    """The matrix of :attr:`LandingTerm.metric` (the identity without an axis)."""
+    if w is None:
+        return np.eye(n.size)
+    basis = np.linalg.svd(np.eye(n.size) - np.outer(n, n))[0][:, : n.size - 1]
+    along = float(n @ w)
+    oblique = np.eye(n.size) - np.outer(w, n) / along
+    return np.vstack([basis.T @ oblique, n[None, :] / along])
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +109,7 @@ class LandingTerm:
     effort: float = 0.5
     surface: MapSurface | None = None
     axis: FloatArray | None = None
+    _metric: FloatArray = field(init=False, repr=False)
 
     def __init__(
         self, target: ArrayLike, normal: ArrayLike, t_max: float, t_min: float = 1.0,
@@ -98,17 +131,8 @@ class LandingTerm:
         object.__setattr__(self, "surface", surface)
         object.__setattr__(self, "effort", positive_float(effort, "effort"))
         if axis is not None:
-            w = as_vector(axis, "axis", tgt.size)
-            w_norm = float(np.linalg.norm(w))
-            if w_norm == 0.0:
-                raise InvalidParameterError("axis must be a non-zero vector (or None)")
-            w = w / w_norm
-            along = float(w @ self.normal)
-            if abs(along) < 1e-6:
-                raise InvalidParameterError(
-                    "axis lies in the site's plane: the oblique landing frame needs an axis "
-                    "that crosses it; give axis=None for the Euclidean error")
-            object.__setattr__(self, "axis", w if along > 0 else -w)
+            object.__setattr__(self, "axis", outward_axis(axis, self.normal))
+        object.__setattr__(self, "_metric", _oblique_metric(self.normal, self.axis))
 
     @property
     def metric(self) -> FloatArray:
@@ -118,14 +142,7 @@ class LandingTerm:
         ``q = (I - w nᵀ / (nᵀ w)) d``, then ``α = nᵀ d / (nᵀ w)``. The identity without an
         axis; an orthogonal matrix when the axis is the normal.
         """
-        n = self.normal
-        if self.axis is None:
-            return np.eye(n.size)
-        w = self.axis
-        basis = np.linalg.svd(np.eye(n.size) - np.outer(n, n))[0][:, : n.size - 1]
-        along = float(n @ w)
-        oblique = np.eye(n.size) - np.outer(w, n) / along
-        return np.vstack([basis.T @ oblique, n[None, :] / along])
+        return self._metric
 
     #: Concave in the point (at a fixed time).
     concave = True

@@ -19,6 +19,7 @@ from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
 from ..solvers import check_formulation
 from ..studies.scenarios.asteroid import AsteroidConfig, AsteroidScene, build_scene, run_asteroid
+from ..studies.scenarios.asteroid import aim_axis as scenario_aim_axis
 from .common import format_table, guarantee_warnings, write_summary
 
 __all__ = ["TABLE_COLUMNS", "asteroid_job"]
@@ -115,11 +116,9 @@ def asteroid_job(
     if aim_depth is not None:
         cfg = replace(cfg, aim_depth=positive_float(aim_depth, "aim_depth", allow_zero=True))
     if aim_axis is not None:
-        if aim_axis not in ("error", "normal"):
-            raise InvalidParameterError(
-                f"aim_axis must be 'error' or 'normal', got {aim_axis!r}")
         cfg = replace(cfg, aim_axis=aim_axis)
     scene = build_scene(cfg)
+    scenario_aim_axis(cfg, scene)  # a bad aim axis fails before the first run
     out = Path(out)
     runs: list[RunRecord] = []
     jobs = [(f, kind, e) for f in formulations

@@ -37,6 +37,7 @@ from ..._validate import FloatArray, positive_float
 from ...controller import MyopicController
 from ...errors import InvalidParameterError
 from ...goodness import LandingTerm, ObstacleRepulsion, Term
+from ...goodness.landing import outward_axis
 from ...obstacles import Ball, Obstacle, Union, glideslope_guard, ring_of_balls
 from ...sim.plant.gravity import PolyhedronGravity
 from ...sim.plant.lander import AsteroidLander, spin_rate
@@ -285,14 +286,12 @@ def aim_axis(config: AsteroidConfig, scene: AsteroidScene) -> FloatArray:
         raise InvalidParameterError(
             f"aim_axis='error' needs the error on a position component (0, 1 or 2), got "
             f"error_component={config.error_component}; give aim_axis='normal'")
-    axis = np.zeros(3)
-    axis[config.error_component] = 1.0
-    along = float(axis @ scene.site_normal)
-    if abs(along) < 1e-6:
+    try:
+        return outward_axis(np.eye(3)[config.error_component], scene.site_normal)
+    except InvalidParameterError as exc:
         raise InvalidParameterError(
-            f"the error axis {config.error_component} lies in the site's plane; give "
-            f"aim_axis='normal'")
-    return axis if along > 0 else -axis
+            f"the error axis {config.error_component} cannot carry the aim ({exc}); give "
+            f"aim_axis='normal'") from exc
 
 
 def approach_guard(config: AsteroidConfig, scene: AsteroidScene, delta: float) -> Union:
