@@ -151,3 +151,36 @@ def test_box_redundant_pairs_are_safe_for_every_input_and_the_screen_is_unchange
         assert np.all(pruned.pending <= full.pending)
         assert np.all((pruned.constituent < 0) == mask[None])
     assert marked > 50
+
+
+def test_screen_per_pair_slack_is_the_padded_constituent_maximum(landing_problems):
+    """The screen reduces each piece's own columns; the padded array of
+    ``constituent_slacks`` (computed apart) gives the same slack, constituent and status."""
+    import importlib
+
+    screen_mod = importlib.import_module("robust_myopic.solvers.exact.screen")
+    problems = [random_problem(seed, InstanceSpec(set_kind="box", obstacles=3))
+                for seed in range(3)] + landing_problems[:2]
+    decided_unsafe = pending = 0
+    for problem in problems:
+        box = problem.decision_set
+        grid = box.grid(5 if box.dim <= 2 else 3)
+        mask = screen_mod.box_redundant(problem)
+        assert screen_mod.box_redundant(problem) is mask and not mask.flags.writeable
+        scr = screen_mod.screen(problem, grid)
+        slack, deepest = screen_mod.constituent_slacks(problem, grid, mask)
+        best = np.where(mask[None], np.inf, slack.max(axis=3))
+        np.testing.assert_array_equal(scr.pair_slack, best)
+        np.testing.assert_array_equal(scr.constituent,
+                                      np.where(mask[None], -1, slack.argmax(axis=3)))
+        # unsafe where some deepest point lies in the inflated piece of an open pair
+        rho = np.broadcast_to(problem.check_radius[None, :], best.shape[:2])
+        unsafe = np.zeros(best.shape, dtype=bool)
+        for q, piece in enumerate(problem.goodness.obstacle.pieces):
+            open_ = best[:, :, q] <= 0
+            for p in deepest[q]:
+                unsafe[:, :, q][open_] |= piece.contains(p[open_], inflate=rho[open_])
+        np.testing.assert_array_equal(scr.pending, (best <= 0) & ~unsafe)
+        decided_unsafe += int(unsafe.any(axis=(1, 2)).sum())
+        pending += int(scr.pending.sum())
+    assert decided_unsafe > 0 and pending > 0  # both branches of the screen were exercised

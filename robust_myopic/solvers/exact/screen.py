@@ -35,6 +35,8 @@ glideslope guard) most pairs are decided so, and nothing is computed for them.
 
 from __future__ import annotations
 
+import weakref
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,14 +87,29 @@ class SafetyScreen:
     constituent: FloatArray
 
 
+#: box_redundant's masks by problem (a problem is immutable; screened many times per decision)
+_BOX_REDUNDANT: weakref.WeakKeyDictionary[Problem, np.ndarray] = weakref.WeakKeyDictionary()
+
+
 def box_redundant(problem: Problem) -> np.ndarray:
     """``(P, Q)`` mask of the (point, piece) pairs safe for every input of the decision set.
 
     A pair is marked when one constituent's separating half-space — the radial
     one of a ball (direction from its centre to the point's nominal image at the
     box centre) or a half-space's complement — has a positive lower bound of its
-    robust slack (margin ρ included) over the whole box.
+    robust slack (margin ρ included) over the whole box. Computed once per problem
+    (the mask returned is read-only).
     """
+    cached = _BOX_REDUNDANT.get(problem)
+    if cached is None:
+        cached = _box_redundant(problem)
+        cached.flags.writeable = False
+        _BOX_REDUNDANT[problem] = cached
+    return cached
+
+
+def _box_redundant(problem: Problem) -> np.ndarray:
+    """The mask of :func:`box_redundant`, computed."""
     obstacle = problem.goodness.obstacle
     pts = problem.check_points
     out = np.zeros((pts.n_points, 0 if obstacle is None else len(obstacle.pieces)), dtype=bool)
@@ -112,6 +129,62 @@ def box_redundant(problem: Problem) -> np.ndarray:
                                       pts.E0[todo], pts.E1[todo])
             out[np.flatnonzero(todo)[rows.lower_bound(box.lower, box.upper, slices) > 0], q] = True
     return out
+
+
+def _piece_slacks(
+    problem: Problem, U: FloatArray, skip: np.ndarray | None,
+) -> Iterator[tuple[int, np.ndarray, FloatArray, list[FloatArray]]]:
+    """Per piece ``q``: the points ``idx`` computed, their slacks ``(N, len(idx), C_q)``
+    and the candidate deepest points, each ``(N, len(idx), d)`` (nominal point first).
+
+    The columns are those of :func:`constituent_slacks` for the piece (balls, then
+    half-spaces, then the distance bound), without padding; pairs in ``skip`` are not
+    computed.
+    """
+    obstacle = problem.goodness.obstacle
+    pts = problem.check_points
+    assert obstacle is not None
+    slices = problem.block_slices()
+    c_all = pts.center(U)  # (N, P, d)
+    E_all = pts.generators(U)  # (N, P, d, K)
+    rho_all = problem.check_radius[None, :]  # (1, P)
+    spread_all = support_frobenius(E_all, slices)  # (N, P): bound on max_z ‖E z‖
+    for q, piece in enumerate(obstacle.pieces):
+        idx = np.arange(pts.n_points) if skip is None else np.flatnonzero(~skip[:, q])
+        if idx.size == 0:
+            yield q, idx, np.zeros((U.shape[0], 0, 0)), [c_all[:, idx]]
+            continue
+        whole = idx.size == pts.n_points
+        c = c_all if whole else c_all[:, idx]
+        E = E_all if whole else E_all[:, idx]
+        rho = rho_all if whole else rho_all[:, idx]
+        spread = spread_all if whole else spread_all[:, idx]
+        columns: list[FloatArray] = []
+        points = [c]
+        for center, radius in piece.balls:
+            rel = c - center
+            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), 0.0)
+            a[..., 0] = np.where(norm[..., 0] > 0, a[..., 0], 1.0)
+            w = np.einsum("npdk,npd->npk", E, a)
+            columns.append(
+                (np.einsum("npd,npd->np", a, rel) - support(w, slices) - (radius + rho))[..., None]
+            )
+            points.append(c - np.einsum("npdk,npk->npd", E, worst_direction(w, slices)))
+        if piece.halfspaces:  # all half-spaces of the piece at once (leading axis f)
+            normals = np.array([n for n, _ in piece.halfspaces])
+            offsets = np.array([b for _, b in piece.halfspaces])
+            w = np.einsum("npdk,fd->fnpk", E, normals)
+            columns.append(np.moveaxis(
+                (offsets[:, None, None] - rho[None]) - (np.einsum("npd,fd->fnp", c, normals)
+                                                      + support(w, slices)), 0, -1))
+            deep = c[None] + np.einsum("npdk,fnpk->fnpd", E, worst_direction(w, slices))
+            points.extend(list(deep))
+        # a certified lower bound of sd(c) (exact for balls and half-balls; a polytope's
+        # largest half-space violation — its exact distance only adds a certificate near
+        # its edges, where the per-face certificates above and the SOCP decide)
+        columns.append((piece.distance_lower_bound(c, exact_below=0.0) - spread - rho)[..., None])
+        yield q, idx, np.concatenate(columns, axis=-1), points
 
 
 def constituent_slacks(
@@ -138,61 +211,18 @@ def constituent_slacks(
     obstacle = problem.goodness.obstacle
     pts = problem.check_points
     assert obstacle is not None
-    slices = problem.block_slices()
-    c = pts.center(U)  # (N, P, d)
-    E = pts.generators(U)  # (N, P, d, K)
-    rho = problem.check_radius[None, :]  # (1, P)
     pieces = obstacle.pieces
     width = max(len(p.balls) + len(p.halfspaces) for p in pieces) + 1
     slack = np.full((U.shape[0], pts.n_points, len(pieces), width), -np.inf)
-    spread = support_frobenius(E, slices)  # (N, P): bound on max_z ‖E z‖
+    c = pts.center(U)
     deepest: list[list[FloatArray]] = []
-    for q, piece in enumerate(pieces):
-        idx = np.arange(pts.n_points) if skip is None else np.flatnonzero(~skip[:, q])
-        points = [c]
-        if idx.size == 0:
-            deepest.append(points)
-            continue
-        whole = idx.size == pts.n_points
-        c_all, E_all = c, E
-        c = c_all if whole else c_all[:, idx]
-        E = E_all if whole else E_all[:, idx]
-        rho_q = rho if whole else rho[:, idx]
-        spread_q = spread if whole else spread[:, idx]
-        out = slack[:, :, q] if whole else np.full((U.shape[0], idx.size, width), -np.inf)
-        index = 0
-        for center, radius in piece.balls:
-            rel = c - center
-            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
-            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), 0.0)
-            a[..., 0] = np.where(norm[..., 0] > 0, a[..., 0], 1.0)
-            w = np.einsum("npdk,npd->npk", E, a)
-            out[:, :, index] = (
-                np.einsum("npd,npd->np", a, rel) - support(w, slices) - (radius + rho_q)
-            )
-            points.append(c - np.einsum("npdk,npk->npd", E, worst_direction(w, slices)))
-            index += 1
-        if piece.halfspaces:  # all half-spaces of the piece at once (leading axis f)
-            normals = np.array([n for n, _ in piece.halfspaces])
-            offsets = np.array([b for _, b in piece.halfspaces])
-            w = np.einsum("npdk,fd->fnpk", E, normals)
-            F = len(offsets)
-            out[:, :, index : index + F] = np.moveaxis(
-                (offsets[:, None, None] - rho_q[None]) - (np.einsum("npd,fd->fnp", c, normals)
-                                                        + support(w, slices)), 0, -1)
-            deep = c[None] + np.einsum("npdk,fnpk->fnpd", E, worst_direction(w, slices))
-            points.extend(list(deep))
-            index += F
-        # a certified lower bound of sd(c) (exact for balls and half-balls; a polytope's
-        # largest half-space violation — its exact distance only adds a certificate near
-        # its edges, where the per-face certificates above and the SOCP decide)
-        out[:, :, width - 1] = (piece.distance_lower_bound(c, exact_below=0.0)
-                                - spread_q - rho_q)
-        if not whole:
-            slack[:, idx, q] = out
-            points = [c_all] + [_scatter(p, c_all, idx) for p in points[1:]]
-        deepest.append(points)
-        c, E = c_all, E_all
+    for q, idx, cols, points in _piece_slacks(problem, U, skip):
+        if idx.size:
+            block = slack[:, idx, q]
+            block[..., : cols.shape[-1] - 1] = cols[..., :-1]
+            block[..., width - 1] = cols[..., -1]
+            slack[:, idx, q] = block
+        deepest.append([c] + [_scatter(p, c, idx) for p in points[1:]])
     return slack, deepest
 
 
@@ -217,21 +247,34 @@ def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
     inside = bool(np.all(U >= box.lower - 1e-12) and np.all(U <= box.upper + 1e-12))
     skip = box_redundant(problem) if inside else np.zeros((pts.n_points, len(obstacle.pieces)),
                                                           dtype=bool)
-    slack, deepest = constituent_slacks(problem, U, skip)
     rho = problem.check_radius[None, :]
-    best_slack = np.where(skip[None], np.inf, slack.max(axis=3))
-    which = np.where(skip[None], -1, slack.argmax(axis=3))
-    safe = best_slack > 0
-    unsafe = np.zeros_like(safe)
-    radius = np.broadcast_to(rho, safe.shape[:2])
-    for q, piece in enumerate(obstacle.pieces):
-        open_ = ~safe[:, :, q]  # a certified-safe pair needs no unsafe test
+    shape = (N, pts.n_points, len(obstacle.pieces))
+    # pairs box_redundant decided hold on the whole box: slack +inf, constituent -1
+    best_slack = np.full(shape, np.inf)
+    which = np.full(shape, -1)
+    unsafe = np.zeros(shape, dtype=bool)
+    # the distance bound's column in constituent_slacks' padded layout
+    last = max(len(p.balls) + len(p.halfspaces) for p in obstacle.pieces)
+    for q, idx, cols, points in _piece_slacks(problem, U, skip):
+        if idx.size == 0:
+            continue
+        best = cols.max(axis=-1)
+        arg = cols.argmax(axis=-1)
+        arg[arg == cols.shape[-1] - 1] = last
+        best_slack[:, idx, q] = best
+        which[:, idx, q] = arg
+        open_ = best <= 0  # a certified-safe pair needs no unsafe test
         if not open_.any():
             continue
+        radius = np.broadcast_to(rho[:, idx], open_.shape)[open_]
+        piece = obstacle.pieces[q]
         hit = np.zeros(int(open_.sum()), dtype=bool)
-        for p in deepest[q]:
-            hit |= piece.contains(p[open_], inflate=radius[open_])
-        unsafe[:, :, q][open_] = hit
+        for p in points:
+            hit |= piece.contains(p[open_], inflate=radius)
+        sub = unsafe[:, idx, q]
+        sub[open_] = hit
+        unsafe[:, idx, q] = sub
+    safe = best_slack > 0
     pending = ~safe & ~unsafe
     status = np.where(
         unsafe.any(axis=(1, 2)), UNSAFE, np.where(safe.all(axis=(1, 2)), SAFE, AMBIGUOUS)
