@@ -104,9 +104,11 @@ def golden_section(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Vectorised golden-section search for the minimum of unimodal ``f`` on ``[lo, hi]``.
 
-    Each iteration shrinks every bracket by :data:`GOLDEN` (one new evaluation
-    of ``f`` per interval, two here for simplicity of vectorisation). Returns
-    the final ``(lo, hi, x1, x2, f(x1), f(x2))`` with ``lo <= x1 <= x2 <= hi``.
+    Each iteration shrinks every bracket by :data:`GOLDEN` with one new
+    evaluation of ``f`` per interval (one call of ``f`` on every interval's new
+    point; the other interior point and its value are kept). ``f`` must act
+    elementwise. Returns the final ``(lo, hi, x1, x2, f(x1), f(x2))`` with
+    ``lo <= x1 <= x2 <= hi``.
     """
     x1 = hi - GOLDEN * (hi - lo)
     x2 = lo + GOLDEN * (hi - lo)
@@ -115,7 +117,9 @@ def golden_section(
         left = f1 <= f2
         hi = np.where(left, x2, hi)
         lo = np.where(left, lo, x1)
-        x2, x1 = (np.where(left, x1, lo + GOLDEN * (hi - lo)),
-                  np.where(left, hi - GOLDEN * (hi - lo), x2))
-        f1, f2 = f(x1), f(x2)
+        # left: the bracket is [lo, x2], x1 becomes its upper interior point
+        new = np.where(left, hi - GOLDEN * (hi - lo), lo + GOLDEN * (hi - lo))
+        f_new = f(new)
+        x2, x1 = np.where(left, x1, new), np.where(left, new, x2)
+        f2, f1 = np.where(left, f1, f_new), np.where(left, f_new, f2)
     return lo, hi, x1, x2, f1, f2

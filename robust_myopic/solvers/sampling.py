@@ -40,6 +40,10 @@ from .exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
 __all__ = ["SamplingSolver"]
 
 
+#: Candidates of the first lazily screened block of :meth:`SamplingSolver._best_of` (doubling).
+_SCREEN_BLOCK = 64
+
+
 @dataclass
 class _Stats:
     evaluated: int = 0
@@ -107,32 +111,51 @@ class SamplingSolver:
     def _best_of(
         self, problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: _Stats,
         incumbent: float,
-    ) -> tuple[int | None, float, float, FloatArray]:
+    ) -> tuple[int | None, float, float]:
         """Best exact candidate of ``U`` beating ``incumbent`` (branch and bound).
 
-        Returns (index or None, value, lower bound, screen slack of all candidates).
+        Candidates are visited by decreasing upper bound; the safety screen is run
+        lazily, on blocks of that order (:data:`_SCREEN_BLOCK`, doubling), so the
+        candidates the bound discards are never screened. The visit order is that of the
+        full screen's (a stable sort of the bound with the unsafe set to ``-inf``, whose
+        other candidates keep this order), so the result is the same.
+
+        Returns (index or None, value, lower bound).
         """
-        stats.evaluated += U.shape[0]
+        n = U.shape[0]
+        stats.evaluated += n
         upper = inner.upper(U)
-        scr = screen(problem, U)
-        upper = np.where(scr.status == UNSAFE, -np.inf, upper)
         order = np.argsort(-upper, kind="stable")
+        status = np.zeros(n, dtype=int)
+        pending: dict[int, np.ndarray] = {}
+        screened = 0
+        block = _SCREEN_BLOCK
         best_i: int | None = None
         best_val = incumbent
         best_low = -np.inf
-        for i in order:
+        for rank, i in enumerate(order):
+            if rank == screened:  # screen the next block of the visit order
+                chunk = order[screened: screened + block]
+                scr = screen(problem, U[chunk])
+                status[chunk] = scr.status
+                pending.update(zip(chunk[scr.status == AMBIGUOUS].tolist(),
+                                   scr.pending[scr.status == AMBIGUOUS], strict=True))
+                screened += chunk.size
+                block *= 2
+            if status[i] == UNSAFE:
+                continue
             if not np.isfinite(upper[i]) or upper[i] <= best_val:
                 break
-            if scr.status[i] == AMBIGUOUS:
-                stats.socp_solves += int(scr.pending[i].sum())
-                if exact_clearance(problem, U[i], scr.pending[i]) <= UNSAFE_TOL:
+            if status[i] == AMBIGUOUS:
+                stats.socp_solves += int(pending[i].sum())
+                if exact_clearance(problem, U[i], pending[i]) <= UNSAFE_TOL:
                     continue
             res = inner.exact(U[i], cutoff=best_val)
             stats.exact_evaluations += 1
             if res.value > best_val:
                 best_i, best_val, best_low = int(i), res.value, res.lower
                 stats.inner_exhaustive = res.exhaustive
-        return best_i, best_val, best_low, scr.slack
+        return best_i, best_val, best_low
 
     def evaluate(self, problem: Problem, u: FloatArray) -> tuple[float, float, bool]:
         """Exact worst-case goodness at one ``u``: (value, lower bound, exhaustive).
@@ -161,9 +184,10 @@ class SamplingSolver:
         stats = _Stats()
         k = self.points_per_axis(m)
         grid = np.vstack([box.grid(k), box.clip(problem.reference_u)[None]])
-        i, best_val, best_low, slack = self._best_of(problem, inner, grid, stats, -np.inf)
+        i, best_val, best_low = self._best_of(problem, inner, grid, stats, -np.inf)
         levels = 0
         if i is None:
+            slack = screen(problem, grid).slack
             u = grid[int(np.argmax(slack))]
             elapsed = time.perf_counter() - start
             return Decision(
@@ -189,7 +213,7 @@ class SamplingSolver:
             dirs = rng.normal(size=(self.refine_points**m, m))
             dirs = np.vstack([axes, dirs / np.linalg.norm(dirs, axis=1, keepdims=True)])
             local = box.clip(best_u + radius * dirs * span)
-            j, val, low, _ = self._best_of(problem, inner, local, stats, best_val)
+            j, val, low = self._best_of(problem, inner, local, stats, best_val)
             if j is not None and val > best_val + 1e-15 * (1.0 + abs(best_val)):
                 best_u, best_val, best_low = local[j].copy(), val, low
                 radius = min(2.0 * radius, 1.0 / (k - 1))
@@ -328,7 +352,7 @@ class SamplingSolver:
         cand = box.clip(np.asarray(res.x[:m], dtype=float))
         if not np.all(np.isfinite(cand)):
             return u0, val0, low0, False
-        j, v, lo, _ = self._best_of(problem, inner, cand[None], stats, -np.inf)
+        j, v, lo = self._best_of(problem, inner, cand[None], stats, -np.inf)
         if j is not None and v > val0:
             return cand, v, lo, True
         return u0, val0, low0, False

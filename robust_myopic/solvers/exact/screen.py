@@ -269,8 +269,11 @@ def screen(problem: Problem, U: FloatArray) -> SafetyScreen:
         radius = np.broadcast_to(rho[:, idx], open_.shape)[open_]
         piece = obstacle.pieces[q]
         hit = np.zeros(int(open_.sum()), dtype=bool)
-        for p in points:
-            hit |= piece.contains(p[open_], inflate=radius)
+        for p in points:  # a pair one point proves unsafe needs no other point
+            todo = np.flatnonzero(~hit)
+            if todo.size == 0:
+                break
+            hit[todo] = piece.contains(p[open_][todo], inflate=radius[todo])
         sub = unsafe[:, idx, q]
         sub[open_] = hit
         unsafe[:, idx, q] = sub
