@@ -184,3 +184,25 @@ def test_screen_per_pair_slack_is_the_padded_constituent_maximum(landing_problem
         decided_unsafe += int(unsafe.any(axis=(1, 2)).sum())
         pending += int(scr.pending.sum())
     assert decided_unsafe > 0 and pending > 0  # both branches of the screen were exercised
+
+
+def test_pair_slacks_are_the_entries_of_the_padded_array(landing_problems):
+    """The polish's per-pair slacks equal ``constituent_slacks``' entries, at random inputs."""
+    import importlib
+
+    screen_mod = importlib.import_module("robust_myopic.solvers.exact.screen")
+    rng = np.random.default_rng(3)
+    checked = 0
+    for problem in [random_problem(seed, InstanceSpec(set_kind="box", obstacles=3))
+                    for seed in range(2)] + landing_problems[:2]:
+        box = problem.decision_set
+        for u in rng.uniform(box.lower, box.upper, size=(3, box.dim)):
+            full = screen_mod.constituent_slacks(problem, u[None])[0][0]
+            pairs = np.argwhere(np.isfinite(full).any(axis=-1))
+            pick = pairs[rng.choice(len(pairs), size=min(40, len(pairs)), replace=False)]
+            cols = np.array([rng.choice(np.flatnonzero(np.isfinite(full[k, q])))
+                             for k, q in pick])
+            got = screen_mod.pair_slacks(problem, u, pick, cols)
+            np.testing.assert_array_equal(got, full[pick[:, 0], pick[:, 1], cols])
+            checked += len(pick)
+    assert checked > 200

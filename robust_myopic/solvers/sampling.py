@@ -30,9 +30,9 @@ from .exact import (
     AMBIGUOUS,
     UNSAFE,
     UNSAFE_TOL,
-    constituent_slacks,
     exact_clearance,
     exact_piece_clearance,
+    pair_slacks,
     screen,
 )
 from .exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
@@ -272,7 +272,6 @@ class SamplingSolver:
             np.argwhere(~scr.pending[0] & (scr.pair_slack[0] > 0) & (scr.constituent[0] >= 0))
             if pieces else np.zeros((0, 2), dtype=int)
         )
-        skip = (scr.constituent[0] < 0) if pieces else None
         chosen = scr.constituent[0] if pieces else np.zeros((0, 0), dtype=int)
         n_safety = exact_pairs.shape[0] + cert_pairs.shape[0]
         ck, cq = cert_pairs[:, 0], cert_pairs[:, 1]
@@ -283,7 +282,7 @@ class SamplingSolver:
                 return np.zeros(0)
             out = np.empty(n_safety)
             if cert_pairs.size:
-                out[: ck.size] = constituent_slacks(problem, u[None], skip)[0][0][ck, cq, cc]
+                out[: ck.size] = pair_slacks(problem, u, cert_pairs, cc)
             if exact_pairs.size:
                 c = pts.center(u[None])[0]
                 E = pts.generators(u[None])[0]

@@ -7,7 +7,16 @@
 """
 
 from .inner import DEFAULT_VERTEX_CAP, InnerMinimizer, InnerResult, max_norm_on_ball
-from .screen import AMBIGUOUS, SAFE, UNSAFE, UNSAFE_TOL, SafetyScreen, constituent_slacks, screen
+from .screen import (
+    AMBIGUOUS,
+    SAFE,
+    UNSAFE,
+    UNSAFE_TOL,
+    SafetyScreen,
+    constituent_slacks,
+    pair_slacks,
+    screen,
+)
 from .separation import robust_halfspaces
 from .socp import (
     closest_points,
@@ -28,6 +37,7 @@ __all__ = [
     "SafetyScreen",
     "closest_points",
     "constituent_slacks",
+    "pair_slacks",
     "exact_clearance",
     "exact_piece_clearance",
     "max_norm_on_ball",

@@ -47,7 +47,7 @@ from ...uncertainty import support, support_frobenius, worst_direction
 from .halfspaces import HalfspaceRows
 
 __all__ = ["AMBIGUOUS", "SAFE", "UNSAFE", "UNSAFE_TOL", "SafetyScreen", "box_redundant",
-           "constituent_slacks", "screen"]
+           "constituent_slacks", "pair_slacks", "screen"]
 
 #: Screen statuses: certified safe, certified unsafe, undecided (needs the exact SOCP).
 SAFE = 1
@@ -224,6 +224,32 @@ def constituent_slacks(
             slack[:, idx, q] = block
         deepest.append([c] + [_scatter(p, c, idx) for p in points[1:]])
     return slack, deepest
+
+
+def pair_slacks(problem: Problem, u: FloatArray, pairs: np.ndarray,
+                constituent: np.ndarray) -> FloatArray:
+    """The certified slacks of :func:`constituent_slacks` at one input ``u`` for the
+    (point, piece) ``pairs`` ``(R, 2)`` and their ``constituent`` columns ``(R,)`` only.
+
+    The same entries as ``constituent_slacks(problem, u[None])[0][0][k, q, c]``; only the
+    pairs asked for are computed (no padded array, no deepest points).
+    """
+    obstacle = problem.goodness.obstacle
+    assert obstacle is not None
+    out = np.empty(pairs.shape[0])
+    if pairs.shape[0] == 0:
+        return out
+    skip = np.ones((problem.check_points.n_points, len(obstacle.pieces)), dtype=bool)
+    skip[pairs[:, 0], pairs[:, 1]] = False
+    last = max(len(p.balls) + len(p.halfspaces) for p in obstacle.pieces)
+    for q, idx, cols, _ in _piece_slacks(problem, u[None], skip):
+        rows = np.flatnonzero(pairs[:, 1] == q)
+        if rows.size == 0:
+            continue
+        where = np.searchsorted(idx, pairs[rows, 0])
+        col = np.where(constituent[rows] == last, cols.shape[-1] - 1, constituent[rows])
+        out[rows] = cols[0, where, col]
+    return out
 
 
 def _scatter(sub: FloatArray, full: FloatArray, idx: np.ndarray) -> FloatArray:
