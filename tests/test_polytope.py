@@ -178,3 +178,29 @@ def test_polytope_separators_attain_the_exact_clearance(seed):
         if dist > 1e-6:
             assert slack[i] == pytest.approx(dist, abs=1e-4)
         assert slack[i] <= dist + 1e-6
+
+
+def test_segment_polytope_closest_is_the_dense_minimum_of_the_signed_distance():
+    """The exact nearest point of a segment (the robust half-space search with one
+    uncertain scalar) against a dense scan of the segment, for every wedge of a guard."""
+    from robust_myopic.solvers.exact.separation import segment_polytope_closest
+
+    guard = glideslope_guard(np.zeros(3), np.array([0.0, 0.1, 1.0]))
+    rng = np.random.default_rng(1)
+    T = np.linspace(-1.0, 1.0, 2001)
+    disjoint = 0
+    for wedge in guard.pieces:
+        c = rng.normal(size=(150, 3)) * np.array([12.0, 12.0, 4.0]) + np.array([0.0, 0.0, 4.0])
+        e = rng.normal(size=(150, 3)) * rng.uniform(0.1, 5.0, size=(150, 1))
+        x = segment_polytope_closest(wedge, c, e)
+        t = np.einsum("pd,pd->p", x - c, e) / np.einsum("pd,pd->p", e, e)
+        assert np.all(np.abs(t) <= 1.0 + 1e-12)  # on the segment
+        np.testing.assert_allclose(x, c + t[:, None] * e, atol=1e-9)
+        found = wedge.signed_distance(x)
+        dense = np.min([wedge.signed_distance(c + s * e) for s in T], axis=0)
+        miss = dense > 1e-9
+        step = np.linalg.norm(e, axis=1) * (T[1] - T[0])
+        assert np.all(found[miss] <= dense[miss] + 1e-9)  # never worse than the scan
+        assert np.all(found[miss] >= dense[miss] - step[miss])  # the scan's resolution
+        disjoint += int(miss.sum())
+    assert disjoint > 1000

@@ -62,19 +62,18 @@ def pair_rows(problem: Problem, reference: FloatArray, prune: bool = True) -> Pa
                                   pts.E1[idx])
         return np.asarray(rows.lower_bound(box.lower, box.upper, slices) > 0)
 
+    own = _own_redundant(problem, ref_checks) if prune else None
     A, b = [], []
-    for piece in obstacle.pieces:
+    for q, piece in enumerate(obstacle.pieces):
         a_q = np.zeros_like(ref_checks)
         b_q = np.zeros(P)
         open_ = np.arange(P)
-        if prune:  # the piece's own half-spaces first (no projection)
-            cand_a, cand_b = piece.candidate_halfspaces(ref_checks, project=False)
-            for a_c, b_c in zip(cand_a, cand_b, strict=True):
-                if open_.size == 0:
-                    break
-                hit = open_[redundant(a_c[open_], b_c[open_], open_)]
-                a_q[hit], b_q[hit] = a_c[hit], b_c[hit]
-                open_ = np.setdiff1d(open_, hit)
+        if own is not None:  # the piece's own half-spaces first (no projection)
+            cand_a, cand_b, holds = own[q]
+            has = holds.any(axis=0)
+            first = np.argmax(holds, axis=0)[has]  # the first that holds, in their order
+            a_q[has], b_q[has] = cand_a[first, has], cand_b[first, has]
+            open_ = np.flatnonzero(~has)
         if open_.size:
 
             def redundant_open(a: FloatArray, b: FloatArray, idx: np.ndarray,
@@ -96,6 +95,37 @@ def pair_rows(problem: Problem, reference: FloatArray, prune: bool = True) -> Pa
     index = (np.flatnonzero(rows.lower_bound(box.lower, box.upper, slices) <= 0) if prune
              else np.arange(rows.n))
     return PairRows(A_all, b_all, rows, index)
+
+
+def _own_redundant(
+    problem: Problem, ref_checks: FloatArray,
+) -> list[tuple[FloatArray, FloatArray, np.ndarray]]:
+    """Per piece, its own candidate half-spaces at the reference checks ``(C, P, d)``,
+    ``(C, P)`` and which of them hold over the whole decision box ``(C, P)`` (lower
+    bound of the robust slack, check radius and :data:`SAFETY_TOL` included, positive):
+    one fold and one bound for every piece and candidate at once."""
+    obstacle = problem.goodness.obstacle
+    assert obstacle is not None
+    pts = problem.check_points
+    box = problem.decision_set
+    shift = problem.check_radius + SAFETY_TOL
+    cands = [piece.candidate_halfspaces(ref_checks, project=False) for piece in obstacle.pieces]
+    sizes = [a.shape[0] for a, _ in cands]
+    n = sum(sizes)
+    d = ref_checks.shape[1]
+    rows = HalfspaceRows.fold(
+        np.concatenate([a for a, _ in cands]).reshape(-1, d),
+        (np.concatenate([bb for _, bb in cands]) + shift[None]).reshape(-1),
+        np.tile(pts.c0, (n, 1)), np.tile(pts.C, (n, 1, 1)), np.tile(pts.E0, (n, 1, 1)),
+        np.tile(pts.E1, (n, 1, 1, 1)))
+    holds = (rows.lower_bound(box.lower, box.upper, problem.block_slices()) > 0).reshape(
+        n, ref_checks.shape[0])
+    out = []
+    start = 0
+    for (a, bb), size in zip(cands, sizes, strict=True):
+        out.append((a, bb, holds[start: start + size]))
+        start += size
+    return out
 
 
 def held_rows(pairs: PairRows, slots: int) -> HalfspaceRows:

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..._validate import FloatArray
 from ...geometry import golden_section
-from ...obstacles import ConvexObstacle
+from ...obstacles import ConvexObstacle, Polytope
 from ...uncertainty import support, support_frobenius, worst_direction
 from .socp import closest_points
 
@@ -114,7 +114,10 @@ def robust_halfspaces(
 
 
 def _segment_closest(piece: ConvexObstacle, c: FloatArray, e: FloatArray) -> FloatArray:
-    """Point of each segment ``c + t e``, ``|t| <= 1``, closest to the piece (golden section)."""
+    """Point of each segment ``c + t e``, ``|t| <= 1``, closest to the piece (exact for a
+    polytope, :func:`segment_polytope_closest`; golden section otherwise)."""
+    if isinstance(piece, Polytope):
+        return segment_polytope_closest(piece, c, e)
 
     def f(t: FloatArray) -> FloatArray:
         return piece.signed_distance(c + t[:, None] * e)
@@ -143,3 +146,40 @@ def _keep_better(
     b_out[sub[better]] = b[better]
     s_out[sub[better]] = s_new[better]
     return a_out, b_out, s_out
+
+
+def segment_polytope_closest(piece: Polytope, c: FloatArray, e: FloatArray) -> FloatArray:
+    """The point of each segment ``c + t e``, ``|t| <= 1``, nearest a bounded polytope.
+
+    Exact where the segment misses the polytope: the distance between two disjoint
+    polytopes (the segment is one) is attained by an endpoint of one and the other, or
+    by an edge of each. So the nearest point is at ``t = ±1``, at the point of the
+    segment nearest a vertex, or at the segment's point of the closest pair with an edge
+    (the interior stationary point of ``‖c + t e - a - s d‖²``); the signed distance is
+    evaluated exactly at all those candidates (one vectorised projection) and the
+    smallest is kept. Where the segment meets the polytope the point returned has the
+    least signed distance among the candidates (any choice of direction gives a valid
+    half-space, :func:`robust_halfspaces`).
+    """
+    V = piece.vertices
+    A = V[piece.edges[:, 0]]
+    D = V[piece.edges[:, 1]] - A
+    ee = np.einsum("pd,pd->p", e, e)[:, None]  # (P, 1)
+    safe_ee = np.where(ee > 0, ee, 1.0)
+    # nearest the vertices: t = e·(v - c) / e·e
+    t_vert = np.einsum("pd,vpd->pv", e, V[:, None, :] - c[None]) / safe_ee
+    # segment-edge stationary points: A t - B s = -Dr, B t - C s = -Er with r = c - a
+    r = c[:, None, :] - A[None]  # (P, K, d)
+    B = np.einsum("pd,kd->pk", e, D)
+    C = np.einsum("kd,kd->k", D, D)[None]
+    Dr = np.einsum("pd,pkd->pk", e, r)
+    Er = np.einsum("kd,pkd->pk", D, r)
+    det = ee * C - B * B
+    ok = det > 1e-12 * np.maximum(ee * C, 1e-300)
+    t_edge = np.where(ok, (B * Er - C * Dr) / np.where(ok, det, 1.0), -1.0)
+    ends = np.ones((c.shape[0], 2)) * np.array([-1.0, 1.0])
+    t = np.clip(np.concatenate([ends, t_vert, t_edge], axis=1), -1.0, 1.0)  # (P, M)
+    pts = c[:, None, :] + t[..., None] * e[:, None, :]
+    vals = piece.signed_distance(pts.reshape(-1, c.shape[1])).reshape(t.shape)
+    best = t[np.arange(t.shape[0]), np.argmin(vals, axis=1)]
+    return np.asarray(c + best[:, None] * e)
