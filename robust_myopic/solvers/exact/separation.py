@@ -5,8 +5,9 @@ half-space ``a·p >= b`` containing ``S`` and disjoint from the piece proves the
 pair safe; its robust slack is ``a·c - h_Z(Eᵀa) - b``. The conic formulations
 use these as their hard constraints; the reference solver uses their slack to
 rank fallbacks. Candidates are the piece's geometric half-spaces, improved by
-the exact closest points (golden section on a segment image, Frank–Wolfe
-otherwise, the exact SOCP where that has not converged near activity).
+the exact closest points (on a segment image: exact for a polytope piece, golden
+section otherwise; Frank–Wolfe for larger images, the exact SOCP where that has not
+converged near activity).
 """
 
 from __future__ import annotations
@@ -78,8 +79,8 @@ def robust_halfspaces(
         return a_out, b_out, s_out
     cs, Es = c[sub], E[sub]
     if E.shape[-1] == 1 and len(slices) == 1:
-        # one uncertain scalar: S_k is a segment; the signed distance is convex along it, so
-        # its minimiser (the closest point) is found exactly by golden section
+        # one uncertain scalar: S_k is a segment; its closest point to a polytope in closed
+        # form, otherwise golden section on the signed distance (convex along it)
         x = _segment_closest(piece, cs, Es[:, :, 0])
         return _keep_better(piece, a_out, b_out, s_out, sub, x - piece.project(x), cs, Es,
                             slices)
