@@ -221,15 +221,20 @@ class ConvexObstacle(Obstacle):
             cand_b.append(np.full(ref.shape[0], -b))
         if not project:
             return np.stack(cand_a), np.stack(cand_b)
-        outside = self.signed_distance(ref) > 1e-12
+        outside, q = self._outside_projection(ref)
         if np.any(outside):
-            q = self.project(ref)
             rel = ref - q
             norm = np.linalg.norm(rel, axis=-1, keepdims=True)
             a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), cand_a[0])
             cand_a.append(a)
             cand_b.append(np.where(outside, np.einsum("pd,pd->p", a, q), -np.inf))
         return np.stack(cand_a), np.stack(cand_b)
+
+    def _outside_projection(self, ref: FloatArray) -> tuple[np.ndarray, FloatArray]:
+        """Which references are outside (signed distance above 1e-12) and, if any is, the
+        projections of all of them (else the references)."""
+        outside = self.signed_distance(ref) > 1e-12
+        return outside, (self.project(ref) if np.any(outside) else ref)
 
     def segment_distance(self, start: ArrayLike, end: ArrayLike) -> FloatArray:
         """Minimum signed distance along segments (golden section on the convex distance)."""

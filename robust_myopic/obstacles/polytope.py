@@ -136,6 +136,15 @@ class Polytope(ConvexObstacle):
             lower[need] = np.linalg.norm(sub - self.project(sub), axis=-1)
         return lower
 
+    def _outside_projection(self, ref: FloatArray) -> tuple[np.ndarray, FloatArray]:
+        """:meth:`ConvexObstacle._outside_projection` with one projection: the signed
+        distance outside is the projection distance."""
+        outside = np.max(self._offsets - ref @ self._normals.T, axis=-1) > 0.0
+        if not np.any(outside):
+            return outside, ref
+        q = self.project(ref)
+        return outside & (np.linalg.norm(ref - q, axis=-1) > 1e-12), q
+
     def contains(self, points: ArrayLike, inflate: float | FloatArray = 0.0) -> FloatArray:
         """Is each point within distance ``inflate`` of the polytope (exact; the projection
         is only computed where the half-space violations leave it open)."""
