@@ -122,3 +122,41 @@ def test_lazy_branch_and_bound_finds_the_best_exact_candidate(seed):
     if second.size > 1:
         j, v, _ = solver._best_of(problem, inner, U, _Stats(), float(second[-2]))
         assert j is not None and v == pytest.approx(brute.max(), rel=1e-9, abs=1e-12)
+
+
+def test_elastic_fallback_is_the_best_worst_case_among_the_admissible_grid_points():
+    """``fallback="elastic"``: with every input uncertified (an advisory square holds every
+    look-ahead point), the decision is the grid point of best exact worst case (brute force
+    over every point) among those of least hard violation whose advisory violation keeps at
+    most half of the previous input's excess."""
+    from robust_myopic.obstacles import Polytope, Union
+    from robust_myopic.solvers.conic.fallback import ADVISORY_HOLD
+    from robust_myopic.solvers.exact import screen
+    from robust_myopic.solvers.exact.inner import InnerMinimizer
+
+    square = Polytope([([1.0, 0.0], -10.0), ([-1.0, 0.0], -10.0), ([0.0, 1.0], -10.0),
+                       ([0.0, -1.0], -10.0)], advisory=True)
+    goodness = Goodness([TargetDistance([0.0, 0.0])], horizon=S,
+                        obstacle=Union([Ball([4.0, 1.0], 2.0), square]), path_check=False)
+    problem, _ = make_problem(goodness)
+    solver = make_solver("sampling", {"fallback": "elastic", "grid_budget": 400})
+    decision = solver.solve(problem)
+    assert decision.status == "infeasible" and decision.fallback == "elastic"
+    box = problem.decision_set
+    grid = np.vstack([box.grid(solver.points_per_axis(box.dim)), box.clip(problem.reference_u)])
+    violation = np.maximum(0.0, -screen(problem, grid).pair_slack)
+    hard, soft = violation[:, :, 0].sum(axis=1), violation[:, :, 1].sum(axis=1)
+    ok = hard <= hard.min() * (1 + 1e-6) + 1e-9
+    cap = soft[ok].min() + ADVISORY_HOLD * (soft[-1] - soft[ok].min())
+    ok &= soft <= cap * (1 + 1e-6) + 1e-9
+    assert 1 < ok.sum() < grid.shape[0]  # a real choice
+    inner = InnerMinimizer(problem, solver.vertex_cap)
+    values = np.array([inner.exact(u).value if keep else -np.inf
+                       for u, keep in zip(grid, ok, strict=True)])
+    assert values[np.flatnonzero(np.all(grid == decision.u, axis=1))[0]] == pytest.approx(
+        values.max(), rel=1e-12)
+    # the default keeps the max-clearance input: another point here
+    default = make_solver("sampling", {"grid_budget": 400}).solve(problem)
+    assert default.fallback == "max_clearance" and not np.allclose(default.u, decision.u)
+    with pytest.raises(ValueError, match="fallback"):
+        make_solver("sampling", {"fallback": "closest"})

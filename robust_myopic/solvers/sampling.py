@@ -24,8 +24,10 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .._validate import FloatArray, check_options, positive_float, positive_int
-from ..decision import Decision, exhaustive_flags
+from ..decision import Decision, Fallback, exhaustive_flags
+from ..errors import InvalidParameterError
 from ..problem import Problem
+from .conic.fallback import ADVISORY_HOLD
 from .exact import (
     AMBIGUOUS,
     UNSAFE,
@@ -36,6 +38,7 @@ from .exact import (
     screen,
 )
 from .exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
+from .exact.screen import SafetyScreen
 
 __all__ = ["SamplingSolver"]
 
@@ -67,14 +70,23 @@ class SamplingSolver:
         ``polish`` (bool, default True): final SLSQP polish (see :meth:`_polish`);
         ``vertex_cap`` (int, default 4096): largest enumerated vertex set;
         ``time_limit`` (float, seconds): stop refining when exceeded (the grid
-        result is kept; ``details.time_limited`` says so).
+        result is kept; ``details.time_limited`` says so);
+        ``fallback`` (``"max_clearance"``, default, or ``"elastic"``): the input of a
+        decision with no certified grid point — the grid point of largest worst
+        separating slack, or (:meth:`_elastic`) the best worst case among the grid
+        points of least violation of the hard pieces whose advisory violation keeps at
+        most :data:`~robust_myopic.solvers.conic.fallback.ADVISORY_HOLD` of the previous
+        input's excess, the conic formulations' rule on the grid.
     """
 
     name = "sampling"
     OPTIONS = (
         "grid_budget", "resolution", "refine_levels", "refine_points", "polish", "vertex_cap",
-        "time_limit",
+        "time_limit", "fallback",
     )
+
+    #: Fallbacks of a decision with no certified grid point (option ``fallback``).
+    FALLBACKS = ("max_clearance", "elastic")
 
     def __init__(self, options: dict[str, Any] | None = None) -> None:
         check_options(options, self.OPTIONS, "the sampling solver")
@@ -88,6 +100,10 @@ class SamplingSolver:
         self.vertex_cap = positive_int(opts.get("vertex_cap", DEFAULT_VERTEX_CAP), "vertex_cap")
         limit = opts.get("time_limit")
         self.time_limit = None if limit is None else positive_float(limit, "time_limit")
+        self.fallback = opts.get("fallback", "max_clearance")
+        if self.fallback not in self.FALLBACKS:
+            raise InvalidParameterError(
+                f"fallback must be one of {list(self.FALLBACKS)}, got {self.fallback!r}")
 
     def options(self) -> dict[str, Any]:
         """The effective options."""
@@ -99,6 +115,7 @@ class SamplingSolver:
             "polish": self.polish,
             "vertex_cap": self.vertex_cap,
             "time_limit": self.time_limit,
+            "fallback": self.fallback,
         }
 
     def points_per_axis(self, m: int) -> int:
@@ -187,17 +204,21 @@ class SamplingSolver:
         i, best_val, best_low = self._best_of(problem, inner, grid, stats, -np.inf)
         levels = 0
         if i is None:
-            slack = screen(problem, grid).slack
-            u = grid[int(np.argmax(slack))]
+            scr = screen(problem, grid)
+            how: Fallback = "elastic"
+            j = self._elastic(problem, inner, grid, scr) if self.fallback == "elastic" else None
+            if j is None:
+                how, j = "max_clearance", int(np.argmax(scr.slack))
+            u = grid[j]
             elapsed = time.perf_counter() - start
             return Decision(
                 u=u.copy(), value=-np.inf, lower_bound=-np.inf, status="infeasible",
-                formulation=self.name, fallback="max_clearance", wall_time_s=elapsed,
+                formulation=self.name, fallback=how, wall_time_s=elapsed,
                 solve_time_s=elapsed, iterations=stats.evaluated,
                 exhaustive=exhaustive_flags(inner=True, vertices=inner.vertices_complete,
                                             safety=True),
                 details={"grid_points": int(grid.shape[0]), "socp_solves": stats.socp_solves,
-                         "max_slack": float(np.max(slack))},
+                         "max_slack": float(np.max(scr.slack))},
             )
         best_u = grid[i].copy()
         span = box.upper - box.lower
@@ -249,6 +270,43 @@ class SamplingSolver:
                 "n_uncertain": problem.n_uncertain,
             },
         )
+
+    @staticmethod
+    def _elastic(problem: Problem, inner: InnerMinimizer, grid: FloatArray,
+                 scr: SafetyScreen) -> int | None:
+        """The elastic fallback on the grid (index into ``grid``; its last point is the
+        previous input).
+
+        A pair's violation is the negative part of its certified separating slack (the
+        screen's ``pair_slack``, a lower bound of its clearance). The hard pieces'
+        total violation must be the grid's least; the advisory pieces' (the approach
+        guard's wedges) at most their least over those points plus
+        :data:`ADVISORY_HOLD` of the previous input's excess over it; among the points
+        left, the best exact worst case of the goodness (hard constraints aside).
+        None without an obstacle.
+        """
+        obstacle = problem.goodness.obstacle
+        if obstacle is None or scr.pair_slack.size == 0:
+            return None
+        violation = np.maximum(0.0, -scr.pair_slack)  # (N, P, Q); +inf slack -> 0
+        advisory = np.array([bool(piece.advisory) for piece in obstacle.pieces])
+        hard = violation[:, :, ~advisory].sum(axis=(1, 2))
+        soft = violation[:, :, advisory].sum(axis=(1, 2))
+        keep = hard <= hard.min() * (1.0 + 1e-6) + 1e-9
+        if advisory.any():
+            least = float(soft[keep].min())
+            allowed = least + ADVISORY_HOLD * max(0.0, float(soft[-1]) - least)
+            keep &= soft <= allowed * (1.0 + 1e-6) + 1e-9
+        index = np.flatnonzero(keep)
+        upper = inner.upper(grid[index])
+        best, best_val = None, -np.inf
+        for r in np.argsort(-upper, kind="stable"):
+            if best is not None and upper[r] <= best_val:
+                break
+            value = inner.exact(grid[index[r]], cutoff=best_val).value
+            if best is None or value > best_val:
+                best, best_val = int(index[r]), value
+        return best
 
     @staticmethod
     def _local_safety(
