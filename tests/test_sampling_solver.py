@@ -89,7 +89,7 @@ def test_infeasible_problem_returns_max_clearance_fallback():
     goodness = Goodness([TargetDistance([0.0, 0.0])], horizon=S, obstacle=Ball([1.0, 2.0], 50.0),
                         path_check=False)
     problem, _ = make_problem(goodness)
-    decision = make_solver("sampling").solve(problem)
+    decision = make_solver("sampling", {"fallback": "max_clearance"}).solve(problem)
     assert decision.status == "infeasible" and decision.fallback == "max_clearance"
     assert not decision.feasible and np.all(np.isfinite(decision.u))
     assert problem.decision_set.contains(decision.u)
@@ -125,7 +125,7 @@ def test_lazy_branch_and_bound_finds_the_best_exact_candidate(seed):
 
 
 def test_elastic_fallback_is_the_best_worst_case_among_the_admissible_grid_points():
-    """``fallback="elastic"``: with every input uncertified (an advisory square holds every
+    """The elastic fallback (default): with every input uncertified (an advisory square holds every
     look-ahead point), the decision is the grid point of best exact worst case (brute force
     over every point) among those of least hard violation whose advisory violation keeps at
     most half of the previous input's excess."""
@@ -139,7 +139,7 @@ def test_elastic_fallback_is_the_best_worst_case_among_the_admissible_grid_point
     goodness = Goodness([TargetDistance([0.0, 0.0])], horizon=S,
                         obstacle=Union([Ball([4.0, 1.0], 2.0), square]), path_check=False)
     problem, _ = make_problem(goodness)
-    solver = make_solver("sampling", {"fallback": "elastic", "grid_budget": 400})
+    solver = make_solver("sampling", {"grid_budget": 400})  # elastic by default
     decision = solver.solve(problem)
     assert decision.status == "infeasible" and decision.fallback == "elastic"
     box = problem.decision_set
@@ -155,8 +155,9 @@ def test_elastic_fallback_is_the_best_worst_case_among_the_admissible_grid_point
                        for u, keep in zip(grid, ok, strict=True)])
     assert values[np.flatnonzero(np.all(grid == decision.u, axis=1))[0]] == pytest.approx(
         values.max(), rel=1e-12)
-    # the default keeps the max-clearance input: another point here
-    default = make_solver("sampling", {"grid_budget": 400}).solve(problem)
-    assert default.fallback == "max_clearance" and not np.allclose(default.u, decision.u)
+    # the max-clearance option: another point here
+    other = make_solver("sampling", {"grid_budget": 400, "fallback": "max_clearance"}).solve(
+        problem)
+    assert other.fallback == "max_clearance" and not np.allclose(other.u, decision.u)
     with pytest.raises(ValueError, match="fallback"):
         make_solver("sampling", {"fallback": "closest"})

@@ -71,12 +71,12 @@ class SamplingSolver:
         ``vertex_cap`` (int, default 4096): largest enumerated vertex set;
         ``time_limit`` (float, seconds): stop refining when exceeded (the grid
         result is kept; ``details.time_limited`` says so);
-        ``fallback`` (``"max_clearance"``, default, or ``"elastic"``): the input of a
-        decision with no certified grid point — the grid point of largest worst
-        separating slack, or (:meth:`_elastic`) the best worst case among the grid
-        points of least violation of the hard pieces whose advisory violation keeps at
-        most :data:`~robust_myopic.solvers.conic.fallback.ADVISORY_HOLD` of the previous
-        input's excess, the conic formulations' rule on the grid.
+        ``fallback`` (``"elastic"``, default, or ``"max_clearance"``): the input of a
+        decision with no certified grid point — (:meth:`_elastic`) the best worst case
+        among the grid points of least violation of the hard pieces whose advisory
+        violation keeps at most :data:`~robust_myopic.solvers.conic.fallback.ADVISORY_HOLD`
+        of the previous input's excess (the conic formulations' rule on the grid), or the
+        grid point of largest worst separating slack.
     """
 
     name = "sampling"
@@ -86,7 +86,7 @@ class SamplingSolver:
     )
 
     #: Fallbacks of a decision with no certified grid point (option ``fallback``).
-    FALLBACKS = ("max_clearance", "elastic")
+    FALLBACKS = ("elastic", "max_clearance")
 
     def __init__(self, options: dict[str, Any] | None = None) -> None:
         check_options(options, self.OPTIONS, "the sampling solver")
@@ -100,7 +100,7 @@ class SamplingSolver:
         self.vertex_cap = positive_int(opts.get("vertex_cap", DEFAULT_VERTEX_CAP), "vertex_cap")
         limit = opts.get("time_limit")
         self.time_limit = None if limit is None else positive_float(limit, "time_limit")
-        self.fallback = opts.get("fallback", "max_clearance")
+        self.fallback = opts.get("fallback", "elastic")
         if self.fallback not in self.FALLBACKS:
             raise InvalidParameterError(
                 f"fallback must be one of {list(self.FALLBACKS)}, got {self.fallback!r}")
