@@ -27,7 +27,6 @@ from .._validate import FloatArray, check_options, positive_float, positive_int
 from ..decision import Decision, Fallback, exhaustive_flags
 from ..errors import InvalidParameterError
 from ..problem import Problem
-from .conic.fallback import ADVISORY_HOLD
 from .exact import (
     AMBIGUOUS,
     UNSAFE,
@@ -38,7 +37,7 @@ from .exact import (
     screen,
 )
 from .exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
-from .exact.screen import SafetyScreen
+from .grid_fallback import elastic_grid_index
 
 __all__ = ["SamplingSolver"]
 
@@ -72,8 +71,9 @@ class SamplingSolver:
         ``time_limit`` (float, seconds): stop refining when exceeded (the grid
         result is kept; ``details.time_limited`` says so);
         ``fallback`` (``"elastic"``, default, or ``"max_clearance"``): the input of a
-        decision with no certified grid point — (:meth:`_elastic`) the best worst case
-        among the grid points of least violation of the hard pieces whose advisory
+        decision with no certified grid point — (:func:`.grid_fallback.elastic_grid_index`)
+        the best worst case among the grid points of least violation of the hard pieces
+        whose advisory
         violation keeps at most :data:`~robust_myopic.solvers.conic.fallback.ADVISORY_HOLD`
         of the previous input's excess (the conic formulations' rule on the grid), or the
         grid point of largest worst separating slack.
@@ -206,7 +206,8 @@ class SamplingSolver:
         if i is None:
             scr = screen(problem, grid)
             how: Fallback = "elastic"
-            j = self._elastic(problem, inner, grid, scr) if self.fallback == "elastic" else None
+            elastic = self.fallback == "elastic"
+            j = elastic_grid_index(problem, inner, grid, scr) if elastic else None
             if j is None:
                 how, j = "max_clearance", int(np.argmax(scr.slack))
             u = grid[j]
@@ -270,43 +271,6 @@ class SamplingSolver:
                 "n_uncertain": problem.n_uncertain,
             },
         )
-
-    @staticmethod
-    def _elastic(problem: Problem, inner: InnerMinimizer, grid: FloatArray,
-                 scr: SafetyScreen) -> int | None:
-        """The elastic fallback on the grid (index into ``grid``; its last point is the
-        previous input).
-
-        A pair's violation is the negative part of its certified separating slack (the
-        screen's ``pair_slack``, a lower bound of its clearance). The hard pieces'
-        total violation must be the grid's least; the advisory pieces' (the approach
-        guard's wedges) at most their least over those points plus
-        :data:`ADVISORY_HOLD` of the previous input's excess over it; among the points
-        left, the best exact worst case of the goodness (hard constraints aside).
-        None without an obstacle.
-        """
-        obstacle = problem.goodness.obstacle
-        if obstacle is None or scr.pair_slack.size == 0:
-            return None
-        violation = np.maximum(0.0, -scr.pair_slack)  # (N, P, Q); +inf slack -> 0
-        advisory = np.array([bool(piece.advisory) for piece in obstacle.pieces])
-        hard = violation[:, :, ~advisory].sum(axis=(1, 2))
-        soft = violation[:, :, advisory].sum(axis=(1, 2))
-        keep = hard <= hard.min() * (1.0 + 1e-6) + 1e-9
-        if advisory.any():
-            least = float(soft[keep].min())
-            allowed = least + ADVISORY_HOLD * max(0.0, float(soft[-1]) - least)
-            keep &= soft <= allowed * (1.0 + 1e-6) + 1e-9
-        index = np.flatnonzero(keep)
-        upper = inner.upper(grid[index])
-        best, best_val = None, -np.inf
-        for r in np.argsort(-upper, kind="stable"):
-            if best is not None and upper[r] <= best_val:
-                break
-            value = inner.exact(grid[index[r]], cutoff=best_val).value
-            if best is None or value > best_val:
-                best, best_val = int(index[r]), value
-        return best
 
     @staticmethod
     def _local_safety(
