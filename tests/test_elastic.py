@@ -15,6 +15,7 @@ import pytest
 
 from robust_myopic import Ball, Goodness, make_solver
 from robust_myopic.errors import InvalidParameterError
+from robust_myopic.solvers.conic.fallback import ADVISORY_HOLD, ADVISORY_TOL, advisory_cap
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 
 from .test_conic import build_problem_like
@@ -97,8 +98,9 @@ def _square(centre, half, advisory):
 
 def test_advisory_rows_may_keep_the_previous_inputs_violation_the_others_may_not():
     """The elastic cap of advisory pieces (the approach guard's wedges): the larger of their
-    violation at the least-violation input and at the previous input; the other pieces' rows
-    keep their violation at the least-violation input."""
+    violation at the least-violation input plus part of the previous input's excess
+    (:func:`advisory_cap`); the other pieces' rows keep their violation at the
+    least-violation input."""
     from robust_myopic.obstacles import Union
 
     tested = differs = 0
@@ -132,11 +134,23 @@ def test_advisory_rows_may_keep_the_previous_inputs_violation_the_others_may_not
             soft_prev, _ = parts(problem.reference_u)
             soft_u, hard_u = parts(decision.u)
             assert hard_u <= hard_least * (1 + 1e-5) + 1e-6
-            from robust_myopic.solvers.conic.fallback import ADVISORY_HOLD
-
-            cap = soft_least + ADVISORY_HOLD * max(0.0, soft_prev - soft_least)
+            cap = advisory_cap(soft_least, soft_prev)
             assert soft_u <= cap * (1 + 1e-5) + 1e-6
             tested += 1
         if decisions[True].status == "infeasible":
             differs += not np.allclose(decisions[True].u, decisions[False].u, atol=1e-6)
     assert tested >= 3 and differs >= 1
+
+
+@pytest.mark.parametrize(("least", "before", "tol", "expected"), [
+    (1.0, 3.0, 0.1, 2.0),      # large excess: half of it is kept
+    (1.0, 1.05, 0.1, 1.05),    # excess under the tolerance: kept whole
+    (1.0, 1.16, 0.1, 1.1),     # half (0.08) below the tolerance: the tolerance
+    (1.0, 0.5, 0.1, 1.0),      # previous input better than the least: the least
+    (1.0, 1.05, 0.0, 1.025),   # no tolerance (the grid's rule): half
+    (0.0, 0.0, 0.1, 0.0),
+])
+def test_advisory_cap_keeps_half_the_excess_or_all_of_a_small_one(least, before, tol, expected):
+    """The cap against the rule written out by hand: least + max(h·excess, min(excess, tol))."""
+    assert ADVISORY_HOLD == 0.5 and ADVISORY_TOL == 0.1
+    assert advisory_cap(least, before, tol=tol) == pytest.approx(expected, abs=1e-15)

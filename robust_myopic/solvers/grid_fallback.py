@@ -3,7 +3,9 @@
 The conic formulations' elastic rule (``formulations/conic-common.md``) applied to a set
 of grid points instead of a convex program: least hard violation, the advisory pieces'
 violation capped at :data:`~robust_myopic.solvers.conic.fallback.ADVISORY_HOLD` of the
-previous input's excess, then the best exact worst case (``formulations/sampling.md``).
+previous input's excess (without the conic rule's small-excess tolerance: the grid's rule
+is the one its campaign measured), then the best exact worst case
+(``formulations/sampling.md``).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import numpy as np
 
 from .._validate import FloatArray
 from ..problem import Problem
-from .conic.fallback import ADVISORY_HOLD
+from .conic.fallback import advisory_cap
 from .exact.inner import InnerMinimizer
 from .exact.screen import SafetyScreen
 
@@ -42,7 +44,7 @@ def elastic_grid_index(problem: Problem, inner: InnerMinimizer, grid: FloatArray
     keep = hard <= hard.min() * (1.0 + 1e-6) + 1e-9
     if advisory.any():
         least = float(soft[keep].min())
-        allowed = least + ADVISORY_HOLD * max(0.0, float(soft[-1]) - least)
+        allowed = advisory_cap(least, float(soft[-1]), tol=0.0)
         keep &= soft <= allowed * (1.0 + 1e-6) + 1e-9
     index = np.flatnonzero(keep)
     upper = inner.upper(grid[index])

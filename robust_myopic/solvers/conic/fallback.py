@@ -9,9 +9,10 @@ whatever the input (e.g. the current state's image) does not dictate the input: 
 violations the inputs can remove are removed and the goal is pursued with the rest.
 Rows of *advisory* pieces (the approach guard's wedges, ``Polytope(advisory=True)``)
 have their own cap: their violation at the least-violation input plus
-:data:`ADVISORY_HOLD` (one half) of the previous input's excess over it — the goal is
-pursued among inputs that remove only part of the guard's violation the previous input
-would keep, while the other pieces' rows keep the least violation.
+:data:`ADVISORY_HOLD` (one half) of the previous input's excess over it, or all of an
+excess up to :data:`ADVISORY_TOL` (:func:`advisory_cap`) — the goal is pursued among inputs
+that remove only part of the guard's violation the previous input would keep, while the
+other pieces' rows keep the least violation.
 ``"max_clearance"``: the input maximising the worst robust slack (also the elastic
 one's backup). Both see every row, not only the slots of the main problem
 (``formulations/conic-common.md``).
@@ -35,7 +36,8 @@ from .parameters import HalfspaceBlock, Structure
 if TYPE_CHECKING:
     from .base import ConicFormulation
 
-__all__ = ["FALLBACKS", "Fallbacks", "SlackProgram"]
+__all__ = ["ADVISORY_HOLD", "ADVISORY_TOL", "FALLBACKS", "Fallbacks", "SlackProgram",
+           "advisory_cap"]
 
 #: Fallbacks of a decision with no certified optimum (option ``fallback``).
 FALLBACKS = ("elastic", "max_clearance")
@@ -45,6 +47,35 @@ _SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 #: How much of the previous input's excess violation of advisory rows the elastic input may
 #: keep: their cap is ``least + ADVISORY_HOLD × max(0, previous - least)``.
 ADVISORY_HOLD = 0.5
+
+#: Advisory excess (m, summed over the rows) the elastic input may keep whole: halving an
+#: excess of a few centimetres moves the input toward the least-violation program's corner
+#: (full climb on the guard) for no safety gain.
+ADVISORY_TOL = 0.1
+
+
+def advisory_cap(least: float, before: float, tol: float = ADVISORY_TOL) -> float:
+    """The elastic input's cap on the total violation of advisory rows.
+
+    Parameters
+    ----------
+    least : float
+        Their total violation at the least-violation input (m).
+    before : float
+        Their total violation at the previous input (m).
+    tol : float, optional
+        Excess over ``least`` kept whole when it is at most ``tol``
+        (default :data:`ADVISORY_TOL`; the sampling grid's rule uses 0).
+
+    Returns
+    -------
+    float
+        ``least + max(ADVISORY_HOLD * excess, min(excess, tol))`` with
+        ``excess = max(0, before - least)``: never below ``least``, never above ``before``
+        when ``before >= least``.
+    """
+    excess = max(0.0, before - least)
+    return least + max(ADVISORY_HOLD * excess, min(excess, tol))
 
 
 @dataclass(frozen=True)
@@ -141,7 +172,7 @@ class Fallbacks:
             previous = problem.decision_set.clip(problem.reference_u)
             before = float(np.sum(np.maximum(0.0, -comp.pair_slack(previous))[soft]))
             least_soft = float(np.sum(violation[soft]))
-            allowed = least_soft + ADVISORY_HOLD * max(0.0, before - least_soft)
+            allowed = advisory_cap(least_soft, before)
             elastic.soft_cap.value = allowed * (1.0 + 1e-6) + 1e-9
             violation = violation[~soft]
         least = float(np.sum(violation))
