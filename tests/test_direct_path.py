@@ -179,3 +179,31 @@ def test_lean_map_reproduces_cvxpys_problem_data_for_every_parameter_value(name)
             checked += 1
         assert LeanMap.of({}) is None  # unusable data: the slow path stays
     assert checked == 3 * len(SPECS)
+
+
+def test_set_value_stores_what_cvxpys_setter_stores_and_rejects_what_it_rejects():
+    """The fast parameter write against cvxpy's own setter: same stored values,
+    ValueError on a NaN or a wrong shape, and leaves with attributes still checked by
+    cvxpy (a negative value of a nonneg one)."""
+    from robust_myopic.solvers.conic.direct import set_value
+
+    rng = np.random.default_rng(3)
+    for shape in [(4,), (3, 2)]:
+        value = rng.normal(size=shape)
+        fast, slow = cp.Parameter(shape), cp.Parameter(shape)
+        set_value(fast, value)
+        slow.value = value
+        assert np.array_equal(fast.value, slow.value)
+        assert fast.value.dtype == np.float64
+    ints = cp.Parameter(3)
+    set_value(ints, np.arange(3))
+    assert ints.value.dtype == np.float64 and np.array_equal(ints.value, [0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match="real"):
+        set_value(cp.Parameter(2), np.array([1.0, np.nan]))
+    with pytest.raises(ValueError, match="dimensions"):
+        set_value(cp.Parameter(3), np.zeros(4))
+    with pytest.raises(ValueError):
+        set_value(cp.Parameter(2, nonneg=True), np.array([1.0, -1.0]))
+    kept = cp.Parameter(2, nonneg=True)
+    set_value(kept, np.array([1.0, 2.0]))
+    assert np.array_equal(kept.value, [1.0, 2.0])

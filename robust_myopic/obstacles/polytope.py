@@ -61,6 +61,8 @@ class Polytope(ConvexObstacle):
     edges: FloatArray
     _normals: FloatArray
     _offsets: FloatArray
+    _scale: float
+    _segments: tuple[FloatArray, FloatArray, FloatArray]
 
     def __init__(self, halfspaces: Sequence[tuple[ArrayLike, float]],
                  advisory: bool = False) -> None:
@@ -89,10 +91,17 @@ class Polytope(ConvexObstacle):
         pairs = [(i, j) for i, j in combinations(range(len(V)), 2)
                  if int(np.sum(tight[i] & tight[j])) >= d - 1
                  and np.linalg.norm(V[i] - V[j]) > 1e-9 * scale]
+        edges = np.array(pairs, dtype=int).reshape(-1, 2)
         object.__setattr__(self, "vertices", V)
-        object.__setattr__(self, "edges", np.array(pairs, dtype=int).reshape(-1, 2))
+        object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "_normals", N)
         object.__setattr__(self, "_offsets", b)
+        # the projection's fixed data: size scale, boundary segments' starts, directions and
+        # squared lengths
+        start = V[edges[:, 0]]
+        along = V[edges[:, 1]] - start
+        object.__setattr__(self, "_scale", max(1.0, float(np.abs(V).max())))
+        object.__setattr__(self, "_segments", (start, along, np.einsum("kd,kd->k", along, along)))
 
     def project(self, points: ArrayLike) -> FloatArray:
         """Closest point of the polytope to each point (the point itself if inside)."""
@@ -100,16 +109,13 @@ class Polytope(ConvexObstacle):
         self._check_points(p)
         flat = p.reshape(-1, self.dim)
         N, b = self._normals, self._offsets
-        scale = max(1.0, float(np.abs(self.vertices).max()))
         # facet-plane projections that lie in the polytope
         q = flat[:, None, :] + (b - flat @ N.T)[:, :, None] * N[None]  # (P, F, d)
-        valid = np.all(q @ N.T >= b - 1e-9 * scale, axis=-1)
+        valid = np.all(q @ N.T >= b - 1e-9 * self._scale, axis=-1)
         dist = np.where(valid, np.linalg.norm(q - flat[:, None], axis=-1), np.inf)
         # boundary segments between vertices (covers edges and vertices)
-        a, e = self.vertices[self.edges[:, 0]], self.vertices[self.edges[:, 1]]
-        d = e - a
-        t = np.clip(np.einsum("pkd,kd->pk", flat[:, None] - a, d)
-                    / np.einsum("kd,kd->k", d, d), 0.0, 1.0)
+        a, d, dd = self._segments
+        t = np.clip(np.einsum("pkd,kd->pk", flat[:, None] - a, d) / dd, 0.0, 1.0)
         s = a + t[..., None] * d  # (P, K, d)
         cand = np.concatenate([q, s], axis=1)
         dist = np.concatenate([dist, np.linalg.norm(s - flat[:, None], axis=-1)], axis=1)

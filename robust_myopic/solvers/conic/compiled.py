@@ -18,7 +18,7 @@ from ..._validate import FloatArray
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
 from ...uncertainty import block_slices
-from .direct import Program
+from .direct import Program, set_value
 from .parameters import CutBlock, HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
 
 if TYPE_CHECKING:
@@ -147,7 +147,7 @@ class Compiled:
                       (dst.W1, src_hs.W1)]
         for dst_p, src_p in pairs:
             if dst_p is not None and src_p is not None:
-                dst_p.value = src_p.value
+                set_value(dst_p, src_p.value)
         self.pair_halfspaces, self.pair_rows = other.pair_halfspaces, other.pair_rows
         self.pair_index = other.pair_index
 

@@ -27,12 +27,41 @@ from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 
 from ..._validate import FloatArray
 
-__all__ = ["CLARABEL_STATUS", "DirectCache", "LeanMap", "Program", "solve_cvxpy", "solve_direct"]
+__all__ = ["CLARABEL_STATUS", "DirectCache", "LeanMap", "Program", "set_value", "solve_cvxpy",
+           "solve_direct"]
 
 
 #: Clarabel status name -> cvxpy status, exactly as cvxpy's own Clarabel interface maps it
 #: (so the direct path and ``Problem.solve`` report the same statuses).
 CLARABEL_STATUS: dict[str, str] = dict(CLARABEL.STATUS_MAP)
+
+
+def set_value(leaf: Any, value: Any) -> None:
+    """``leaf.value = value`` without cvxpy's per-assignment projection check.
+
+    cvxpy's setter projects every value onto the leaf's attribute set (``nonneg``,
+    ``symmetric``, …) and compares with ``allclose`` — about a tenth of a millisecond a
+    call, dozens of calls a decision. A leaf with no attributes and no sparsity
+    pattern projects onto itself, so the check reduces to the shape and to no NaN;
+    those are checked here and the value is stored as cvxpy stores it (the same
+    array, converted to float). Leaves with attributes go through the setter.
+
+    Raises
+    ------
+    ValueError
+        The shape differs from the leaf's, or the value has a NaN (cvxpy's own
+        messages' meaning: "Invalid dimensions", "must be real").
+    """
+    if value is None or leaf.num_attributes or leaf.sparse_idx is not None:
+        leaf.value = value
+        return
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != leaf.shape:
+        raise ValueError(f"Invalid dimensions {arr.shape} for {type(leaf).__name__} value "
+                         f"(expected {leaf.shape})")
+    if np.isnan(arr).any():
+        raise ValueError(f"{type(leaf).__name__} value must be real (it has a NaN)")
+    leaf.save_value(arr)
 
 
 class LeanMap:
@@ -179,7 +208,10 @@ class DirectCache:
         for var, col in self.columns:
             size = int(np.prod(var.shape)) if var.shape else 1
             chunk = x[col : col + size]
-            var.value = chunk.reshape(var.shape, order="F") if var.shape else float(chunk[0])
+            if var.shape:
+                set_value(var, chunk.reshape(var.shape, order="F"))
+            else:
+                var.value = float(chunk[0])
 
     def clear_values(self) -> None:
         """Forget the variables' values (no solution)."""

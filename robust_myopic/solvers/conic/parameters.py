@@ -22,6 +22,7 @@ from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
 from ...uncertainty import block_slices, support
 from ..exact.halfspaces import HalfspaceRows
+from .direct import set_value
 
 __all__ = ["CutBlock", "HalfspaceBlock", "HalfspaceRows", "Structure", "TargetBlock",
            "block_frobenius",
@@ -134,11 +135,12 @@ class TargetBlock:
 
     def assign(self, a0: FloatArray, A1: FloatArray, E0: FloatArray, E1: FloatArray) -> None:
         """Write the values: ``E0`` ``(dim, K)``, ``E1`` ``(dim, K, m)``."""
-        self.a0.value = a0
-        self.A1.value = A1
+        set_value(self.a0, a0)
+        set_value(self.A1, A1)
         if self.B0 is not None and self.B1 is not None:
-            self.B0.value = E0.reshape(-1, order="F")
-            self.B1.value = np.transpose(E1, (1, 0, 2)).reshape(self.K * self.dim, self.m)
+            set_value(self.B0, E0.reshape(-1, order="F"))
+            set_value(self.B1,
+                      np.transpose(E1, (1, 0, 2)).reshape(self.K * self.dim, self.m))
 
     @staticmethod
     def evaluate(
@@ -177,11 +179,11 @@ class HalfspaceBlock:
         """Write ``rows`` (exactly ``n`` of them) into the parameters."""
         if rows.n != self.n:
             raise ValueError(f"{rows.n} rows for a block of {self.n}")
-        self.g0.value = rows.g0
-        self.g1.value = rows.g1
+        set_value(self.g0, rows.g0)
+        set_value(self.g1, rows.g1)
         if self.W0 is not None and self.W1 is not None:
-            self.W0.value = rows.W0.reshape(-1)
-            self.W1.value = rows.W1.reshape(self.n * self.K, self.m)
+            set_value(self.W0, rows.W0.reshape(-1))
+            set_value(self.W1, rows.W1.reshape(self.n * self.K, self.m))
 
     def evaluate(self, u: FloatArray) -> FloatArray:
         """Numpy value of the slacks at ``u`` from the current parameter values."""
@@ -245,8 +247,8 @@ class CutBlock:
             mat = tp.C[t][None, :, :] + np.einsum("dkm,sk->sdm", tp.E1[t], Z)  # (S, d, m)
             if t in self.alpha:
                 assert isinstance(term, (TargetDistance, LandingTerm))
-                self.alpha[t].value = (const - term.target[None, :]).reshape(-1)
-                self.gamma[t].value = mat.reshape(-1, mat.shape[2])
+                set_value(self.alpha[t], (const - term.target[None, :]).reshape(-1))
+                set_value(self.gamma[t], mat.reshape(-1, mat.shape[2]))
             elif t in self.beta:
                 assert isinstance(term, ObstacleRepulsion)
                 rel = const - term.center[None, :]
@@ -254,5 +256,5 @@ class CutBlock:
                 norm = np.linalg.norm(at_ref, axis=1, keepdims=True)
                 n = np.where(norm > 1e-12, at_ref / np.where(norm > 1e-12, norm, 1.0),
                              np.eye(rel.shape[1])[0][None, :])
-                self.beta[t].value = np.einsum("sd,sd->s", n, rel)
-                self.delta[t].value = np.einsum("sd,sdm->sm", n, mat)
+                set_value(self.beta[t], np.einsum("sd,sd->s", n, rel))
+                set_value(self.delta[t], np.einsum("sd,sdm->sm", n, mat))
