@@ -27,6 +27,7 @@ from .._validate import FloatArray, check_options, positive_float, positive_int
 from ..decision import Decision, Fallback, exhaustive_flags
 from ..errors import InvalidParameterError
 from ..problem import Problem
+from .conic.fallback import FALLBACKS
 from .exact import (
     AMBIGUOUS,
     UNSAFE,
@@ -85,8 +86,9 @@ class SamplingSolver:
         "time_limit", "fallback",
     )
 
-    #: Fallbacks of a decision with no certified grid point (option ``fallback``).
-    FALLBACKS = ("elastic", "max_clearance")
+    #: Fallbacks of a decision with no certified grid point (option ``fallback``): the
+    #: conic formulations' names, one vocabulary.
+    FALLBACKS = FALLBACKS
 
     def __init__(self, options: dict[str, Any] | None = None) -> None:
         check_options(options, self.OPTIONS, "the sampling solver")
