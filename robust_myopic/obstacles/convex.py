@@ -208,6 +208,20 @@ class ConvexObstacle(Obstacle):
         """
         ref = np.asarray(references, dtype=float)
         self._check_points(ref)
+        own_a, own_b = self._own_candidates(ref)
+        if not project:
+            return own_a, own_b
+        outside, q = self._outside_projection(ref)
+        if not np.any(outside):
+            return own_a, own_b
+        rel = ref - q
+        norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+        a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), own_a[0])
+        b = np.where(outside, np.einsum("pd,pd->p", a, q), -np.inf)
+        return np.concatenate([own_a, a[None]]), np.concatenate([own_b, b[None]])
+
+    def _own_candidates(self, ref: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The constituents' candidates of :meth:`candidate_halfspaces` (no projection)."""
         cand_a: list[FloatArray] = []
         cand_b: list[FloatArray] = []
         for c, r in self.balls:
@@ -219,15 +233,6 @@ class ConvexObstacle(Obstacle):
         for n, b in self.halfspaces:
             cand_a.append(np.broadcast_to(-n, ref.shape))
             cand_b.append(np.full(ref.shape[0], -b))
-        if not project:
-            return np.stack(cand_a), np.stack(cand_b)
-        outside, q = self._outside_projection(ref)
-        if np.any(outside):
-            rel = ref - q
-            norm = np.linalg.norm(rel, axis=-1, keepdims=True)
-            a = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), cand_a[0])
-            cand_a.append(a)
-            cand_b.append(np.where(outside, np.einsum("pd,pd->p", a, q), -np.inf))
         return np.stack(cand_a), np.stack(cand_b)
 
     def _outside_projection(self, ref: FloatArray) -> tuple[np.ndarray, FloatArray]:

@@ -127,20 +127,33 @@ class Polytope(ConvexObstacle):
         """Exact signed distance: projection distance outside, minus the depth inside."""
         return self.distance_lower_bound(points)
 
+    def violation(self, points: ArrayLike) -> FloatArray:
+        """The largest half-space violation ``max_i (b_i - n_i·p)`` of each point: a lower
+        bound of the signed distance, equal to it inside (the depth is minus it)."""
+        p = np.asarray(points, dtype=float)
+        self._check_points(p)
+        return np.asarray(np.max(self._offsets - p @ self._normals.T, axis=-1))
+
     def distance_lower_bound(self, points: ArrayLike, exact_below: ArrayLike = np.inf
                              ) -> FloatArray:
         """The largest half-space violation ``max_i (b_i - n_i·p)`` — a lower bound of the
         signed distance, exact inside — replaced by the exact distance (projection) wherever
         it is at most ``exact_below``, so the result is exact wherever the distance is."""
         p = np.asarray(points, dtype=float)
-        self._check_points(p)
-        lower = np.max(self._offsets - p @ self._normals.T, axis=-1)
+        lower = self.violation(p)
         need = (lower > 0.0) & (lower <= np.broadcast_to(exact_below, lower.shape))
         if np.any(need):
             sub = p[need]
             lower = lower.copy()
             lower[need] = np.linalg.norm(sub - self.project(sub), axis=-1)
         return lower
+
+    def _own_candidates(self, ref: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The facets' complements ``-n_i·p >= -b_i`` at every reference, ``(F, P, d)``,
+        ``(F, P)`` (as :class:`ConvexObstacle`'s, built without a loop)."""
+        F, P = self._offsets.size, ref.shape[0]
+        return (np.broadcast_to(-self._normals[:, None, :], (F, P, self.dim)).copy(),
+                np.broadcast_to(-self._offsets[:, None], (F, P)).copy())
 
     def _outside_projection(self, ref: FloatArray) -> tuple[np.ndarray, FloatArray]:
         """:meth:`ConvexObstacle._outside_projection` with one projection: the signed

@@ -17,9 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._validate import FloatArray
+from ...obstacles import Polytope
+from ...obstacles.stack import stack_of
 from ...problem import Problem
 from ..exact import robust_halfspaces
 from ..exact.halfspaces import HalfspaceRows
+from ..exact.screen import own_halfspaces_holding
+from ..exact.separation import robust_halfspaces_stack
 
 __all__ = ["SAFETY_TOL", "PairRows", "held_rows", "pair_rows"]
 
@@ -63,7 +67,14 @@ def pair_rows(problem: Problem, reference: FloatArray, prune: bool = True) -> Pa
         return np.asarray(rows.lower_bound(box.lower, box.upper, slices) > 0)
 
     own = _own_redundant(problem, ref_checks) if prune else None
-    A, b = [], []
+    refine_below = float(problem.check_radius.max()) + 1e-9
+    # polytope pieces with one uncertain scalar: every open pair of all of them in one pass
+    batched = (ref_gens.shape[-1] == 1 and len(slices) == 1)
+    stacked = [q for q, piece in enumerate(obstacle.pieces)
+               if batched and isinstance(piece, Polytope)]
+    A: list[FloatArray] = []
+    b: list[FloatArray] = []
+    open_of: dict[int, np.ndarray] = {}
     for q, piece in enumerate(obstacle.pieces):
         a_q = np.zeros_like(ref_checks)
         b_q = np.zeros(P)
@@ -74,7 +85,9 @@ def pair_rows(problem: Problem, reference: FloatArray, prune: bool = True) -> Pa
             first = np.argmax(holds, axis=0)[has]  # the first that holds, in their order
             a_q[has], b_q[has] = cand_a[first, has], cand_b[first, has]
             open_ = np.flatnonzero(~has)
-        if open_.size:
+        if open_.size and q in stacked:
+            open_of[q] = open_
+        elif open_.size:
 
             def redundant_open(a: FloatArray, b: FloatArray, idx: np.ndarray,
                                rows_of: np.ndarray = open_) -> np.ndarray:
@@ -82,12 +95,31 @@ def pair_rows(problem: Problem, reference: FloatArray, prune: bool = True) -> Pa
 
             a_o, b_o, _ = robust_halfspaces(
                 piece, ref_checks[open_], ref_gens[open_], slices,
-                refine_below=float(problem.check_radius.max()) + 1e-9,
-                redundant=redundant_open,
+                refine_below=refine_below, redundant=redundant_open,
             )
             a_q[open_], b_q[open_] = a_o, b_o
         A.append(a_q)
-        b.append(b_q + shift)
+        b.append(b_q)
+    if open_of:
+        stack = stack_of([piece for q, piece in enumerate(obstacle.pieces)
+                          if q in stacked and isinstance(piece, Polytope)])
+        order = list(open_of)
+        point = np.concatenate([open_of[q] for q in order])
+        which = np.concatenate([np.full(open_of[q].size, stacked.index(q)) for q in order])
+
+        def redundant_rows(a: FloatArray, b: FloatArray, idx: np.ndarray) -> np.ndarray:
+            return redundant(a, b, point[idx])
+
+        a_s, b_s, _ = robust_halfspaces_stack(stack, which, ref_checks[point], ref_gens[point],
+                                              slices, refine_below=refine_below,
+                                              redundant=redundant_rows)
+        start = 0
+        for q in order:
+            rows_q = open_of[q]
+            A[q][rows_q] = a_s[start: start + rows_q.size]
+            b[q][rows_q] = b_s[start: start + rows_q.size]
+            start += rows_q.size
+    b = [b_q + shift for b_q in b]
     Q = len(obstacle.pieces)
     A_all, b_all = np.concatenate(A), np.concatenate(b)
     rows = HalfspaceRows.fold(A_all, b_all, np.tile(pts.c0, (Q, 1)), np.tile(pts.C, (Q, 1, 1)),
@@ -101,31 +133,9 @@ def _own_redundant(
     problem: Problem, ref_checks: FloatArray,
 ) -> list[tuple[FloatArray, FloatArray, np.ndarray]]:
     """Per piece, its own candidate half-spaces at the reference checks ``(C, P, d)``,
-    ``(C, P)`` and which of them hold over the whole decision box ``(C, P)`` (lower
-    bound of the robust slack, check radius and :data:`SAFETY_TOL` included, positive):
-    one fold and one bound for every piece and candidate at once."""
-    obstacle = problem.goodness.obstacle
-    assert obstacle is not None
-    pts = problem.check_points
-    box = problem.decision_set
-    shift = problem.check_radius + SAFETY_TOL
-    cands = [piece.candidate_halfspaces(ref_checks, project=False) for piece in obstacle.pieces]
-    sizes = [a.shape[0] for a, _ in cands]
-    n = sum(sizes)
-    d = ref_checks.shape[1]
-    rows = HalfspaceRows.fold(
-        np.concatenate([a for a, _ in cands]).reshape(-1, d),
-        (np.concatenate([bb for _, bb in cands]) + shift[None]).reshape(-1),
-        np.tile(pts.c0, (n, 1)), np.tile(pts.C, (n, 1, 1)), np.tile(pts.E0, (n, 1, 1)),
-        np.tile(pts.E1, (n, 1, 1, 1)))
-    holds = (rows.lower_bound(box.lower, box.upper, problem.block_slices()) > 0).reshape(
-        n, ref_checks.shape[0])
-    out = []
-    start = 0
-    for (a, bb), size in zip(cands, sizes, strict=True):
-        out.append((a, bb, holds[start: start + size]))
-        start += size
-    return out
+    ``(C, P)`` and which of them hold over the whole decision box ``(C, P)`` (check radius
+    and :data:`SAFETY_TOL` included)."""
+    return own_halfspaces_holding(problem, ref_checks, problem.check_radius + SAFETY_TOL)
 
 
 def held_rows(pairs: PairRows, slots: int) -> HalfspaceRows:

@@ -46,8 +46,18 @@ from ...problem import Problem
 from ...uncertainty import support, support_frobenius, worst_direction
 from .halfspaces import HalfspaceRows
 
-__all__ = ["AMBIGUOUS", "SAFE", "UNSAFE", "UNSAFE_TOL", "SafetyScreen", "box_redundant",
-           "constituent_slacks", "pair_slacks", "screen"]
+__all__ = [
+    "AMBIGUOUS",
+    "SAFE",
+    "UNSAFE",
+    "UNSAFE_TOL",
+    "SafetyScreen",
+    "box_redundant",
+    "constituent_slacks",
+    "own_halfspaces_holding",
+    "pair_slacks",
+    "screen",
+]
 
 #: Screen statuses: certified safe, certified unsafe, undecided (needs the exact SOCP).
 SAFE = 1
@@ -115,19 +125,41 @@ def _box_redundant(problem: Problem) -> np.ndarray:
     out = np.zeros((pts.n_points, 0 if obstacle is None else len(obstacle.pieces)), dtype=bool)
     if obstacle is None or pts.n_points == 0:
         return out
+    mid = pts.center(problem.decision_set.center[None])[0]
+    for q, (_, _, holds) in enumerate(own_halfspaces_holding(problem, mid,
+                                                             problem.check_radius)):
+        out[:, q] = holds.any(axis=0)
+    return out
+
+
+def own_halfspaces_holding(
+    problem: Problem, refs: FloatArray, margin: FloatArray,
+) -> list[tuple[FloatArray, FloatArray, np.ndarray]]:
+    """Per piece, its own candidate half-spaces at the check points' references ``refs``
+    ``(P, d)`` (:meth:`ConvexObstacle.candidate_halfspaces` without projection): ``a``
+    ``(C, P, d)``, ``b`` ``(C, P)``, and which hold with ``margin`` ``(P,)`` over the whole
+    decision box, ``(C, P)`` (positive lower bound of the robust slack) — one fold and one
+    bound for every piece and candidate at once."""
+    obstacle = problem.goodness.obstacle
+    assert obstacle is not None
+    pts = problem.check_points
     box = problem.decision_set
-    slices = problem.block_slices()
-    mid = pts.center(box.center[None])[0]
-    rho = problem.check_radius
-    for q, piece in enumerate(obstacle.pieces):
-        cand_a, cand_b = piece.candidate_halfspaces(mid, project=False)
-        for a, b in zip(cand_a, cand_b, strict=True):
-            todo = ~out[:, q]
-            if not todo.any():
-                break
-            rows = HalfspaceRows.fold(a[todo], b[todo] + rho[todo], pts.c0[todo], pts.C[todo],
-                                      pts.E0[todo], pts.E1[todo])
-            out[np.flatnonzero(todo)[rows.lower_bound(box.lower, box.upper, slices) > 0], q] = True
+    cands = [piece.candidate_halfspaces(refs, project=False) for piece in obstacle.pieces]
+    sizes = [a.shape[0] for a, _ in cands]
+    n = sum(sizes)
+    d = refs.shape[1]
+    rows = HalfspaceRows.fold(
+        np.concatenate([a for a, _ in cands]).reshape(-1, d),
+        (np.concatenate([bb for _, bb in cands]) + margin[None]).reshape(-1),
+        np.tile(pts.c0, (n, 1)), np.tile(pts.C, (n, 1, 1)), np.tile(pts.E0, (n, 1, 1)),
+        np.tile(pts.E1, (n, 1, 1, 1)))
+    holds = (rows.lower_bound(box.lower, box.upper, problem.block_slices()) > 0).reshape(
+        n, refs.shape[0])
+    out = []
+    start = 0
+    for (a, bb), size in zip(cands, sizes, strict=True):
+        out.append((a, bb, holds[start: start + size]))
+        start += size
     return out
 
 

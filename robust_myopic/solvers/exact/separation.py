@@ -17,12 +17,15 @@ from collections.abc import Callable
 import numpy as np
 
 from ..._validate import FloatArray
+from ...errors import InvalidParameterError
 from ...geometry import golden_section
 from ...obstacles import ConvexObstacle, Polytope
+from ...obstacles.stack import PolytopeStack, stack_of
 from ...uncertainty import support, support_frobenius, worst_direction
 from .socp import closest_points
 
-__all__ = ["robust_halfspaces"]
+__all__ = ["robust_halfspaces", "robust_halfspaces_stack", "segment_polytope_closest",
+           "segment_stack_closest"]
 
 
 def _lmo(c: FloatArray, E: FloatArray, g: FloatArray, slices: list[slice]) -> FloatArray:
@@ -157,30 +160,102 @@ def segment_polytope_closest(piece: Polytope, c: FloatArray, e: FloatArray) -> F
     by an edge of each. So the nearest point is at ``t = ±1``, at the point of the
     segment nearest a vertex, or at the segment's point of the closest pair with an edge
     (the interior stationary point of ``‖c + t e - a - s d‖²``); the signed distance is
-    evaluated exactly at all those candidates (one vectorised projection) and the
-    smallest is kept. Where the segment meets the polytope the point returned has the
-    least signed distance among the candidates (any choice of direction gives a valid
-    half-space, :func:`robust_halfspaces`).
+    evaluated exactly at all those candidates and the smallest is kept. Where the
+    segment meets the polytope the point returned has the least signed distance among
+    the candidates (any choice of direction gives a valid half-space,
+    :func:`robust_halfspaces`). :func:`segment_stack_closest` for one piece.
     """
-    V = piece.vertices
-    A = V[piece.edges[:, 0]]
-    D = V[piece.edges[:, 1]] - A
+    return segment_stack_closest(stack_of((piece,)), np.zeros(c.shape[0], dtype=int), c, e)
+
+
+def segment_stack_closest(stack: PolytopeStack, piece: np.ndarray, c: FloatArray,
+                          e: FloatArray) -> FloatArray:
+    """:func:`segment_polytope_closest` of row ``k``'s segment and polytope ``piece[k]`` of
+    ``stack``, every row in one vectorised pass."""
+    V = stack.vertices[piece]  # (P, V, d)
+    A, D, C = stack.starts[piece], stack.alongs[piece], stack.lengths2[piece]
     ee = np.einsum("pd,pd->p", e, e)[:, None]  # (P, 1)
     safe_ee = np.where(ee > 0, ee, 1.0)
     # nearest the vertices: t = e·(v - c) / e·e
-    t_vert = np.einsum("pd,vpd->pv", e, V[:, None, :] - c[None]) / safe_ee
+    t_vert = np.einsum("pd,pvd->pv", e, V - c[:, None, :]) / safe_ee
     # segment-edge stationary points: A t - B s = -Dr, B t - C s = -Er with r = c - a
-    r = c[:, None, :] - A[None]  # (P, K, d)
-    B = np.einsum("pd,kd->pk", e, D)
-    C = np.einsum("kd,kd->k", D, D)[None]
+    r = c[:, None, :] - A  # (P, K, d)
+    B = np.einsum("pd,pkd->pk", e, D)
     Dr = np.einsum("pd,pkd->pk", e, r)
-    Er = np.einsum("kd,pkd->pk", D, r)
+    Er = np.einsum("pkd,pkd->pk", D, r)
     det = ee * C - B * B
     ok = det > 1e-12 * np.maximum(ee * C, 1e-300)
     t_edge = np.where(ok, (B * Er - C * Dr) / np.where(ok, det, 1.0), -1.0)
     ends = np.ones((c.shape[0], 2)) * np.array([-1.0, 1.0])
     t = np.clip(np.concatenate([ends, t_vert, t_edge], axis=1), -1.0, 1.0)  # (P, M)
     pts = c[:, None, :] + t[..., None] * e[:, None, :]
-    vals = piece.signed_distance(pts.reshape(-1, c.shape[1])).reshape(t.shape)
-    best = t[np.arange(t.shape[0]), np.argmin(vals, axis=1)]
+    # the exact signed distance is at least the largest half-space violation (exact inside):
+    # evaluated at each row's candidate of least violation first, it rules out every
+    # candidate whose violation is larger (such a candidate can never be the least)
+    rows = np.arange(t.shape[0])
+    cand_piece = np.broadcast_to(piece[:, None], t.shape)
+    lower = stack.violation(cand_piece.reshape(-1), pts.reshape(-1, c.shape[1])).reshape(t.shape)
+    first = np.argmin(lower, axis=1)
+    bound = stack.signed_distance(piece, pts[rows, first])
+    need = lower <= bound[:, None]
+    need[rows, first] = False
+    vals = np.full(t.shape, np.inf)
+    vals[rows, first] = bound
+    if np.any(need):
+        vals[need] = stack.signed_distance(cand_piece[need], pts[need])
+    best = t[rows, np.argmin(vals, axis=1)]
     return np.asarray(c + best[:, None] * e)
+
+
+def robust_halfspaces_stack(
+    stack: PolytopeStack, piece: np.ndarray, c: FloatArray, E: FloatArray,
+    slices: list[slice], refine_below: float | None = None,
+    redundant: Callable[[FloatArray, FloatArray, np.ndarray], np.ndarray] | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`robust_halfspaces` for rows ``(piece[k], c[k], E[k])`` of polytopes and one
+    uncertain scalar (``E`` of shape ``(P, d, 1)``, one block), all rows in one pass.
+
+    The same candidates (the facets' complements, the supporting half-space at the
+    projection of an outside point, then the exact nearest point of the segment image)
+    and the same choice (the largest robust slack) as the per-piece function.
+    ``redundant(a, b, rows)`` marks rows whose best geometric half-space can never be
+    active (not refined).
+    """
+    if E.shape[-1] != 1 or len(slices) != 1:
+        raise InvalidParameterError("robust_halfspaces_stack needs one uncertain scalar "
+                                    "(E of shape (P, d, 1), one block); use robust_halfspaces")
+    n = c.shape[0]
+    N, Bf = stack.normals[piece], stack.offsets[piece]
+    q = stack.project(piece, c)
+    rel = c - q
+    norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+    outside = (stack.violation(piece, c) > 0.0) & (norm[:, 0] > 1e-12)
+    a_proj = np.where(norm > 0, rel / np.where(norm > 0, norm, 1.0), -N[:, 0])
+    A = np.concatenate([-N, a_proj[:, None]], axis=1)  # (P, F + 1, d)
+    B = np.concatenate([-Bf, np.where(outside, np.einsum("pd,pd->p", a_proj, q),
+                                      -np.inf)[:, None]], axis=1)
+    e = E[:, :, 0]
+    slack = (np.einsum("pcd,pd->pc", A, c) - np.abs(np.einsum("pcd,pd->pc", A, e)) - B)
+    slack = np.where(np.isfinite(B), slack, -np.inf)
+    best = np.argmax(slack, axis=1)
+    idx = np.arange(n)
+    a_out, b_out, s_out = A[idx, best].copy(), B[idx, best].copy(), slack[idx, best].copy()
+    spread = support_frobenius(E, slices)
+    limit = (0.0 if refine_below is None else refine_below) + 2.0 * spread
+    sub = np.flatnonzero(s_out < limit)
+    if redundant is not None and sub.size:
+        sub = sub[~redundant(a_out[sub], b_out[sub], sub)]
+    if sub.size == 0:
+        return a_out, b_out, s_out
+    cs, es, ps = c[sub], e[sub], piece[sub]
+    x = segment_stack_closest(stack, ps, cs, es)
+    rel = x - stack.project(ps, x)
+    norm = np.linalg.norm(rel, axis=-1, keepdims=True)
+    a = np.where(norm > 1e-12, rel / np.where(norm > 0, norm, 1.0), a_out[sub])
+    b = stack.support_value(ps, a)
+    s_new = np.einsum("pd,pd->p", a, cs) - np.abs(np.einsum("pd,pd->p", a, es)) - b
+    better = s_new > s_out[sub]
+    a_out[sub[better]] = a[better]
+    b_out[sub[better]] = b[better]
+    s_out[sub[better]] = s_new[better]
+    return a_out, b_out, s_out
