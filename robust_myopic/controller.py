@@ -67,10 +67,11 @@ class MyopicController:
     initial_u : array_like, optional
         Base input of the first cycle (default: centre of the decision set).
     horizon_passes : int, optional
-        Decisions per cycle when a goodness term's time depends on the input
+        Most decisions per cycle when a goodness term's time depends on the input
         (:class:`~robust_myopic.goodness.LandingTerm`): the problem is rebuilt
-        with the time resolved at the previous pass's decision (default 2).
-        Ignored otherwise.
+        with the time resolved at the previous pass's decision, and solved again
+        only if that time differs from the one the decision was solved with
+        (default 2). Ignored otherwise.
 
     Examples
     --------
@@ -231,7 +232,11 @@ class MyopicController:
             for _ in range(self.horizon_passes - 1):
                 if not np.all(np.isfinite(decision.u)):
                     break
-                problem = self._problem(self.last_model, decision.u)
+                again = self._problem(self.last_model, decision.u)
+                if again.metadata["term_times"] == problem.metadata["term_times"]:
+                    self.last_problem = problem  # the problem the decision was solved for
+                    break  # the same times: the decision was solved with them already
+                problem = again
                 decision = self._solve(problem)
             decision = replace(decision, wall_time_s=time.perf_counter() - start)
         u = np.asarray(decision.u, dtype=float)

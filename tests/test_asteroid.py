@@ -92,6 +92,38 @@ def test_jacobi_integral_is_conserved_over_1000_s(ellipsoid):
     assert not ellipsoid.contains(X[:, :3]).any()
 
 
+def test_whole_interval_first_step_keeps_the_tolerance_with_a_third_of_the_evaluations(
+        ellipsoid):
+    """The default first step (the whole 2 s interval): DOP853's error control still holds
+    the tolerance — positions agree with an rtol = 1e-13 solution — and the start-up
+    steps of solve_ivp's own guess are spared (counted gravity evaluations)."""
+    gravity = PolyhedronGravity(ellipsoid, GM=BENNU_GM)
+    calls = []
+    evaluate = gravity.evaluate
+
+    def counted(points):
+        calls.append(1)
+        return evaluate(points)
+
+    gravity.evaluate = counted  # type: ignore[method-assign]
+    x0 = np.array([300.0, 40.0, 120.0, -0.05, 0.02, -0.08])
+    u = np.array([1e-3, -2e-3, 5e-3])
+    tight = AsteroidLander(gravity, BENNU_OMEGA, rtol=1e-13, atol=1e-12, first_step=1e-3)
+    reference = tight.propagate(x0, u, 2.0, 8)
+    counts = {}
+    paths = {}
+    for name, first in (("whole", None), ("guess", 1e-3)):
+        calls.clear()
+        lander = AsteroidLander(gravity, BENNU_OMEGA, first_step=first)
+        paths[name] = lander.propagate(x0, u, 2.0, 8)
+        counts[name] = len(calls)
+    for path in paths.values():
+        np.testing.assert_allclose(path[:, :3], reference[:, :3], atol=1e-9, rtol=0)
+    assert counts["whole"] <= 20 < counts["guess"]
+    with pytest.raises(InvalidParameterError, match="first_step"):
+        AsteroidLander(gravity, BENNU_OMEGA, first_step=0.0)
+
+
 def test_spin_rate_of_bennu():
     assert spin_rate(4.296057) == pytest.approx(4.0626e-4, rel=1e-4)
     with pytest.raises(InvalidParameterError, match="period"):
@@ -348,3 +380,41 @@ def test_cli_aim_axis_normal_is_the_previous_aim(tmp_path):
     args = build_parser().parse_args(["asteroid", "--aim-axis", "normal"])
     assert args.aim_axis == "normal"
     assert build_parser().parse_args(["asteroid"]).aim_axis is None
+
+
+def test_a_second_horizon_pass_is_solved_exactly_when_the_landing_time_moves(monkeypatch):
+    """The controller rebuilds the problem at its decision and solves again only if the
+    landing time resolved there differs (recomputed here from the learned model)."""
+    from dataclasses import replace
+
+    from robust_myopic.controller import MyopicController
+    from robust_myopic.studies.scenarios.asteroid import run_asteroid
+
+    solved: list[tuple[object, object]] = []
+    solve = MyopicController._solve
+
+    def recording(self, problem):
+        decision = solve(self, problem)
+        solved.append((self, problem, decision))
+        return decision
+
+    monkeypatch.setattr(MyopicController, "_solve", recording)
+    per_cycle: list[tuple[int, bool]] = []
+    update = MyopicController.update
+
+    def cycle(self, observations):
+        start = len(solved)
+        decision = update(self, observations)
+        _, first, chosen = solved[start]
+        again = self._problem(self.last_model, chosen.u)  # the times at the first decision
+        moved = again.metadata["term_times"] != first.metadata["term_times"]
+        per_cycle.append((len(solved) - start, moved))
+        return decision
+
+    monkeypatch.setattr(MyopicController, "update", cycle)
+    run_asteroid(replace(AsteroidConfig(), cycles=10), controller="robust", error=2.0,
+                 delta=4.0, error_model="constant", formulation="box-socp")
+    assert len(per_cycle) == 10
+    for count, moved in per_cycle:
+        assert count == (2 if moved else 1)
+    assert any(count == 1 for count, _ in per_cycle)  # the time held: one solve

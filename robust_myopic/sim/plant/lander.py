@@ -58,11 +58,17 @@ class AsteroidLander:
         Constant perturbing acceleration ``p`` (default 0).
     rtol, atol : float, optional
         Tolerances of :func:`scipy.integrate.solve_ivp` (DOP853).
+    first_step : float, optional
+        The step DOP853 tries first (s; capped at the interval). By default the whole
+        interval: its error control rejects and shrinks a step the tolerances do not
+        allow, so this only spares the start-up steps of :func:`solve_ivp`'s own guess
+        (16 instead of 47 gravity evaluations per 2 s probe, positions within 6e-14 m of
+        an ``rtol = 1e-13`` solution; README "Truth-model speed").
     """
 
     def __init__(
         self, gravity: Gravity, omega: float, perturbation: ArrayLike | None = None,
-        *, rtol: float = 1e-10, atol: float = 1e-9,
+        *, rtol: float = 1e-10, atol: float = 1e-9, first_step: float | None = None,
     ) -> None:
         self.gravity = gravity
         self.omega = positive_float(omega, "omega")
@@ -70,6 +76,7 @@ class AsteroidLander:
             perturbation, "perturbation", 3)
         self.rtol = positive_float(rtol, "rtol")
         self.atol = positive_float(atol, "atol")
+        self.first_step = None if first_step is None else positive_float(first_step, "first_step")
 
     @property
     def n_states(self) -> int:
@@ -108,8 +115,9 @@ class AsteroidLander:
         duration = positive_float(duration, "duration")
         steps = positive_int(steps, "steps")
         times = np.linspace(0.0, duration, steps + 1)
+        first = duration if self.first_step is None else min(self.first_step, duration)
         sol = solve_ivp(lambda _t, x: self._rhs(x, uv), (0.0, duration), xv, method="DOP853",
-                        t_eval=times, rtol=self.rtol, atol=self.atol)
+                        t_eval=times, rtol=self.rtol, atol=self.atol, first_step=first)
         if not sol.success or sol.y.shape[1] != steps + 1 or not np.all(np.isfinite(sol.y)):
             raise NonFiniteError(
                 f"lander integration failed ({sol.message}); check the state and the input"
