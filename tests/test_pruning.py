@@ -100,12 +100,15 @@ def test_slots_grow_with_one_recompilation(landing_problems, monkeypatch):
 
 
 def test_second_landing_pass_reuses_the_grid_start(landing_problems):
-    # the controller's second pass builds the same problem (the landing time did not change)
-    # at a new reference: the grid start's passes are reused, not solved again
+    # the same problem data at a new reference (what a second landing pass with an unchanged
+    # landing time solved; the controller now skips that pass, a caller may still do it):
+    # the grid start's passes are reused, not solved again
+    from dataclasses import replace
+
     formulation = make_solver("box-socp")
-    first, second = landing_problems[0], landing_problems[1]
-    assert first.metadata["term_times"] == second.metadata["term_times"]
-    formulation.solve(first)
+    first = landing_problems[0]
+    before = formulation.solve(first)
+    second = replace(first, reference_u=before.u)
     solves = formulation.solves
     decision = formulation.solve(second)
     assert decision.details["reused_starts"] == 1
