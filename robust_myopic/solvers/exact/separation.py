@@ -71,13 +71,7 @@ def robust_halfspaces(
     a_out, b_out, s_out = A[best, idx].copy(), B[best, idx].copy(), slack[best, idx].copy()
     if not (slices and (piece.balls or len(piece.halfspaces) > 1)):
         return a_out, b_out, s_out  # one half-space: its complement is the best separator
-    # pairs a better direction could matter for: the best geometric separator is within twice
-    # the uncertainty spread of the activity threshold (its conservatism is at most that)
-    spread = support_frobenius(E, slices)
-    limit = (0.0 if refine_below is None else refine_below) + 2.0 * spread
-    sub = np.flatnonzero(s_out < limit)
-    if redundant is not None and sub.size:
-        sub = sub[~redundant(a_out[sub], b_out[sub], sub)]
+    sub, spread = _to_refine(a_out, b_out, s_out, E, slices, refine_below, redundant)
     if sub.size == 0:
         return a_out, b_out, s_out
     cs, Es = c[sub], E[sub]
@@ -115,6 +109,22 @@ def robust_halfspaces(
             if pair is not None:
                 rel[j] = pair[0] - pair[1]
     return _keep_better(piece, a_out, b_out, s_out, sub, rel, cs, Es, slices)
+
+
+def _to_refine(
+    a_out: FloatArray, b_out: FloatArray, s_out: FloatArray, E: FloatArray,
+    slices: list[slice], refine_below: float | None,
+    redundant: Callable[[FloatArray, FloatArray, np.ndarray], np.ndarray] | None,
+) -> tuple[np.ndarray, FloatArray]:
+    """The rows a better direction than the chosen geometric one could matter for, and the
+    uncertainty spread of every row: the chosen separator is within twice the spread of the
+    activity threshold (its conservatism is at most that) and not ``redundant``."""
+    spread = support_frobenius(E, slices)
+    limit = (0.0 if refine_below is None else refine_below) + 2.0 * spread
+    sub = np.flatnonzero(s_out < limit)
+    if redundant is not None and sub.size:
+        sub = sub[~redundant(a_out[sub], b_out[sub], sub)]
+    return sub, spread
 
 
 def _segment_closest(piece: ConvexObstacle, c: FloatArray, e: FloatArray) -> FloatArray:
@@ -240,11 +250,7 @@ def robust_halfspaces_stack(
     best = np.argmax(slack, axis=1)
     idx = np.arange(n)
     a_out, b_out, s_out = A[idx, best].copy(), B[idx, best].copy(), slack[idx, best].copy()
-    spread = support_frobenius(E, slices)
-    limit = (0.0 if refine_below is None else refine_below) + 2.0 * spread
-    sub = np.flatnonzero(s_out < limit)
-    if redundant is not None and sub.size:
-        sub = sub[~redundant(a_out[sub], b_out[sub], sub)]
+    sub, _ = _to_refine(a_out, b_out, s_out, E, slices, refine_below, redundant)
     if sub.size == 0:
         return a_out, b_out, s_out
     cs, es, ps = c[sub], e[sub], piece[sub]
