@@ -2,7 +2,8 @@
 
 Each row is the robust slack ``a·c(u) - h_Z(E(u)ᵀa) - b`` of a half-space separating
 the piece from the check point's consistent image, chosen at the reference input
-(:func:`~robust_myopic.solvers.exact.robust_halfspaces`). With ``prune``, a row
+(:func:`~robust_myopic.solvers.exact.robust_halfspaces`; with one uncertain scalar the
+polytope pieces' pairs all in one pass, ``robust_halfspaces_stack``). With ``prune``, a row
 whose lower bound over the whole decision box is positive
 (:meth:`~robust_myopic.solvers.exact.halfspaces.HalfspaceRows.lower_bound`) holds on
 all of it: the compiled problem need not hold it (``formulations/conic-common.md``,
