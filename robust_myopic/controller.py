@@ -30,7 +30,7 @@ from .inputs import InputBox
 from .learning import LearnedModel, learn
 from .prediction import Predictor
 from .probing import ProbeDesign
-from .problem import Problem, build_problem
+from .problem import Problem, build_problem, term_times_at
 from .solvers import Solver, make_solver
 from .uncertainty import UncertaintySet
 
@@ -232,11 +232,11 @@ class MyopicController:
             for _ in range(self.horizon_passes - 1):
                 if not np.all(np.isfinite(decision.u)):
                     break
-                again = self._problem(self.last_model, decision.u)
-                if again.metadata["term_times"] == problem.metadata["term_times"]:
-                    self.last_problem = problem  # the problem the decision was solved for
+                times = term_times_at(self.last_model, self.predictor, self.goodness,
+                                      self.probes, self.input_set, decision.u)
+                if times.tolist() == problem.metadata["term_times"]:
                     break  # the same times: the decision was solved with them already
-                problem = again
+                problem = self._problem(self.last_model, decision.u)
                 decision = self._solve(problem)
             decision = replace(decision, wall_time_s=time.perf_counter() - start)
         u = np.asarray(decision.u, dtype=float)

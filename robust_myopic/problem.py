@@ -28,7 +28,7 @@ from .prediction import AffinePoints, Predictor, Schedule, predict_points
 from .probing import ProbeDesign
 from .uncertainty import Generator, UncertaintySet, block_slices
 
-__all__ = ["Problem", "build_problem"]
+__all__ = ["Problem", "build_problem", "term_times_at"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,6 +173,33 @@ def _term_points(
     """The predicted point of every goodness term at its own time (resolved at ``ref``),
     and those times."""
     m = model.n_inputs
+    times = _term_times(model, predictor, goodness, decision_set, ref)
+    parts = []
+    for term, t in zip(goodness.terms, times, strict=True):
+        pts = predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)])
+        if isinstance(term, LandingTerm) and term.axis is not None:
+            pts = pts.mapped(term.metric, term.target)  # the oblique landing frame
+        parts.append(pts)
+    return AffinePoints.concatenate(parts), times
+
+
+def term_times_at(
+    model: LearnedModel, predictor: Predictor, goodness: Goodness, probes: ProbeDesign,
+    input_set: InputBox, reference_u: ArrayLike,
+) -> FloatArray:
+    """The goodness terms' times :func:`build_problem` would resolve at ``reference_u``
+    (the landing time depends on it), without building the problem."""
+    decision_set = probes.decision_set(input_set)
+    ref = decision_set.clip(as_vector(reference_u, "reference_u", model.n_inputs))
+    return _term_times(model, predictor, goodness, decision_set, ref)
+
+
+def _term_times(
+    model: LearnedModel, predictor: Predictor, goodness: Goodness, decision_set: InputBox,
+    ref: FloatArray,
+) -> FloatArray:
+    """Each term's time, landing times resolved at ``ref``."""
+    m = model.n_inputs
     latest_path = None
     reach = None
     if goodness.has_landing:
@@ -184,14 +211,7 @@ def _term_points(
         def reach(times: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray]:
             return _reach(model, predictor, decision_set, times, target)
 
-    times = goodness.term_times(latest_path, reach)
-    parts = []
-    for term, t in zip(goodness.terms, times, strict=True):
-        pts = predict_points(model, predictor, Schedule.constant(m, float(t)), [float(t)])
-        if isinstance(term, LandingTerm) and term.axis is not None:
-            pts = pts.mapped(term.metric, term.target)  # the oblique landing frame
-        parts.append(pts)
-    return AffinePoints.concatenate(parts), times
+    return np.asarray(goodness.term_times(latest_path, reach), dtype=float)
 
 
 def _check_points(
