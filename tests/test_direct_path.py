@@ -115,7 +115,9 @@ def test_direct_and_cvxpy_paths_give_the_same_example1_decisions(name):
         assert ca.status == cb.status and ca.fallback == cb.fallback
         np.testing.assert_allclose(ca.u, cb.u, atol=1e-5)  # solver tolerance
         if np.isfinite(ca.value):
-            assert ca.value == pytest.approx(cb.value, rel=1e-7, abs=1e-6)
+            # the two closed loops drift apart by the solver's tolerance (u by up to 7e-7
+            # from cycle 5 on), so their later problems differ: 1e-6 relative (measured 1.8e-7)
+            assert ca.value == pytest.approx(cb.value, rel=1e-6, abs=1e-6)
 
 
 def test_a_solver_exception_inside_a_decision_becomes_a_recorded_fallback(monkeypatch):

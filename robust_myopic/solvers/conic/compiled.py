@@ -54,7 +54,7 @@ class Compiled:
         self.structure = Structure.of(problem)
         st = self.structure
         K = int(sum(st.blocks))
-        self.u = cp.Variable(st.m)
+        self.u = cp.Variable(st.m, name="u")
         u = self.u
         self.targets: dict[int, TargetBlock] = {}
         self.repulsions: dict[int, tuple[HalfspaceBlock, cp.Variable]] = {}
@@ -65,7 +65,7 @@ class Compiled:
             term = problem.goodness.terms[t]
             if kind == "target":
                 assert isinstance(term, (TargetDistance, LandingTerm))
-                block = TargetBlock(st.dim, K, st.m)
+                block = TargetBlock(st.dim, K, st.m, name=f"target{t}")
                 cons: list[Any] = []
                 extra: dict[str, Any] = {}
                 if cuts:
@@ -81,11 +81,11 @@ class Compiled:
                 constraints += cons
             elif kind == "repulsion":
                 assert isinstance(term, ObstacleRepulsion)
-                hs = HalfspaceBlock(1, K, st.m, st.blocks)
-                h = cp.Variable()
+                hs = HalfspaceBlock(1, K, st.m, st.blocks, name=f"repulsion{t}")
+                h = cp.Variable(name=f"h{t}")
                 self.repulsions[t] = (hs, h)
                 if not cuts:
-                    constraints += [h <= hs.slack(u)[0], h >= formulation.h_min]
+                    constraints += [*hs.at_least(u, h), h >= formulation.h_min]
                     objective.append(term.tau * cp.power(h, -2))
         #: The cut slots (``cuts > 0`` only).
         self.cuts: CutBlock | None = None
@@ -110,22 +110,22 @@ class Compiled:
         self.soft: cp.Parameter | None = None
         self.soft_cap: cp.Parameter | None = None
         if total:
-            self.pairs = HalfspaceBlock(self.pair_slots, K, st.m, st.blocks)
+            self.pairs = HalfspaceBlock(self.pair_slots, K, st.m, st.blocks, name="pairs")
             if elastic:
                 # sigma >= 0 as a constraint, not a variable attribute: cvxpy would substitute
                 # an attributed variable, and the direct path reads variables by column
-                sigma = cp.Variable(self.pair_slots)
-                self.cap = cp.Parameter(nonneg=True)
-                constraints += [self.pairs.slack(u) + sigma >= 0, sigma >= 0]
+                sigma = cp.Variable(self.pair_slots, name="sigma")
+                self.cap = cp.Parameter(nonneg=True, name="cap")
+                constraints += [*self.pairs.at_least(u, -sigma), sigma >= 0]
                 if st.advisory:
-                    self.soft = cp.Parameter(self.pair_slots, nonneg=True)
-                    self.soft_cap = cp.Parameter(nonneg=True)
+                    self.soft = cp.Parameter(self.pair_slots, nonneg=True, name="soft")
+                    self.soft_cap = cp.Parameter(nonneg=True, name="soft_cap")
                     constraints += [(1.0 - self.soft) @ sigma <= self.cap,
                                     self.soft @ sigma <= self.soft_cap]
                 else:
                     constraints.append(cp.sum(sigma) <= self.cap)
             else:
-                constraints.append(self.pairs.slack(u) >= 0)
+                constraints += self.pairs.at_least(u)
         goal = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
         self.problem = cp.Problem(cp.Minimize(goal), constraints)
         self.program = Program(self.problem)

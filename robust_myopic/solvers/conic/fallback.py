@@ -96,11 +96,11 @@ class SlackProgram:
         box = [u >= np.array(st.lower), u <= np.array(st.upper)]
         if kind == "clearance":
             s = cp.Variable()
-            prob = cp.Problem(cp.Maximize(s), [hs.slack(u) >= s, *box])
+            prob = cp.Problem(cp.Maximize(s), [*hs.at_least(u, s), *box])
         else:
             sigma = cp.Variable(n)
             prob = cp.Problem(cp.Minimize(cp.sum(sigma)),
-                              [hs.slack(u) + sigma >= 0, sigma >= 0, *box])
+                              [*hs.at_least(u, -sigma), sigma >= 0, *box])
         return cls(Program(prob), u, hs)
 
 
@@ -113,9 +113,14 @@ class Fallbacks:
         self.clearance: SlackProgram | None = None
         self.least: SlackProgram | None = None
         self.elastic: Compiled | None = None
+        #: From the last :meth:`input`: positive iff the robust half-space rows cannot all
+        #: hold on the decision box — their least total violation (elastic), or minus the
+        #: best worst slack (max clearance); None when neither program solved.
+        self.infeasibility: float | None = None
 
     def input(self, problem: Problem) -> tuple[FloatArray, Fallback]:
         """The fallback input and its name (``"previous"`` when every program fails)."""
+        self.infeasibility = None
         if self.formulation.fallback == "elastic":
             u = self.elastic_input(problem)
             if u is not None:
@@ -143,8 +148,12 @@ class Fallbacks:
         if self.comp.pairs is None or self.comp.pair_rows is None:
             return None
         prog = self._solve_rows("clearance")
-        return None if prog is None else problem.decision_set.clip(
-            np.asarray(prog.u.value, dtype=float))
+        if prog is None:
+            return None
+        found = problem.decision_set.clip(np.asarray(prog.u.value, dtype=float))
+        if self.infeasibility is None:
+            self.infeasibility = max(0.0, -float(np.min(self.comp.pair_slack(found))))
+        return found
 
     def elastic_input(self, problem: Problem) -> FloatArray | None:
         """The goal's optimum among the inputs of least total violation (None if it fails)."""
@@ -157,6 +166,7 @@ class Fallbacks:
         # the total violation at the solution, in numpy (the direct path sets no problem.value)
         at = problem.decision_set.clip(np.asarray(prog.u.value, dtype=float))
         violation = np.maximum(0.0, -comp.pair_slack(at))
+        self.infeasibility = float(np.sum(violation))
         if self.elastic is None:
             self.elastic = Compiled(self.formulation, problem, comp.pair_slots, elastic=True)
         elastic = self.elastic

@@ -110,12 +110,12 @@ class TargetBlock:
     matrix, so ``cp.reshape(..., (dim, K), order="F")`` recovers it.
     """
 
-    def __init__(self, dim: int, K: int, m: int) -> None:
+    def __init__(self, dim: int, K: int, m: int, name: str = "target") -> None:
         self.dim, self.K, self.m = dim, K, m
-        self.a0 = cp.Parameter(dim)
-        self.A1 = cp.Parameter((dim, m))
-        self.B0 = cp.Parameter(dim * K) if K else None
-        self.B1 = cp.Parameter((dim * K, m)) if K else None
+        self.a0 = cp.Parameter(dim, name=f"{name}_a0")
+        self.A1 = cp.Parameter((dim, m), name=f"{name}_A1")
+        self.B0 = cp.Parameter(dim * K, name=f"{name}_B0") if K else None
+        self.B1 = cp.Parameter((dim * K, m), name=f"{name}_B1") if K else None
 
     def a(self, u: cp.Variable) -> Any:
         """``a(u)``."""
@@ -153,12 +153,13 @@ class TargetBlock:
 class HalfspaceBlock:
     """Robust half-space slacks ``g0 + g1 u - h_Z(W0 + W1 u)`` for ``n`` rows."""
 
-    def __init__(self, n: int, K: int, m: int, blocks: tuple[int, ...]) -> None:
+    def __init__(self, n: int, K: int, m: int, blocks: tuple[int, ...],
+                 name: str = "rows") -> None:
         self.n, self.K, self.m, self.blocks = n, K, m, blocks
-        self.g0 = cp.Parameter(n)
-        self.g1 = cp.Parameter((n, m))
-        self.W0 = cp.Parameter(n * K) if K else None
-        self.W1 = cp.Parameter((n * K, m)) if K else None
+        self.g0 = cp.Parameter(n, name=f"{name}_g0")
+        self.g1 = cp.Parameter((n, m), name=f"{name}_g1")
+        self.W0 = cp.Parameter(n * K, name=f"{name}_W0") if K else None
+        self.W1 = cp.Parameter((n * K, m), name=f"{name}_W1") if K else None
 
     def slack(self, u: cp.Variable) -> Any:
         """The slack expression (concave in u)."""
@@ -167,6 +168,20 @@ class HalfspaceBlock:
             W = cp.reshape(self.W0 + self.W1 @ u, (self.n, self.K), order="C")
             expr = expr - block_norms(W, self.blocks)
         return expr
+
+    def at_least(self, u: cp.Variable, lower: Any = 0.0) -> list[Any]:
+        """Constraints ``slack(u) >= lower`` row by row.
+
+        With one uncertain scalar (``K = 1``) the support ``|w|`` is written as the two
+        affine rows ``base - w >= lower`` and ``base + w >= lower``: the same set
+        without cvxpy's auxiliary variable and its two rows per slot, so the conic
+        program (and a generated solver's KKT system) is about half the size.
+        """
+        if self.K == 1 and self.W0 is not None and self.W1 is not None:
+            base = self.g0 + self.g1 @ u
+            w = self.W0 + self.W1 @ u
+            return [base - w >= lower, base + w >= lower]
+        return [self.slack(u) >= lower]
 
     def assign(
         self, a: FloatArray, b: FloatArray, c0: FloatArray, C: FloatArray, E0: FloatArray,
@@ -210,7 +225,7 @@ class CutBlock:
         self.slots = S = int(slots)
         m = problem.n_inputs
         d = problem.term_points.dim
-        self.t = cp.Variable()
+        self.t = cp.Variable(name="t")
         self.alpha: dict[int, cp.Parameter] = {}
         self.gamma: dict[int, cp.Parameter] = {}
         self.beta: dict[int, cp.Parameter] = {}
@@ -220,14 +235,14 @@ class CutBlock:
         self.constraints: list[Any] = []
         for t, term in enumerate(problem.goodness.terms):
             if isinstance(term, (TargetDistance, LandingTerm)):
-                self.alpha[t] = cp.Parameter(S * d)
-                self.gamma[t] = cp.Parameter((S * d, m))
+                self.alpha[t] = cp.Parameter(S * d, name=f"cut{t}_alpha")
+                self.gamma[t] = cp.Parameter((S * d, m), name=f"cut{t}_gamma")
                 resid = cp.reshape(self.alpha[t] + self.gamma[t] @ u, (S, d), order="C")
                 row = row + term.weight * cp.sum(cp.square(resid), axis=1)
             elif getattr(term, "tau", 0.0) > 0:
-                self.beta[t] = cp.Parameter(S)
-                self.delta[t] = cp.Parameter((S, m))
-                h = cp.Variable(S)
+                self.beta[t] = cp.Parameter(S, name=f"cut{t}_beta")
+                self.delta[t] = cp.Parameter((S, m), name=f"cut{t}_delta")
+                h = cp.Variable(S, name=f"cut{t}_h")
                 self.h[t] = h
                 self.constraints += [h <= self.beta[t] + self.delta[t] @ u, h >= h_min]
                 row = row + float(term.tau) * cp.power(h, -2)
