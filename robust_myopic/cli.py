@@ -57,6 +57,9 @@ def _scenario_commands(sub: Any) -> None:
                      help=f"formulation, one of {available_formulations()} (default sampling)")
     ex1.add_argument("--solver", default=None, help="numerical solver of a conic formulation")
     ex1.add_argument("--seed", type=int, default=0, help="seed of random error models")
+    ex1.add_argument("--codegen-dir", type=Path, nargs="+", default=None, metavar="DIR",
+                     help="with --solver CODEGEN: export directories (robust-myopic export), "
+                     "one per controller (nominal, robust) run")
     ast = _command(sub, "asteroid", help="the paper's Bennu landing (polyhedral gravity)")
     ast.add_argument("--errors", type=float, nargs="*", default=[1.0, 2.0, 3.0, 4.0],
                      metavar="E", help="observation errors e on z (m); default 1 2 3 4")
@@ -94,12 +97,33 @@ def _scenario_commands(sub: Any) -> None:
 
 
 def _study_commands(sub: Any) -> None:
-    """``bench``, ``campaign`` and ``validate``."""
+    """``bench``, ``campaign``, ``validate`` and ``export``."""
     bench = _command(sub, "bench", help="solver-timing benchmarks")
     bench.add_argument("--quick", action="store_true",
                        help="small configuration (under a minute on 2 cores)")
     bench.add_argument("--formulations", nargs="+", default=None, metavar="NAME",
                        help="formulations to time (default all four)")
+    bench.add_argument("--codegen", type=Path, default=None, metavar="DIR",
+                       help="also time the generated C solver (needs the [codegen] extra) on "
+                       "every cycle of a robust Example 1 run and a robust landing; the "
+                       "exports are read from DIR/example1 and DIR/asteroid, generated there "
+                       "when missing")
+    bench.add_argument("--only-codegen", action="store_true",
+                       help="with --codegen: run only the generated-solver section")
+
+    export = _command(sub, "export", help="generate the conic decision as library-free C "
+                      "(cvxpygen + QOCO; needs the [codegen] extra)",
+                      out_help="export directory (default ./results)")
+    export.add_argument("--scenario", choices=["example1", "asteroid"], required=True)
+    export.add_argument("--formulation", required=True,
+                        help="an SOCP formulation: box-socp, ellipsoid-socp or cutting-set")
+    export.add_argument("--controller", choices=["robust", "nominal"], default="robust")
+    export.add_argument("--delta", type=float, default=None,
+                        help="robust bound Δ (default 2 for example1, 4 for asteroid; any "
+                        "Δ > 0 gives the same solver)")
+    export.add_argument("--slots", type=int, default=None,
+                        help="robust half-space slots of the generated problem (default: "
+                        "every row, so every cycle fits)")
 
     camp = _command(sub, "campaign", help="Monte Carlo safety campaign (resumable)",
                     out_help="output folder (default ./results); rerun to resume")
@@ -137,6 +161,9 @@ def _study_commands(sub: Any) -> None:
     val.add_argument("--landing-instances", type=int, default=20,
                      help="seeded random landing instances (default 20)")
     val.add_argument("--solver", default=None, help="numerical solver (default CLARABEL)")
+    val.add_argument("--codegen-dir", type=Path, default=None, metavar="DIR",
+                     help="with --solver CODEGEN: the export directory of the validated "
+                     "formulation (every validated problem must have its structure)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -152,7 +179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             jobs.example1_job(
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio,
                 error_model=args.error_model, formulation=args.formulation,
-                solver=args.solver, seed=args.seed,
+                solver=args.solver, seed=args.seed, codegen_dirs=args.codegen_dir,
             )
         elif args.command == "asteroid":
             names = available_formulations() if args.formulation == ["all"] else args.formulation
@@ -165,7 +192,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,
-                           formulations=args.formulations or jobs.BENCH_FORMULATIONS)
+                           formulations=args.formulations or jobs.BENCH_FORMULATIONS,
+                           codegen=args.codegen, only_codegen=args.only_codegen)
         elif args.command == "campaign":
             names = available_formulations() if args.formulation == ["all"] else args.formulation
             jobs.campaign_job(
@@ -180,8 +208,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 formulations=args.formulations or jobs.CONIC,
                 example1_errors=args.example1_errors, example1_cycles=args.example1_cycles,
                 landing_errors=args.landing_errors, landing_instances=args.landing_instances,
-                solver=args.solver,
+                solver=args.solver, codegen_dir=args.codegen_dir,
             )
+        elif args.command == "export":
+            jobs.export_job(args.out, scenario=args.scenario, formulation=args.formulation,
+                            controller=args.controller, delta=args.delta, slots=args.slots)
     except RobustMyopicError as exc:
         print(f"robust-myopic {args.command}: error: {exc}", file=sys.stderr)
         return 2

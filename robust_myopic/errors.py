@@ -10,6 +10,7 @@ how to fix it.
 from __future__ import annotations
 
 __all__ = [
+    "CodegenError",
     "DimensionError",
     "GuaranteeWarning",
     "IllConditionedProbesError",
@@ -57,6 +58,11 @@ class MeshError(RobustMyopicError, ValueError):
 
 class SolverError(RobustMyopicError, RuntimeError):
     """A numerical solver failed in a way that cannot be recovered locally."""
+
+
+class CodegenError(RobustMyopicError, ValueError):
+    """A generated-solver export is missing, unusable here, or does not match the problem
+    (the message names ``codegen_dir`` or the formulation and says how to export again)."""
 
 
 class GuaranteeWarning(UserWarning):

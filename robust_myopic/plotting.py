@@ -18,6 +18,7 @@ from .sim.record import RunRecord
 
 __all__ = [
     "obstacle_outline",
+    "plot_codegen",
     "plot_comparison",
     "plot_growth",
     "plot_landing",
@@ -202,6 +203,28 @@ def plot_growth(scaling: dict[str, dict[str, Any]], path: str | Path) -> Path:
             ax.loglog(x, y, "o-", label=label, ms=4)
         ax.set_xlabel(_FAMILY_LABELS.get(family, family))
         ax.set_ylabel("latency (s)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    return save_figure(fig, path)
+
+
+def plot_codegen(section: dict[str, Any], path: str | Path) -> Path:
+    """Per-cycle solve times of the generated C solver beside Clarabel's (bench ``codegen``)."""
+    runs = list(section.get("per_cycle", {}))
+    fig, axes = plt.subplots(1, max(1, len(runs)), figsize=(5.0 * max(1, len(runs)), 3.8),
+                             squeeze=False)
+    labels = {"floor_s": "Clarabel setup + solve (floor)", "cvxpy_s": "cvxpy Problem.solve",
+              "direct_s": "package Clarabel re-solve", "wrapper_s": "generated, Python wrapper",
+              "c_s": "generated C alone"}
+    for ax, run in zip(axes[0], runs, strict=False):
+        data = section["per_cycle"][run]
+        for key, label in labels.items():
+            ax.semilogy(np.arange(len(data[key])), np.asarray(data[key], dtype=float) * 1e3,
+                        ".-", label=label, ms=3, lw=0.8)
+        ratio = section[run].get("c_floor_ratio")
+        ax.set_title(f"{run}: C / floor = {ratio:.2f} (median)" if ratio else run, fontsize=9)
+        ax.set_xlabel("cycle")
+        ax.set_ylabel("time per solve (ms)")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     return save_figure(fig, path)

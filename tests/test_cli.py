@@ -39,7 +39,8 @@ def test_example1_cli_writes_summary_and_meets_acceptance(tmp_path, capsys):
     assert "min_clearance" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("command", ["demo", "example1", "asteroid", "validate"])
+@pytest.mark.parametrize("command", ["demo", "example1", "asteroid", "validate", "bench",
+                                     "campaign", "export"])
 def test_every_subcommand_has_help(command, capsys):
     with pytest.raises(SystemExit) as exc:
         build_parser().parse_args([command, "--help"])
@@ -51,6 +52,22 @@ def test_cli_reports_bad_values_without_traceback(tmp_path, capsys):
     code = main(["example1", "--out", str(tmp_path), "--errors", "-1"])
     assert code == 2
     assert "errors" in capsys.readouterr().err
+
+
+def test_export_refuses_the_sdp_with_its_reason(tmp_path, capsys):
+    code = main(["export", "--scenario", "example1", "--formulation", "ellipsoid-sdp",
+                 "--out", str(tmp_path)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "cannot be exported" in err and "semidefinite" in err
+    assert not (tmp_path / "export.json").exists()
+
+
+def test_codegen_dir_needs_the_codegen_solver(tmp_path, capsys):
+    code = main(["example1", "--out", str(tmp_path), "--formulation", "box-socp",
+                 "--codegen-dir", str(tmp_path)])
+    assert code == 2
+    assert "--solver CODEGEN" in capsys.readouterr().err
 
 
 def test_example1_fig_s2_outcome_from_the_cli(tmp_path):

@@ -43,11 +43,12 @@ def test_the_readme_module_table_matches_the_tree():
     table = _module_table()
     entries = {p.name + ("/" if p.is_dir() else "") for p in package.iterdir()
                if p.name not in ("__init__.py", "py.typed", "__pycache__")}
-    entries |= {"solvers/exact/", "solvers/conic/"}  # the solver rooms have rows of their own
+    # the solver rooms have rows of their own
+    entries |= {"solvers/exact/", "solvers/conic/", "solvers/codegen/"}
     assert entries == set(table), (sorted(entries - set(table)), sorted(set(table) - entries))
     # every module of a listed sub-package is named in its row
-    for folder in ("solvers/exact/", "solvers/conic/", "obstacles/", "goodness/", "sim/",
-                   "studies/"):
+    for folder in ("solvers/exact/", "solvers/conic/", "solvers/codegen/", "obstacles/",
+                   "goodness/", "sim/", "studies/"):
         row = table[folder]
         for path in (package / folder).iterdir():
             if path.name in ("__init__.py", "__pycache__"):

@@ -6,6 +6,7 @@ from .bench import BenchConfig, bench_job
 from .campaign import campaign_job
 from .demo import demo_job
 from .example1 import example1_job
+from .export import export_job
 from .validate import CONIC, validate_job
 
 __all__ = [
@@ -17,5 +18,6 @@ __all__ = [
     "campaign_job",
     "demo_job",
     "example1_job",
+    "export_job",
     "validate_job",
 ]

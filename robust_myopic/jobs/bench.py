@@ -17,7 +17,8 @@ import numpy as np
 from tqdm import tqdm
 
 from .._io import atomic_write_bytes
-from ..plotting import plot_growth
+from ..errors import InvalidParameterError
+from ..plotting import plot_codegen, plot_growth
 from ..problem import Problem
 from ..sim.plant.shape import load_obj
 from ..sim.simulate import CycleEvent
@@ -241,15 +242,78 @@ def _write_bench(out: Path, parameters: dict[str, Any], body: dict[str, Any],
         print(f"wrote {out / 'bench.json'}, bench.md and bench_growth.png")
 
 
+CODEGEN_COLUMNS = (
+    "run", "cycles", "floor_s_median", "c_s_median", "c_floor_ratio", "wrapper_s_median",
+    "wrapper_floor_ratio", "direct_s_median", "cvxpy_s_median", "cvxpy_floor_ratio",
+    "u_diff_max", "target_met",
+)
+
+
+def _codegen_problems(scenario: str, cycles: int | None) -> list[Problem]:
+    """Every cycle of a robust run with the exports' controller (box-socp)."""
+    if scenario == "example1":
+        cfg1 = Example1Config() if cycles is None else replace(Example1Config(), cycles=cycles)
+        return _capture(lambda keep: run_example1(
+            cfg1, controller="robust", error=1.5, delta=2.25, formulation="box-socp",
+            on_cycle=keep))
+    cfg = AsteroidConfig() if cycles is None else replace(AsteroidConfig(), cycles=cycles)
+    return _landing(cfg)
+
+
+def codegen_section(directory: Path, quick: bool = False,
+                    echo: bool = True) -> dict[str, Any]:
+    """The generated solver against Clarabel on every cycle of a robust Example 1 run and a
+    robust landing (exports in ``directory/{example1,asteroid}``, made when missing)."""
+    from ..studies.codegen_bench import summarize_generated, time_generated
+    from .export import export_job
+
+    per_run: dict[str, dict[str, list[Any]]] = {}
+    for scenario in ("example1", "asteroid"):
+        export = Path(directory) / scenario
+        if not (export / "export.json").is_file():
+            export_job(export, scenario=scenario, formulation="box-socp")
+        cycles = (6 if scenario == "example1" else 3) if quick else None
+        per_run[scenario] = time_generated(_codegen_problems(scenario, cycles), export,
+                                           repeats=3 if quick else 5)
+    pooled = {k: per_run["example1"][k] + per_run["asteroid"][k] for k in per_run["example1"]}
+    section = {name: summarize_generated(v) for name, v in per_run.items()}
+    section["pooled"] = summarize_generated(pooled)
+    section["per_cycle"] = per_run
+    section["exports"] = {name: str(Path(directory) / name) for name in per_run}
+    if echo:
+        print(format_table([{"run": k, **section[k]} for k in ("example1", "asteroid", "pooled")],
+                           CODEGEN_COLUMNS))
+    return section
+
+
 def bench_job(
     out: Path, *, quick: bool = False, formulations: Sequence[str] = FORMULATIONS,
-    config: BenchConfig | None = None, echo: bool = True,
+    config: BenchConfig | None = None, echo: bool = True, codegen: Path | None = None,
+    only_codegen: bool = False,
 ) -> dict[str, Any]:
-    """Run the benchmarks and write ``out/bench.json``, ``bench.md`` and ``bench_growth.png``."""
+    """Run the benchmarks and write ``out/bench.json``, ``bench.md`` and ``bench_growth.png``.
+
+    With ``codegen`` (a folder) also the generated C solver (``bench.json`` key
+    ``codegen``, figure ``bench_codegen.png``); ``only_codegen`` runs only that section.
+    """
     for f in formulations:
         check_formulation(f)
     cfg = config or (BenchConfig.quick() if quick else BenchConfig())
     out = Path(out)
+    if only_codegen and codegen is None:
+        raise InvalidParameterError("only_codegen needs codegen (the exports' folder); pass "
+                                    "--codegen DIR")
+    generated = None if codegen is None else codegen_section(codegen, quick, echo)
+    if only_codegen:
+        assert generated is not None
+        parameters = {"quick": quick, "codegen": str(codegen), "machine": machine_info()}
+        body = {"codegen": generated, "figures": ["bench_codegen.png"],
+                "machine": machine_info()}
+        write_summary(out, "bench.json", "bench", parameters, body)
+        plot_codegen(generated, out / "bench_codegen.png")
+        if echo:
+            print(f"wrote {out / 'bench.json'} and bench_codegen.png")
+        return {"command": "bench", "parameters": parameters, **body}
     families = _family_problems(cfg)
     specs = _scaling_specs(cfg)
     steps = len(families) * (len(formulations) + 1) + sum(len(v) for v in specs.values())
@@ -266,5 +330,10 @@ def bench_job(
                   "machine": machine_info()}
     body = {"results": results, "scaling": scaling, "figures": ["bench_growth.png"],
             "machine": machine_info(), "truth": _truth_results(cfg)}
+    if generated is not None:
+        parameters["codegen"] = str(codegen)
+        body["codegen"] = generated
+        body["figures"] = ["bench_growth.png", "bench_codegen.png"]
+        plot_codegen(generated, out / "bench_codegen.png")
     _write_bench(out, parameters, body, echo)
     return {"command": "bench", "parameters": parameters, **body}

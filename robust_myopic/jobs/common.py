@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_json
-from ..errors import GuaranteeWarning
+from ..errors import CodegenError, GuaranteeWarning
 
-__all__ = ["format_table", "guarantee_warnings", "write_summary"]
+__all__ = ["codegen_configs", "format_table", "guarantee_warnings", "write_summary"]
 
 
 @contextmanager
@@ -80,3 +82,43 @@ def format_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
     body = ["| " + " | ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) + " |"
             for r in cells]
     return "\n".join([head, rule, *body])
+
+
+def codegen_configs(config: Any, solver: str | None, dirs: Sequence[Path] | None,
+                    scenario: str, formulation: str, controllers: Sequence[str]
+                    ) -> dict[str, Any]:
+    """Per controller, ``config`` with the ``codegen_dir`` of its export (``solver="CODEGEN"``).
+
+    Without ``solver="CODEGEN"`` every controller gets ``config`` (``dirs`` must be empty).
+
+    Raises
+    ------
+    CodegenError
+        ``dirs`` without ``solver="CODEGEN"``, an unreadable export, or no export of
+        ``scenario`` / ``formulation`` for a needed controller (the message gives the
+        ``robust-myopic export`` command that makes it).
+    """
+    if str(solver or "").upper() != "CODEGEN":
+        if dirs:
+            raise CodegenError("codegen_dir is used only with solver CODEGEN; pass "
+                               "--solver CODEGEN or drop --codegen-dir")
+        return dict.fromkeys(controllers, config)
+    found: dict[str, Path] = {}
+    for d in dirs or []:
+        try:
+            manifest = json.loads((Path(d) / "export.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise CodegenError(f"codegen_dir {str(d)!r} has no readable export.json "
+                               f"({exc}); create it with robust-myopic export") from exc
+        if manifest.get("scenario") == scenario and manifest.get("formulation") == formulation:
+            found.setdefault(str(manifest.get("controller")), Path(d))
+    configs = {}
+    for name in controllers:
+        if name not in found:
+            raise CodegenError(
+                f"codegen_dir has no export of the {name} {scenario} controller with "
+                f"{formulation}; create one with robust-myopic export --scenario {scenario} "
+                f"--formulation {formulation} --controller {name} --out DIR and pass it")
+        options = {**config.formulation_options, "codegen_dir": str(found[name])}
+        configs[name] = replace(config, formulation_options=options)
+    return configs

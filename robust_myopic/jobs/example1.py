@@ -12,7 +12,7 @@ from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
 from ..solvers import check_formulation
 from ..studies.scenarios.example1 import Example1Config, run_example1
-from .common import format_table, guarantee_warnings, write_summary
+from .common import codegen_configs, format_table, guarantee_warnings, write_summary
 
 __all__ = ["TABLE_COLUMNS", "example1_job"]
 
@@ -35,6 +35,7 @@ def example1_job(
     config: Example1Config | None = None,
     command: str = "example1",
     echo: bool = True,
+    codegen_dirs: Sequence[Path] | None = None,
 ) -> dict[str, Any]:
     """Run Example 1 with perfect observations and, for each error ``e``, nominal vs robust.
 
@@ -42,25 +43,31 @@ def example1_job(
     ``out/example1_s2.png`` (when errors are given) and per-run records in
     ``out/runs/``. Returns the summary dictionary. A ``delta_ratio`` below 1
     runs, but the robust runs lose the paper's guarantee: each is said on
-    standard error and listed in the summary's ``warnings``.
+    standard error and listed in the summary's ``warnings``. With
+    ``solver="CODEGEN"``, ``codegen_dirs`` are export directories; each run uses the
+    one exported for its controller (nominal or robust).
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
     check_error_model(error_model)
     check_formulation(formulation)
     cfg = config or Example1Config()
+    configs = codegen_configs(cfg, solver, codegen_dirs, "example1", formulation,
+                              ["nominal", "robust"] if errs else ["nominal"])
     out = Path(out)
     runs: list[RunRecord] = [
-        run_example1(cfg, controller="nominal", formulation=formulation, solver=solver)
+        run_example1(configs["nominal"], controller="nominal", formulation=formulation,
+                     solver=solver)
     ]
     nominal: list[RunRecord] = []
     robust: list[RunRecord] = []
     with guarantee_warnings(echo) as notes:
         for e in errs:
-            nominal.append(run_example1(cfg, controller="nominal", error=e,
+            nominal.append(run_example1(configs["nominal"], controller="nominal", error=e,
                                         error_model=error_model, formulation=formulation,
                                         solver=solver, seed=seed))
-            robust.append(run_example1(cfg, controller="robust", error=e, delta=ratio * e,
+            robust.append(run_example1(configs["robust"], controller="robust", error=e,
+                                       delta=ratio * e,
                                        error_model=error_model, formulation=formulation,
                                        solver=solver, seed=seed))
     runs += [r for pair in zip(nominal, robust, strict=True) for r in pair]
@@ -74,6 +81,7 @@ def example1_job(
     parameters = {
         **cfg.to_dict(), "errors": errs, "delta_ratio": ratio, "error_model": error_model,
         "formulation": formulation, "solver": solver, "seed": seed,
+        "codegen_dirs": [str(d) for d in codegen_dirs or []],
     }
     summary = {"runs": rows, "figures": [f.name for f in figures], "warnings": notes}
     write_summary(out, "summary.json", command, parameters, summary)

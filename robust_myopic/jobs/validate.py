@@ -131,8 +131,13 @@ def validate_job(
     landing_instances: int = 20,
     solver: str | None = None,
     echo: bool = True,
+    codegen_dir: Path | None = None,
 ) -> dict[str, Any]:
     """Validate conic formulations on random instances, Example 1 cycles and landings.
+
+    With ``solver="CODEGEN"`` and ``codegen_dir`` (an export), the formulation's main
+    problem is solved by the generated C solver; every validated problem must then have
+    the export's structure (e.g. ``instances=0`` and only the exported scenario's runs).
 
     The landing family: every cycle of robust default-body landings with the
     errors ``landing_errors`` (Δ = 2e) and ``landing_instances`` seeded random
@@ -158,7 +163,9 @@ def validate_job(
     problems += random_landing_problems(positive_int(landing_instances, "landing_instances",
                                                minimum=0), seed)
     with tqdm(total=len(problems), desc="validate", disable=not echo, leave=False) as bar:
-        results = validate_problems(problems, formulations, solver=solver, progress=bar.update)
+        options = None if codegen_dir is None else {"codegen_dir": str(codegen_dir)}
+        results = validate_problems(problems, formulations, solver=solver, progress=bar.update,
+                                    options=options)
     sections = {
         "all": results,
         "random": [r for r in results if r.source == "random"],
@@ -173,6 +180,7 @@ def validate_job(
         "landing_errors": errs, "landing_delta_ratio": 2.0,
         "landing_instances": landing_instances,
         "solver": solver or "CLARABEL", "conservative_rtol": 1e-6,
+        "codegen_dir": None if codegen_dir is None else str(codegen_dir),
     }
     body = {
         "formulations": figures["all"],

@@ -232,6 +232,7 @@ def validate_problems(
     reference: SamplingSolver | None = None,
     solver: str | None = None,
     progress: Any = None,
+    options: dict[str, Any] | None = None,
 ) -> list[InstanceResult]:
     """Solve every problem with the reference and each formulation; evaluate exactly.
 
@@ -246,9 +247,12 @@ def validate_problems(
         Numerical solver of the conic formulations.
     progress : callable, optional
         Called with no argument after each problem (e.g. a tqdm ``update``).
+    options : dict, optional
+        Options of every conic formulation (e.g. ``{"codegen_dir": ...}`` with
+        ``solver="CODEGEN"``).
     """
     ref = reference or SamplingSolver()
-    solvers: dict[str, Solver] = {f: make_solver(f, None, solver) for f in formulations}
+    solvers: dict[str, Solver] = {f: make_solver(f, options, solver) for f in formulations}
     results: list[InstanceResult] = []
     for source, index, problem in problems:
         start = time.perf_counter()

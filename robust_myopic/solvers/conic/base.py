@@ -35,6 +35,7 @@ from ...decision import Decision, exhaustive_flags
 from ...errors import InvalidParameterError, UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
+from ..codegen.backend import load_backend
 from ..exact import UNSAFE, SafetyScreen, screen
 from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
@@ -45,8 +46,9 @@ from .rows import SAFETY_TOL, PairRows, held_rows, pair_rows
 
 __all__ = ["FALLBACKS", "MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
 
-#: Numerical solvers accepted (must support SOC, and PSD for the SDP formulation).
-SOLVERS = ("CLARABEL", "SCS")
+#: Numerical solvers accepted (must support SOC, and PSD for the SDP formulation);
+#: ``"CODEGEN"`` is the generated C solver of an export (option ``codegen_dir``).
+SOLVERS = ("CLARABEL", "SCS", "CODEGEN")
 
 #: Robust half-space slots of a compiled problem at least (see the ``prune`` option), and the
 #: step they grow by (twice the rows needed, rounded up to it).
@@ -79,16 +81,20 @@ class ConicFormulation(ABC):
         ``fallback`` (``"elastic"``, default, or ``"max_clearance"``): the input
         of a decision with no certified optimum — the goal's optimum among the
         inputs of least total robust half-space violation, or the input
-        maximising the worst robust slack (also the elastic one's backup).
+        maximising the worst robust slack (also the elastic one's backup);
+        ``codegen_dir`` (path, with ``solver="CODEGEN"`` only): an export directory of
+        ``robust-myopic export`` for this controller — the main problem of every pass
+        is solved by its generated C solver (``solver_options`` are then its QOCO
+        settings), the fallback programs by Clarabel on the host.
     solver : str, optional
-        ``"CLARABEL"`` (default) or another installed cvxpy solver in
-        :data:`SOLVERS`.
+        ``"CLARABEL"`` (default), another installed cvxpy solver in
+        :data:`SOLVERS`, or ``"CODEGEN"``.
     """
 
     #: Registry name.
     name: str
     OPTIONS: tuple[str, ...] = ("passes", "h_min", "solver_options", "starts", "start_budget",
-                                "direct", "prune", "fallback")
+                                "direct", "prune", "fallback", "codegen_dir")
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
         check_options(options, self.OPTIONS, f"the {self.name} formulation")
@@ -99,13 +105,20 @@ class ConicFormulation(ABC):
         self.starts = positive_int(opts.get("starts", 1), "starts", minimum=0)
         self.start_budget = positive_int(opts.get("start_budget", 64), "start_budget", minimum=2)
         name = "CLARABEL" if solver is None else str(solver).upper()
-        if name not in SOLVERS or name not in cp.installed_solvers():
-            valid = [s for s in SOLVERS if s in cp.installed_solvers()]
+        if name not in SOLVERS or (name != "CODEGEN" and name not in cp.installed_solvers()):
+            valid = [s for s in SOLVERS if s == "CODEGEN" or s in cp.installed_solvers()]
             raise UnknownFormulationError(
                 f"unknown or unavailable solver {solver!r} for {self.name}; valid solvers are "
                 f"{valid}"
             )
         self.solver = name
+        #: The solver of the programs the generated code does not hold (all of them unless
+        #: ``solver="CODEGEN"``).
+        self.host_solver = "CLARABEL" if name == "CODEGEN" else name
+        #: Options of the host solver (``solver_options`` go to the generated code instead).
+        self.host_options = {} if name == "CODEGEN" else self.solver_options
+        self._generated = load_backend(self.name, name, opts.get("codegen_dir"),
+                                       self.solver_options)
         #: Use the direct Clarabel path (DPP update + clarabel call) instead of Problem.solve.
         self.direct = bool(opts.get("direct", True))
         #: Hold only the robust half-space rows that may be active on the decision set.
@@ -165,7 +178,9 @@ class ConicFormulation(ABC):
         rows = None
         st = Structure.of(problem)
         total = st.n_checks * st.pieces
-        if self.prune and total:
+        if self._generated is not None:  # the export's fixed slots
+            slots = self._generated.slots_for(total, need)
+        elif self.prune and total:
             if need is None:
                 rows = pair_rows(problem, problem.reference_u, self.prune)
                 need = rows.index.size
@@ -173,11 +188,41 @@ class ConicFormulation(ABC):
             # (problems of up to MIN_SLOTS rows hold them all: compiled once)
             slots = min(total, max(MIN_SLOTS, -(-2 * need // SLOT_STEP) * SLOT_STEP))
         self._compiled = self._new_compiled(problem, slots)
+        if self._generated is not None:
+            self._generated.check(self._compiled.problem, self.name, self._compiled.pair_slots)
         self._fallbacks = Fallbacks(self, self._compiled)
         self._assign(problem, problem.reference_u, rows)
-        self._compiled.problem.get_problem_data(self.solver, enforce_dpp=True)
+        self._compiled.problem.get_problem_data(self.host_solver, enforce_dpp=True)
         self.compilations += 1
         return time.perf_counter() - start
+
+    def compile_exact(self, problem: Problem, slots: int | None = None) -> Compiled:
+        """Compile for ``problem`` with exactly ``slots`` robust half-space slots (default:
+        every row), linearised at its reference input; returns the compiled problem.
+
+        What ``robust-myopic export`` generates C code for: a fixed-size problem whose
+        slots hold the rows that may be active on every cycle.
+
+        Raises
+        ------
+        InvalidParameterError
+            ``slots`` is below 1 or below the rows that may be active on ``problem``.
+        """
+        st = Structure.of(problem)
+        total = st.n_checks * st.pieces
+        chosen = None if not total else total if slots is None else int(slots)
+        if chosen is not None and not 1 <= chosen <= total:
+            raise InvalidParameterError(
+                f"slots must be between 1 and the {total} robust half-space rows, got {slots}")
+        self._compiled = self._new_compiled(problem, chosen)
+        self._fallbacks = Fallbacks(self, self._compiled)
+        need = self._assign(problem, problem.reference_u)
+        if need:
+            raise InvalidParameterError(
+                f"slots={slots} is below the {need} robust half-space rows that may be active "
+                f"at the first decision; pass slots >= {need} (or None: all {total})")
+        self.compilations += 1
+        return self._compiled
 
     def _new_compiled(self, problem: Problem, slots: int | None) -> Compiled:
         """The compiled problem of this formulation (hook: the cutting set adds cut slots)."""
@@ -271,10 +316,13 @@ class ConicFormulation(ABC):
         """
         try:
             found = None
-            if self.solver == "CLARABEL" and self.direct:
-                found = solve_direct(program, self.solver_options)
+            comp = self._compiled
+            if self._generated is not None and comp is not None and program is comp.program:
+                found = self._generated.solve(program.problem)
+            elif self.host_solver == "CLARABEL" and self.direct:
+                found = solve_direct(program, self.host_options)
             if found is None:
-                found = solve_cvxpy(program.problem, self.solver, self.solver_options)
+                found = solve_cvxpy(program.problem, self.host_solver, self.host_options)
             self.solves += 1
             self.last_solver_time = found[1]
             return found
@@ -298,6 +346,7 @@ class ConicFormulation(ABC):
         iterations = 0
         statuses: list[str] = []
         self._reuse.begin(fingerprint(problem, id(self._compiled), self.compilations))
+        generated_before = self._generated.solves if self._generated is not None else 0
         reused = 0
         first_status: str | None = None
         for start_u in self._references(problem):
@@ -321,6 +370,8 @@ class ConicFormulation(ABC):
             "solver": self.solver, "statuses": statuses, "recompiled": recompiled,
             "compilations": self.compilations, "reused_starts": reused,
         }
+        if self._generated is not None:  # solves of the generated C code in this decision
+            details["generated_solves"] = self._generated.solves - generated_before
         if best is not None:
             value, u, terms = best
             details["certified_terms"] = [float(v) for v in terms]
@@ -331,9 +382,12 @@ class ConicFormulation(ABC):
                 exhaustive=exhaustive_flags(outer=True),
                 details=details,
             )
-        infeasible = first_status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
         assert self._fallbacks is not None
         u_fb, how = self._fallbacks.input(problem)
+        infeasible = first_status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE) or (
+            # QOCO has no infeasibility certificate: the fallback program's is one
+            self._generated is not None and self._fallbacks.infeasibility is not None
+            and self._fallbacks.infeasibility > SAFETY_TOL)
         details["fallback_reason"] = statuses[-1] if statuses else "no solve"
         return Decision(
             u=u_fb, value=-np.inf, lower_bound=-np.inf,

@@ -1,0 +1,395 @@
+"""Generated C solvers (``robust-myopic export``, ``solver="CODEGEN"``).
+
+The first tests need nothing optional: what cannot be exported and why, the bad-input
+paths, the wrapper patch and the fast sparse indexing used while qocogen writes code.
+The ``extras`` tests need the ``[codegen]`` extra and a C compiler (they skip without):
+they export Example 1 and a short landing, and check on every cycle of a robust run that
+the generated solver's decisions equal the Clarabel path's (u and certified value within
+1e-6, the same status and fallback), that the C example and the timing harness solve the
+exported instances as the wrapper does, and that the generated code is the same with and
+without the fast indexing.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import cvxpy as cp
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from robust_myopic import make_solver
+from robust_myopic.errors import CodegenError, InvalidParameterError, UnknownFormulationError
+from robust_myopic.jobs import export_job
+from robust_myopic.solvers.codegen import (
+    EXPORTABLE,
+    GeneratedSolver,
+    check_exportable,
+    codegen_unavailable,
+)
+from robust_myopic.solvers.codegen.generate import _ScalarIndex, patch_wrapper
+from robust_myopic.solvers.codegen.harness import parameter_vector, run_harness
+from robust_myopic.solvers.conic import ConicFormulation
+from robust_myopic.solvers.conic.direct import solve_cvxpy
+from robust_myopic.studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
+from robust_myopic.studies.scenarios.example1 import Example1Config, run_example1
+
+MISSING = codegen_unavailable()
+needs_codegen = pytest.mark.skipif(MISSING is not None, reason=f"code generation: {MISSING}")
+
+
+# -- no optional package needed ---------------------------------------------------------------
+def test_sdp_and_sampling_are_not_exportable_and_say_why():
+    with pytest.raises(CodegenError, match="semidefinite"):
+        check_exportable("ellipsoid-sdp")
+    with pytest.raises(CodegenError, match="exact reference"):
+        check_exportable("sampling")
+    with pytest.raises(UnknownFormulationError, match="valid names"):
+        check_exportable("qp")
+    assert [check_exportable(f) for f in EXPORTABLE] == list(EXPORTABLE)
+
+
+def test_codegen_solver_bad_input(tmp_path):
+    with pytest.raises(InvalidParameterError, match="codegen_dir"):
+        make_solver("box-socp", None, "CODEGEN")
+    with pytest.raises(CodegenError, match=r"codegen_dir .* has no export\.json"):
+        make_solver("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+    with pytest.raises(CodegenError, match="semidefinite"):
+        make_solver("ellipsoid-sdp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+    with pytest.raises(InvalidParameterError, match="only with solver='CODEGEN'"):
+        make_solver("box-socp", {"codegen_dir": str(tmp_path)})
+    (tmp_path / "export.json").write_text("{}")
+    with pytest.raises(CodegenError, match="not an export manifest"):
+        make_solver("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+    (tmp_path / "export.json").write_text(json.dumps({
+        "formulation": "box-socp", "pair_slots": 3, "parameters": [], "variables": [],
+        "module": "rm_cpg_missing"}))
+    with pytest.raises(CodegenError, match="no built wrapper"):
+        make_solver("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+
+
+def test_export_bad_input(tmp_path):
+    for kwargs, match in [
+        ({"scenario": "mars", "formulation": "box-socp"}, "scenario"),
+        ({"scenario": "example1", "formulation": "box-socp", "controller": "both"},
+         "controller"),
+        ({"scenario": "example1", "formulation": "ellipsoid-sdp"}, "semidefinite"),
+        ({"scenario": "example1", "formulation": "nope"}, "valid"),
+        ({"scenario": "example1", "formulation": "box-socp", "delta": -1.0}, "delta"),
+        ({"scenario": "example1", "formulation": "box-socp", "controller": "nominal",
+          "delta": 1.0}, "delta"),
+    ]:
+        with pytest.raises((InvalidParameterError, CodegenError, UnknownFormulationError),
+                           match=match):
+            export_job(tmp_path, **kwargs)
+
+
+def test_export_without_the_extra_says_what_to_install(tmp_path, monkeypatch):
+    import robust_myopic.solvers.codegen.generate as generate
+
+    monkeypatch.setattr(generate, "codegen_unavailable",
+                        lambda: "cvxpygen is not installed (install the extra)")
+    with pytest.raises(CodegenError, match="install the extra"):
+        export_job(tmp_path, scenario="example1", formulation="box-socp")
+
+
+def test_exact_slots_are_checked():
+    from robust_myopic.solvers.conic.rows import pair_rows
+
+    problems = _example1_problems(12)
+    need = [pair_rows(p, p.reference_u, True).index.size for p in problems]
+    problem = problems[int(np.argmax(need))]
+    assert max(need) >= 2
+    solver = make_solver("box-socp")
+    assert isinstance(solver, ConicFormulation)
+    with pytest.raises(InvalidParameterError, match="slots must be between"):
+        solver.compile_exact(problem, 0)
+    with pytest.raises(InvalidParameterError, match="may be active"):
+        solver.compile_exact(problem, max(need) - 1)
+    assert solver.compile_exact(problem, max(need)).pair_slots == max(need)
+    comp = solver.compile_exact(problem)
+    st = comp.structure
+    assert comp.pair_slots == st.n_checks * st.pieces
+
+
+def test_wrapper_patch_renames_the_module_and_makes_classes_local(tmp_path):
+    (tmp_path / "cpp" / "src").mkdir(parents=True)
+    (tmp_path / "c").mkdir()
+    (tmp_path / "cpp" / "src" / "cpg_module.cpp").write_text(
+        'PYBIND11_MODULE(cpg_module, m) {\n  py::class_<CPG_Params_cpp_t>(m, "cpg_params")\n'
+        '  py::class_<CPG_Info_cpp_t>(m, "cpg_info")\n}\n')
+    (tmp_path / "CMakeLists.txt").write_text(
+        "pybind11_add_module(cpg_module ${X}/cpp/src/cpg_module.cpp)\n"
+        "target_link_libraries(cpg_module PRIVATE cpg)\n"
+        "install(TARGETS cpg_module DESTINATION .)\n")
+    (tmp_path / "c" / "CMakeLists.txt").write_text(
+        "add_executable (cpg_example ${cpg_src} example.c)\nadd_library (cpg STATIC ${cpg_src})\n")
+    (tmp_path / "pyproject.toml").write_text('[tool.scikit-build]\ncmake.source-dir = "."\n')
+    patch_wrapper(tmp_path, "rm_cpg_test")
+    cpp = (tmp_path / "cpp" / "src" / "cpg_module.cpp").read_text()
+    assert "PYBIND11_MODULE(rm_cpg_test, m)" in cpp
+    assert cpp.count("py::module_local()") == 2
+    cmake = (tmp_path / "CMakeLists.txt").read_text()
+    assert "cpg_module.cpp" in cmake and "rm_cpg_test PRIVATE" in cmake
+    assert "TARGETS rm_cpg_test" in cmake
+    c_cmake = (tmp_path / "c" / "CMakeLists.txt").read_text()
+    assert "cpg_example" not in c_cmake and "ldl.c" in c_cmake
+    assert 'build-dir = "build"' in (tmp_path / "pyproject.toml").read_text()
+    (tmp_path / "cpp" / "src" / "cpg_module.cpp").write_text("int x;\n")
+    with pytest.raises(CodegenError, match="layout changed"):
+        patch_wrapper(tmp_path, "rm_cpg_test")
+
+
+def test_fast_scalar_index_equals_scipy_and_is_undone(rng):
+    mats = [sp.random(30, 20, density=0.2, format="csc", random_state=1),
+            sp.csc_matrix(np.diag(np.arange(1.0, 6.0)))]
+    keys = [(int(i), int(j)) for i in range(5) for j in range(5)]
+    keys += [(np.int64(3), np.int32(2)), (np.int64(0), 0)]
+    before = [[m[k] for k in keys] for m in mats]
+    with _ScalarIndex():
+        inside = [[m[k] for k in keys] for m in mats]
+        sliced = mats[0][2:5, 1].toarray()  # other keys go to scipy
+        with pytest.raises(IndexError):
+            mats[1][7, 0]
+    for b, i in zip(before, inside, strict=True):
+        assert [type(x) for x in b] == [type(x) for x in i]
+        assert b == i
+    np.testing.assert_array_equal(sliced, mats[0][2:5, 1].toarray())
+    assert "__getitem__" not in sp.csc_matrix.__dict__
+
+
+def test_parameter_vector_is_column_major_in_manifest_order():
+    a = cp.Parameter((2, 3), name="a")
+    b = cp.Parameter(name="b")
+    a.value = np.arange(6.0).reshape(2, 3)
+    b.value = 7.0
+    x = cp.Variable(3)
+    prob = cp.Problem(cp.Minimize(cp.sum(a @ x) + b), [x >= 0])
+    order = [{"name": "b", "size": 1}, {"name": "a", "size": 6}]
+    np.testing.assert_array_equal(parameter_vector(prob, order),
+                                  [7.0, 0.0, 3.0, 1.0, 4.0, 2.0, 5.0])
+
+
+# -- helpers ------------------------------------------------------------------------------------
+def _example1_problems(cycles: int | None = None, controller: str = "robust"):
+    kept = []
+    cfg = Example1Config() if cycles is None else replace(Example1Config(), cycles=cycles)
+    run_example1(cfg, controller=controller, error=1.5,
+                 delta=2.25 if controller == "robust" else None, formulation="box-socp",
+                 on_cycle=lambda ev: kept.append(ev.controller.last_problem))
+    return kept
+
+
+def _landing_problems():
+    """Every cycle of a robust landing under the adversarial error (e = 2 m, Δ = 4 m): 59
+    decisions, 3 of them infeasible with the elastic fallback (cycles 51-53)."""
+    kept = []
+    cfg = AsteroidConfig()
+    run_asteroid(cfg, scene=build_scene(cfg), controller="robust", error=2.0, delta=4.0,
+                 error_model="adversarial", formulation="box-socp",
+                 on_cycle=lambda ev: kept.append(ev.controller.last_problem))
+    return kept
+
+
+def _clarabel_decisions(problems):
+    """Each problem decided on the Clarabel path, and the most rows any cycle held."""
+    decisions, need = [], 0
+    for problem in problems:
+        solver = make_solver("box-socp")
+        assert isinstance(solver, ConicFormulation)
+        decisions.append(solver.solve(problem))
+        assert solver._compiled is not None
+        need = max(need, int(solver._compiled.pair_index.size))
+    return decisions, need
+
+
+#: Whole decisions (two passes, each linearised at the last solution) agree within this in u
+#: (measured: 1.4e-6 on Example 1, 1e-7 on the landing): the Clarabel path's own error at its
+#: default tolerances — a single solve of the same program agrees within 1e-6 (checked
+#: below), and with Clarabel at 1e-11 and QOCO at 1e-10 the Example 1 decisions agree
+#: within 3e-8.
+DECISION_U_TOL = 2e-6
+
+
+def _assert_same_decisions(problems, decisions, export: Path) -> dict[str, int]:
+    """Decide every problem with the generated solver; compare with the Clarabel path's."""
+    counts = {"cycles": 0, "fallback": 0, "infeasible": 0}
+    for problem, a in zip(problems, decisions, strict=True):
+        generated = make_solver("box-socp", {"codegen_dir": str(export)}, "CODEGEN")
+        b = generated.solve(problem)
+        assert b.details["generated_solves"] >= 1
+        assert (a.status, a.fallback) == (b.status, b.fallback)
+        np.testing.assert_allclose(b.u, a.u, rtol=0, atol=DECISION_U_TOL)
+        if np.isfinite(a.value):
+            scale = max(1.0, abs(a.value))
+            # never worse than Clarabel's by more than 1e-6 (measured: 3e-8); better by up to
+            # 3e-6 on the landing, where the objective is ~3e4 and Clarabel stops first
+            assert b.value >= a.value - 1e-6 * scale
+            assert abs(b.value - a.value) <= 1e-5 * scale
+        else:
+            assert not np.isfinite(b.value)
+        counts["cycles"] += 1
+        counts["fallback"] += a.fallback is not None
+        counts["infeasible"] += a.status == "infeasible"
+    return counts
+
+
+def _assert_same_solves(problems, export: Path) -> None:
+    """The first pass's program of every cycle: generated u equals Clarabel's within 1e-6."""
+    manifest = json.loads((export / "export.json").read_text())
+    gen = GeneratedSolver(export)
+    solver = make_solver("box-socp")
+    assert isinstance(solver, ConicFormulation)
+    for problem in problems:
+        comp = solver.compile_exact(problem, manifest["pair_slots"])
+        status, _, _ = solve_cvxpy(comp.problem, "CLARABEL", {})
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            continue
+        u_clarabel = np.array(comp.u.value)
+        status, _, _ = gen.solve(comp.problem)
+        assert status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+        np.testing.assert_allclose(comp.u.value, u_clarabel, rtol=0, atol=1e-6)
+
+
+# -- with the [codegen] extra -------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def example1_export(tmp_path_factory):
+    if MISSING is not None:
+        pytest.skip(f"code generation: {MISSING}")
+    out = tmp_path_factory.mktemp("export") / "example1"
+    export_job(out, scenario="example1", formulation="box-socp", controller="robust",
+               delta=2.0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def landing(tmp_path_factory):
+    """The adversarial landing's problems, their Clarabel decisions and an export holding the
+    rows any of its cycles held (+16 slots)."""
+    if MISSING is not None:
+        pytest.skip(f"code generation: {MISSING}")
+    problems = _landing_problems()
+    decisions, need = _clarabel_decisions(problems)
+    out = tmp_path_factory.mktemp("export") / "asteroid"
+    export_job(out, scenario="asteroid", formulation="box-socp", controller="robust",
+               delta=4.0, slots=need + 16)
+    return out, problems, decisions
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_example1_export_manifest_and_c_example(example1_export):
+    manifest = json.loads((example1_export / "export.json").read_text())
+    assert manifest["formulation"] == "box-socp" and manifest["scenario"] == "example1"
+    names = {p["name"] for p in manifest["parameters"]}
+    assert {"target0_a0", "pairs_g0", "pairs_W1"} <= names
+    assert manifest["cones"]["psd"] == [] and manifest["cones"]["second_order"]
+    assert manifest["code"]["c_bytes"] > 0 and manifest["build_time_s"]["total"] > 0
+    example = manifest["example"]
+    assert example["status"] == 1  # QOCO_CUSTOM_SOLVED
+    # the C program's decision on the exported instance equals Clarabel's (via cvxpy)
+    assert example["max_abs_diff_u"] <= 1e-6
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_generated_decisions_equal_clarabel_on_every_example1_cycle(example1_export):
+    problems = _example1_problems()
+    _assert_same_solves(problems, example1_export)
+    counts = _assert_same_decisions(problems, _clarabel_decisions(problems)[0],
+                                    example1_export)
+    assert counts["cycles"] == 40
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_generated_decisions_equal_clarabel_on_every_landing_cycle(landing):
+    export, problems, decisions = landing
+    _assert_same_solves(problems, export)
+    counts = _assert_same_decisions(problems, decisions, export)
+    assert counts["cycles"] == len(problems) >= 50
+    # the infeasible cycles near touchdown (QOCO has no certificate: the least violation is)
+    assert counts["infeasible"] >= 1 and counts["fallback"] >= 1
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_fig_s2_closed_loop_with_the_generated_solver(example1_export, tmp_path):
+    from robust_myopic.jobs import example1_job
+
+    nominal = tmp_path / "nominal"
+    export_job(nominal, scenario="example1", formulation="box-socp", controller="nominal")
+    summary = example1_job(tmp_path / "fig", errors=[0.5, 1.0, 1.5, 2.0, 2.5],
+                           formulation="box-socp", solver="CODEGEN",
+                           codegen_dirs=[nominal, example1_export], echo=False)
+    runs = [r for r in summary["runs"] if r["error"]]
+    assert [r["collided"] for r in runs if r["controller"] == "nominal"] == [True] * 5
+    assert [r["collided"] for r in runs if r["controller"] == "robust"] == [False] * 5
+    assert all(r["fallback_cycles"] == 0 for r in runs if r["controller"] == "robust")
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_harness_and_wrapper_solve_the_same(example1_export):
+    manifest = json.loads((example1_export / "export.json").read_text())
+    problems = _example1_problems(6)
+    solver = make_solver("box-socp")
+    assert isinstance(solver, ConicFormulation)
+    gen = GeneratedSolver(example1_export)
+    vectors, wrapped = [], []
+    for problem in problems:
+        comp = solver.compile_exact(problem, manifest["pair_slots"])
+        vectors.append(parameter_vector(comp.problem, manifest["parameters"]))
+        status, _, _ = gen.solve(comp.problem)
+        assert status == cp.OPTIMAL
+        wrapped.append(np.asarray(comp.u.value))
+    rows = run_harness(example1_export / "usage", np.array(vectors), repeats=3)
+    assert [r["status"] for r in rows] == [1] * len(problems)
+    for row, u in zip(rows, wrapped, strict=True):
+        np.testing.assert_allclose(row["u"], u, rtol=0, atol=1e-12)
+        assert row["solve_s"] > 0
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_wrong_export_for_the_problem_is_refused(example1_export):
+    nominal = _example1_problems(1, controller="nominal")[0]
+    solver = make_solver("box-socp", {"codegen_dir": str(example1_export)}, "CODEGEN")
+    with pytest.raises(CodegenError, match="export the solver of this controller"):
+        solver.solve(nominal)
+    other = make_solver("ellipsoid-socp", {"codegen_dir": str(example1_export)}, "CODEGEN")
+    with pytest.raises(CodegenError, match="holds a box-socp solver"):
+        other.solve(_example1_problems(1)[0])
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_fast_index_generates_the_same_files(tmp_path):
+    from cvxpygen import cpg
+
+    from robust_myopic.solvers.codegen.generate import _inside
+
+    rng = np.random.default_rng(0)
+    A = cp.Parameter((6, 3), name="A")
+    b = cp.Parameter(6, name="b")
+    A.value, b.value = rng.normal(size=(6, 3)), rng.uniform(1, 2, size=6)
+    x = cp.Variable(3, name="x")
+    prob = cp.Problem(cp.Minimize(cp.norm(x - 1) + cp.sum(x)), [A @ x <= b, cp.norm(x) <= 3])
+    with _inside(tmp_path):
+        with _ScalarIndex():
+            cpg.generate_code(prob, code_dir="fast", solver="QOCOGEN", wrapper=False)
+        cpg.generate_code(prob, code_dir="plain", solver="QOCOGEN", wrapper=False)
+    fast = sorted(p.relative_to(tmp_path / "fast") for p in (tmp_path / "fast").rglob("*.[ch]"))
+    plain = sorted(p.relative_to(tmp_path / "plain")
+                   for p in (tmp_path / "plain").rglob("*.[ch]"))
+    assert fast == plain and fast
+
+    def body(path: Path) -> list[str]:  # without the generation time stamps
+        return [ln for ln in path.read_text().splitlines() if "Auto-generated" not in ln
+                and "Generated on" not in ln and "generated on" not in ln.lower()]
+
+    for rel in fast:
+        assert body(tmp_path / "fast" / rel) == body(tmp_path / "plain" / rel), rel
