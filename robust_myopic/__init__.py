@@ -12,6 +12,7 @@ from __future__ import annotations
 from .controller import MyopicController
 from .decision import Decision
 from .errors import (
+    CodegenError,
     DimensionError,
     GuaranteeWarning,
     IllConditionedProbesError,
@@ -61,6 +62,7 @@ __all__ = [
     "Ball",
     "Bias",
     "Box",
+    "CodegenError",
     "ConstantBias",
     "ConvexObstacle",
     "Decision",

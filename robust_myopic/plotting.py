@@ -227,4 +227,5 @@ def plot_codegen(section: dict[str, Any], path: str | Path) -> Path:
         ax.set_ylabel("time per solve (ms)")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
+    fig.tight_layout()
     return save_figure(fig, path)

@@ -393,3 +393,18 @@ def test_fast_index_generates_the_same_files(tmp_path):
 
     for rel in fast:
         assert body(tmp_path / "fast" / rel) == body(tmp_path / "plain" / rel), rel
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_validate_runs_with_the_generated_solver(example1_export, tmp_path):
+    from robust_myopic.jobs import validate_job
+
+    body = validate_job(tmp_path, instances=0, formulations=["box-socp"],
+                        example1_errors=[1.5], example1_cycles=3, landing_errors=[],
+                        landing_instances=0, solver="CODEGEN", codegen_dir=example1_export,
+                        echo=False)
+    figures = body["formulations"]["box-socp"]
+    assert figures["instances"] == 3 and figures["unsafe_count"] == 0
+    assert figures["conservative_fraction"] == 1.0
+    assert body["parameters"]["codegen_dir"] == str(example1_export)
