@@ -112,7 +112,12 @@ def _load_module(path: Path, name: str) -> Any:
     if spec is None or spec.loader is None:  # pragma: no cover - a file we just found
         raise CodegenError(f"cannot import the generated wrapper {found[0]}")
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except ImportError as exc:  # built for another Python or machine
+        raise CodegenError(
+            f"codegen_dir {path.parent}: the generated wrapper {found[0].name} does not import "
+            f"here ({exc}); run robust-myopic export again on this machine") from exc
     sys.modules[name] = module
     return module
 
@@ -131,6 +136,12 @@ class GeneratedSolver:
     CodegenError
         The directory, its manifest or its built wrapper is missing or unreadable
         (the message names ``codegen_dir`` and says to export again).
+
+    Notes
+    -----
+    The generated C code keeps its workspace in global arrays, so every solver of one
+    export in a process shares it: solves run one after the other (each writes every
+    parameter first), not from several threads at once.
     """
 
     def __init__(self, directory: str | Path) -> None:
