@@ -13,6 +13,7 @@ without the fast indexing.
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -387,9 +388,12 @@ def test_fast_index_generates_the_same_files(tmp_path):
                    for p in (tmp_path / "plain").rglob("*.[ch]"))
     assert fast == plain and fast
 
-    def body(path: Path) -> list[str]:  # without the generation time stamps
-        return [ln for ln in path.read_text().splitlines() if "Auto-generated" not in ln
-                and "Generated on" not in ln and "generated on" not in ln.lower()]
+    stamp = re.compile(r"\d{1,2}/\d{1,2}/\d{4}|\d{1,2}:\d{2}:\d{2}|"
+                       r"(January|February|March|April|May|June|July|August|September|"
+                       r"October|November|December) \d{1,2}, \d{4}")
+
+    def body(path: Path) -> list[str]:  # the generation dates and times blanked
+        return [stamp.sub("<stamp>", ln) for ln in path.read_text().splitlines()]
 
     for rel in fast:
         assert body(tmp_path / "fast" / rel) == body(tmp_path / "plain" / rel), rel
