@@ -21,7 +21,6 @@ from ..errors import InvalidParameterError
 from ..plotting import plot_codegen, plot_growth
 from ..problem import Problem
 from ..sim.plant.shape import load_obj
-from ..sim.simulate import CycleEvent
 from ..solvers import check_formulation, formulations_tagged, make_solver
 from ..studies.bench import (
     machine_info,
@@ -35,7 +34,7 @@ from ..studies.bench import (
 from ..studies.instances import InstanceSpec, random_problem
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
-from .common import format_table, write_summary
+from .common import capture_problems, format_table, write_summary
 
 __all__ = ["FORMULATIONS", "NOLAN_MESH", "BenchConfig", "bench_job"]
 
@@ -88,21 +87,10 @@ class BenchConfig:
                    velocity_samples=(0, 2, 4), obstacles=(1, 4, 8))
 
 
-def _capture(run: Any) -> list[Problem]:
-    problems: list[Problem] = []
-
-    def keep(event: CycleEvent) -> None:
-        assert event.controller.last_problem is not None
-        problems.append(event.controller.last_problem)
-
-    run(keep)
-    return problems
-
-
 def _landing(config: AsteroidConfig) -> list[Problem]:
     """The decision problems of the first cycles of a robust landing (e = 2 m, Δ = 4 m)."""
     scene = build_scene(config)
-    return _capture(lambda keep: run_asteroid(
+    return capture_problems(lambda keep: run_asteroid(
         config, scene=scene, controller="robust", error=2.0, delta=4.0, formulation="box-socp",
         on_cycle=keep))
 
@@ -114,7 +102,7 @@ def _family_problems(cfg: BenchConfig) -> dict[str, list[Problem]]:
     ex1 = replace(Example1Config(), cycles=cfg.example1_cycles)
     paper = replace(AsteroidConfig(), cycles=cfg.asteroid_cycles, approach_guard=None)
     families = {
-        "example1": _capture(lambda keep: run_example1(
+        "example1": capture_problems(lambda keep: run_example1(
             ex1, controller="robust", error=1.5, delta=2.25, formulation="box-socp",
             on_cycle=keep)),
         "asteroid": _landing(paper),
@@ -253,7 +241,7 @@ def _codegen_problems(scenario: str, cycles: int | None) -> list[Problem]:
     """Every cycle of a robust run with the exports' controller (box-socp)."""
     if scenario == "example1":
         cfg1 = Example1Config() if cycles is None else replace(Example1Config(), cycles=cycles)
-        return _capture(lambda keep: run_example1(
+        return capture_problems(lambda keep: run_example1(
             cfg1, controller="robust", error=1.5, delta=2.25, formulation="box-socp",
             on_cycle=keep))
     cfg = AsteroidConfig() if cycles is None else replace(AsteroidConfig(), cycles=cycles)

@@ -13,8 +13,11 @@ from typing import Any
 
 from .._io import atomic_write_json
 from ..errors import CodegenError, GuaranteeWarning
+from ..problem import Problem
+from ..solvers.codegen import MANIFEST
 
-__all__ = ["codegen_configs", "format_table", "guarantee_warnings", "write_summary"]
+__all__ = ["capture_problems", "codegen_configs", "format_table", "guarantee_warnings",
+           "write_summary"]
 
 
 @contextmanager
@@ -84,6 +87,18 @@ def format_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
     return "\n".join([head, rule, *body])
 
 
+def capture_problems(run: Any) -> list[Problem]:
+    """The decision problem of every cycle of ``run(on_cycle)`` (a scenario run)."""
+    problems: list[Problem] = []
+
+    def keep(event: Any) -> None:
+        assert event.controller.last_problem is not None
+        problems.append(event.controller.last_problem)
+
+    run(keep)
+    return problems
+
+
 def codegen_configs(config: Any, solver: str | None, dirs: Sequence[Path] | None,
                     scenario: str, formulation: str, controllers: Sequence[str]
                     ) -> dict[str, Any]:
@@ -106,7 +121,7 @@ def codegen_configs(config: Any, solver: str | None, dirs: Sequence[Path] | None
     found: dict[str, Path] = {}
     for d in dirs or []:
         try:
-            manifest = json.loads((Path(d) / "export.json").read_text())
+            manifest = json.loads((Path(d) / MANIFEST).read_text())
         except (OSError, ValueError) as exc:
             raise CodegenError(f"codegen_dir {str(d)!r} has no readable export.json "
                                f"({exc}); create it with robust-myopic export") from exc

@@ -20,7 +20,6 @@ import numpy as np
 from .._validate import positive_float
 from ..errors import CodegenError, InvalidParameterError
 from ..problem import Problem
-from ..sim.simulate import CycleEvent
 from ..solvers import check_formulation, make_solver
 from ..solvers.codegen import MANIFEST, check_exportable
 from ..solvers.codegen.backend import DEFAULT_SETTINGS, leaf_table
@@ -36,7 +35,7 @@ from ..solvers.conic import ConicFormulation
 from ..solvers.conic.direct import solve_cvxpy
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
-from .common import format_table, write_summary
+from .common import capture_problems, format_table, write_summary
 
 __all__ = ["NOT_EXPORTED", "export_job", "first_problem"]
 
@@ -59,21 +58,16 @@ NOT_EXPORTED = (
 def first_problem(scenario: str, controller: str, delta: float | None,
                   formulation: str) -> Problem:
     """The first decision problem of ``scenario``'s ``controller`` (one closed-loop cycle)."""
-    kept: list[Problem] = []
-
-    def keep(event: CycleEvent) -> None:
-        assert event.controller.last_problem is not None
-        kept.append(event.controller.last_problem)
-
     error = 0.0 if controller == "nominal" else float(delta or 0.0) / 2.0
     if scenario == "example1":
-        run_example1(replace(Example1Config(), cycles=1), controller=controller, error=error,
-                     delta=delta, formulation=formulation, on_cycle=keep)
-    else:
-        cfg = replace(AsteroidConfig(), cycles=1)
-        run_asteroid(cfg, scene=build_scene(cfg), controller=controller, error=error,
-                     delta=delta, formulation=formulation, on_cycle=keep)
-    return kept[0]
+        cfg1 = replace(Example1Config(), cycles=1)
+        return capture_problems(lambda keep: run_example1(
+            cfg1, controller=controller, error=error, delta=delta, formulation=formulation,
+            on_cycle=keep))[0]
+    cfg = replace(AsteroidConfig(), cycles=1)
+    return capture_problems(lambda keep: run_asteroid(
+        cfg, scene=build_scene(cfg), controller=controller, error=error, delta=delta,
+        formulation=formulation, on_cycle=keep))[0]
 
 
 def _cones(problem: cp.Problem) -> dict[str, Any]:

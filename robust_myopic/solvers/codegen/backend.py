@@ -164,9 +164,8 @@ class GeneratedSolver:
                 f"({type(exc).__name__}: {exc}); export again") from exc
         self.module = _load_module(self.directory / "solver", module)
         self.settings: dict[str, Any] = dict(DEFAULT_SETTINGS)
-        #: Solves run and the C time of the last one (s).
+        #: Solves run by this object.
         self.solves = 0
-        self.last_time = 0.0
 
     def check(self, problem: cp.Problem, formulation: str, pair_slots: int) -> None:
         """Raise unless ``problem`` has exactly the exported parameters and variables.
@@ -261,7 +260,6 @@ class GeneratedSolver:
         status = QOCO_STATUS.get(int(info.status), cp.SOLVER_ERROR)
         prim = result.cpg_prim
         self.solves += 1
-        self.last_time = float(info.time)
         for var in problem.variables():
             if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
                 value = np.asarray(getattr(prim, var.name()), dtype=float)

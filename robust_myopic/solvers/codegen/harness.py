@@ -28,7 +28,7 @@ from ..._validate import FloatArray
 from ...errors import SolverError
 from .backend import DEFAULT_SETTINGS
 
-__all__ = ["HarnessRow", "build_programs", "memory_sizes", "parameter_vector", "run_example",
+__all__ = ["build_programs", "memory_sizes", "parameter_vector", "run_example",
            "run_harness", "write_programs"]
 
 _UPDATE = """static void update_all(const double* v) {{
@@ -223,14 +223,11 @@ def run_example(usage: Path) -> dict[str, Any]:
     return out
 
 
-class HarnessRow(dict[str, Any]):
-    """One cycle of the harness: status, iterations, update_s, solve_s, u."""
-
-
-def run_harness(usage: Path, vectors: FloatArray, repeats: int = 21) -> list[HarnessRow]:
+def run_harness(usage: Path, vectors: FloatArray, repeats: int = 21) -> list[dict[str, Any]]:
     """Time the generated C alone on each row of ``vectors`` (one parameter vector per cycle).
 
-    Returns one :class:`HarnessRow` per cycle (median of ``repeats`` solves).
+    Returns per cycle ``{"status", "iterations", "update_s", "solve_s", "u"}`` (the median
+    of ``repeats`` solves; status 1 = solved).
     """
     vectors = np.ascontiguousarray(vectors, dtype=np.float64)
     path = usage / "cycles.bin"
@@ -246,8 +243,8 @@ def run_harness(usage: Path, vectors: FloatArray, repeats: int = 21) -> list[Har
     rows = []
     for line in done.stdout.splitlines():
         w = line.split()
-        rows.append(HarnessRow(status=int(w[1]), iterations=int(w[2]), update_s=float(w[3]),
-                               solve_s=float(w[4]), u=[float(x) for x in w[5:]]))
+        rows.append({"status": int(w[1]), "iterations": int(w[2]), "update_s": float(w[3]),
+                     "solve_s": float(w[4]), "u": [float(x) for x in w[5:]]})
     return rows
 
 

@@ -36,13 +36,13 @@ from ...errors import InvalidParameterError, UnknownFormulationError
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
 from ..codegen.backend import load_backend
-from ..exact import UNSAFE, SafetyScreen, screen
 from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
 from .fallback import FALLBACKS, Fallbacks
 from .parameters import Structure, TargetBlock
 from .reuse import Chain, Reuse, fingerprint
-from .rows import SAFETY_TOL, PairRows, held_rows, pair_rows
+from .rows import SAFETY_TOL, PairRows, pair_rows
+from .starts import references
 
 __all__ = ["FALLBACKS", "MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
 
@@ -54,7 +54,6 @@ SOLVERS = ("CLARABEL", "SCS", "CODEGEN")
 #: step they grow by (twice the rows needed, rounded up to it).
 MIN_SLOTS = 128
 SLOT_STEP = 32
-
 
 
 class ConicFormulation(ABC):
@@ -187,14 +186,22 @@ class ConicFormulation(ABC):
             # headroom so that the rows of the next cycles fit without another compilation
             # (problems of up to MIN_SLOTS rows hold them all: compiled once)
             slots = min(total, max(MIN_SLOTS, -(-2 * need // SLOT_STEP) * SLOT_STEP))
+        self._build(problem, slots, rows)
+        assert self._compiled is not None
+        if self._generated is None:  # canonicalise now: the generated code needs none
+            self._compiled.problem.get_problem_data(self.host_solver, enforce_dpp=True)
+        return time.perf_counter() - start
+
+    def _build(self, problem: Problem, slots: int | None, rows: PairRows | None = None) -> int:
+        """A new compiled problem with ``slots`` robust half-space slots, checked against the
+        export (``solver="CODEGEN"``) and linearised at the reference input; returns the rows
+        that did not fit (0 when they all did)."""
         self._compiled = self._new_compiled(problem, slots)
         if self._generated is not None:
             self._generated.check(self._compiled.problem, self.name, self._compiled.pair_slots)
         self._fallbacks = Fallbacks(self, self._compiled)
-        self._assign(problem, problem.reference_u, rows)
-        self._compiled.problem.get_problem_data(self.host_solver, enforce_dpp=True)
         self.compilations += 1
-        return time.perf_counter() - start
+        return self._assign(problem, problem.reference_u, rows)
 
     def compile_exact(self, problem: Problem, slots: int | None = None) -> Compiled:
         """Compile for ``problem`` with exactly ``slots`` robust half-space slots (default:
@@ -214,14 +221,12 @@ class ConicFormulation(ABC):
         if chosen is not None and not 1 <= chosen <= total:
             raise InvalidParameterError(
                 f"slots must be between 1 and the {total} robust half-space rows, got {slots}")
-        self._compiled = self._new_compiled(problem, chosen)
-        self._fallbacks = Fallbacks(self, self._compiled)
-        need = self._assign(problem, problem.reference_u)
+        need = self._build(problem, chosen)
         if need:
             raise InvalidParameterError(
                 f"slots={slots} is below the {need} robust half-space rows that may be active "
                 f"at the first decision; pass slots >= {need} (or None: all {total})")
-        self.compilations += 1
+        assert self._compiled is not None
         return self._compiled
 
     def _new_compiled(self, problem: Problem, slots: int | None) -> Compiled:
@@ -240,37 +245,9 @@ class ConicFormulation(ABC):
 
     def _assign(self, problem: Problem, reference: FloatArray,
                 rows: PairRows | None = None) -> int:
-        """Write every parameter for ``problem``, linearising at ``reference``.
-
-        ``rows``: the robust half-space rows at ``reference`` if already computed.
-        Returns 0, or the number of robust half-space rows needed when they do
-        not fit the compiled slots (nothing is then written to the slots).
-        """
-        comp = self._compiled
-        assert comp is not None
-        tp = problem.term_points
-        ref_terms = tp.center(reference[None])[0]
-        for t, block in comp.targets.items():
-            term = problem.goodness.terms[t]
-            assert isinstance(term, (TargetDistance, LandingTerm))
-            block.assign(tp.c0[t] - term.target, tp.C[t], tp.E0[t], tp.E1[t])
-        for t, (hs, _) in comp.repulsions.items():
-            term = problem.goodness.terms[t]
-            assert isinstance(term, ObstacleRepulsion)
-            rel = ref_terms[t] - term.center
-            norm = float(np.linalg.norm(rel))
-            a = rel / norm if norm > 1e-12 else np.eye(rel.size)[0]
-            hs.assign(a[None], np.array([float(a @ term.center)]), tp.c0[t : t + 1],
-                      tp.C[t : t + 1], tp.E0[t : t + 1], tp.E1[t : t + 1])
-        if comp.pairs is not None:
-            pairs = rows if rows is not None else pair_rows(problem, reference, self.prune)
-            comp.pair_halfspaces = (pairs.A, pairs.b)
-            comp.pair_rows = pairs.rows
-            comp.pair_index = pairs.index
-            if pairs.index.size > comp.pair_slots:
-                return int(pairs.index.size)
-            comp.pairs.assign_rows(held_rows(pairs, comp.pair_slots))
-        return 0
+        """:meth:`Compiled.assign` with this formulation's ``prune`` option."""
+        assert self._compiled is not None
+        return self._compiled.assign(problem, reference, self.prune, rows)
 
     # -- certification ------------------------------------------------------------------------
     def certified_value(self, problem: Problem, u: FloatArray) -> tuple[float, bool]:
@@ -349,7 +326,7 @@ class ConicFormulation(ABC):
         generated_before = self._generated.solves if self._generated is not None else 0
         reused = 0
         first_status: str | None = None
-        for start_u in self._references(problem):
+        for start_u in references(problem, self.starts, self.start_budget, self._reuse):
             chain = self._reuse.chains.get(start_u.tobytes())
             if chain is not None:  # the same problem from the same start: the same passes
                 reused += 1
@@ -420,26 +397,3 @@ class ConicFormulation(ABC):
             if p + 1 < self.passes:
                 reference = u
         return chain, comp_time
-
-    def _references(self, problem: Problem) -> list[FloatArray]:
-        """Linearisation points: the previous decision, then the best coarse-grid points."""
-        box = problem.decision_set
-        refs = [box.clip(problem.reference_u)]
-        if self.starts == 0:
-            return refs
-        if self._reuse.starts is not None:  # the same data as the last decision
-            return refs + self._reuse.starts
-        grid, value, _ = self._start_grid(problem)
-        order = np.argsort(-value, kind="stable")
-        extra = [grid[i] for i in order[: self.starts] if np.isfinite(value[i])]
-        self._reuse.starts = extra
-        return refs + extra
-
-    def _start_grid(self, problem: Problem) -> tuple[FloatArray, FloatArray, SafetyScreen]:
-        """The coarse grid of ``start_budget`` decision points, their nominal goodness
-        (``-inf`` where the certified screen proves a collision) and that screen."""
-        box = problem.decision_set
-        grid = box.grid(max(2, round(self.start_budget ** (1.0 / box.dim))))
-        scr = screen(problem, grid)
-        value = np.where(scr.status == UNSAFE, -np.inf, problem.nominal_value(grid))
-        return grid, value, scr

@@ -20,6 +20,7 @@ from ...problem import Problem
 from ...uncertainty import block_slices
 from .direct import Program, set_value
 from .parameters import CutBlock, HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
+from .rows import PairRows, held_rows, pair_rows
 
 if TYPE_CHECKING:
     from .base import ConicFormulation
@@ -131,6 +132,39 @@ class Compiled:
         self.program = Program(self.problem)
         if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
             raise AssertionError(f"{formulation.name} is not DPP")
+
+    def assign(self, problem: Problem, reference: FloatArray, prune: bool = True,
+               rows: PairRows | None = None) -> int:
+        """Write every parameter for ``problem``, linearising at ``reference``.
+
+        ``rows``: the robust half-space rows at ``reference`` if already computed
+        (else :func:`~.rows.pair_rows` with ``prune``). Returns 0, or the number of
+        robust half-space rows needed when they do not fit the slots (nothing is then
+        written to the slots).
+        """
+        tp = problem.term_points
+        ref_terms = tp.center(reference[None])[0]
+        for t, block in self.targets.items():
+            term = problem.goodness.terms[t]
+            assert isinstance(term, (TargetDistance, LandingTerm))
+            block.assign(tp.c0[t] - term.target, tp.C[t], tp.E0[t], tp.E1[t])
+        for t, (hs, _) in self.repulsions.items():
+            term = problem.goodness.terms[t]
+            assert isinstance(term, ObstacleRepulsion)
+            rel = ref_terms[t] - term.center
+            norm = float(np.linalg.norm(rel))
+            a = rel / norm if norm > 1e-12 else np.eye(rel.size)[0]
+            hs.assign(a[None], np.array([float(a @ term.center)]), tp.c0[t : t + 1],
+                      tp.C[t : t + 1], tp.E0[t : t + 1], tp.E1[t : t + 1])
+        if self.pairs is not None:
+            pairs = rows if rows is not None else pair_rows(problem, reference, prune)
+            self.pair_halfspaces = (pairs.A, pairs.b)
+            self.pair_rows = pairs.rows
+            self.pair_index = pairs.index
+            if pairs.index.size > self.pair_slots:
+                return int(pairs.index.size)
+            self.pairs.assign_rows(held_rows(pairs, self.pair_slots))
+        return 0
 
     def copy_values_from(self, other: Compiled) -> None:
         """Write ``other``'s parameter values (same structure and slots) into this problem."""

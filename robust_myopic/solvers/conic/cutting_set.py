@@ -38,6 +38,7 @@ from ..exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
 from .box_socp import BoxSOCP
 from .compiled import Compiled
 from .reuse import Chain
+from .starts import start_grid
 
 __all__ = ["CuttingSet"]
 
@@ -196,7 +197,7 @@ class CuttingSet(BoxSOCP):
         :data:`SECOND_LOOKS` tried). The robust half-spaces chosen there separate every
         check point's consistent set from the obstacle at that input, so the linearised
         problem is feasible there. None if no such input is found."""
-        grid, value, scr = self._start_grid(problem)
+        grid, value, scr = start_grid(problem, self.start_budget)
         began = time.perf_counter()
         tried = 0
         for i in np.argsort(-value, kind="stable"):
