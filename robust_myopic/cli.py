@@ -124,6 +124,10 @@ def _study_commands(sub: Any) -> None:
     export.add_argument("--slots", type=int, default=None,
                         help="robust half-space slots of the generated problem (default: "
                         "every row, so every cycle fits)")
+    export.add_argument("--march", choices=["portable", "native"], default="portable",
+                        help="instruction set of the C library: portable (default; the same "
+                        "results on every machine of the architecture) or native (the build "
+                        "machine's vector instructions)")
 
     camp = _command(sub, "campaign", help="Monte Carlo safety campaign (resumable)",
                     out_help="output folder (default ./results); rerun to resume")
@@ -212,7 +216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         elif args.command == "export":
             jobs.export_job(args.out, scenario=args.scenario, formulation=args.formulation,
-                            controller=args.controller, delta=args.delta, slots=args.slots)
+                            controller=args.controller, delta=args.delta, slots=args.slots,
+                            march=args.march)
     except RobustMyopicError as exc:
         print(f"robust-myopic {args.command}: error: {exc}", file=sys.stderr)
         return 2

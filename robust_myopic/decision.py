@@ -28,9 +28,12 @@ from .errors import InvalidParameterError
 __all__ = ["EXHAUSTIVE_KEYS", "Decision", "Fallback", "Status", "exhaustive_flags"]
 
 #: What a decision is: a certified optimum; no input satisfies the hard constraints; the
-#: numerical solver failed; the decision raised (kept the previous input); a cycle's
-#: observation was not finite (kept the previous input).
-Status = Literal["optimal", "infeasible", "solver_error", "decision_error", "observation_nan"]
+#: numerical solver failed; every solve returned a solution but none passed the numpy
+#: certificate (e.g. a robust half-space met only to a solver tolerance looser than the
+#: certificate's margin; ``details["fallback_reason"]`` says by how much); the decision raised
+#: (kept the previous input); a cycle's observation was not finite (kept the previous input).
+Status = Literal["optimal", "infeasible", "solver_error", "uncertified", "decision_error",
+                 "observation_nan"]
 
 #: The input applied when it is not the formulation's optimum: the conic formulation's optimum
 #: with its robust half-spaces made soft (violation penalised); the input maximising the worst
@@ -64,8 +67,8 @@ class Decision:
         Certified lower bound of the worst-case goodness at ``u``.
     status : Status
         ``"optimal"``, ``"infeasible"`` (no input satisfies the hard
-        constraints), ``"solver_error"``, ``"decision_error"`` or
-        ``"observation_nan"`` (see :data:`Status`).
+        constraints), ``"solver_error"``, ``"uncertified"`` (solutions found, none
+        certified), ``"decision_error"`` or ``"observation_nan"`` (see :data:`Status`).
     formulation : str
         Registry name of the formulation.
     fallback : Fallback or None

@@ -31,10 +31,11 @@ from robust_myopic.solvers.codegen import (
     check_exportable,
     codegen_unavailable,
 )
-from robust_myopic.solvers.codegen.generate import _ScalarIndex, patch_wrapper
+from robust_myopic.solvers.codegen.generate import _ScalarIndex, library_flags, patch_wrapper
 from robust_myopic.solvers.codegen.harness import parameter_vector, run_harness
 from robust_myopic.solvers.conic import ConicFormulation
 from robust_myopic.solvers.conic.direct import solve_cvxpy
+from robust_myopic.solvers.conic.rows import SAFETY_TOL
 from robust_myopic.studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from robust_myopic.studies.scenarios.example1 import Example1Config, run_example1
 
@@ -80,6 +81,7 @@ def test_export_bad_input(tmp_path):
         ({"scenario": "example1", "formulation": "ellipsoid-sdp"}, "semidefinite"),
         ({"scenario": "example1", "formulation": "nope"}, "valid"),
         ({"scenario": "example1", "formulation": "box-socp", "delta": -1.0}, "delta"),
+        ({"scenario": "example1", "formulation": "box-socp", "march": "avx2"}, "march"),
         ({"scenario": "example1", "formulation": "box-socp", "controller": "nominal",
           "delta": 1.0}, "delta"),
     ]:
@@ -138,10 +140,18 @@ def test_wrapper_patch_renames_the_module_and_makes_classes_local(tmp_path):
     assert "TARGETS rm_cpg_test" in cmake
     c_cmake = (tmp_path / "c" / "CMakeLists.txt").read_text()
     assert "cpg_example" not in c_cmake and "ldl.c" in c_cmake
+    assert "-march" not in c_cmake  # portable by default
     assert 'build-dir = "build"' in (tmp_path / "pyproject.toml").read_text()
     (tmp_path / "cpp" / "src" / "cpg_module.cpp").write_text("int x;\n")
     with pytest.raises(CodegenError, match="layout changed"):
         patch_wrapper(tmp_path, "rm_cpg_test")
+
+
+def test_library_is_portable_by_default_and_native_on_request():
+    assert "-march" not in library_flags() and "ldl.c" in library_flags()
+    assert "-march=native" in library_flags("native") and "ldl.c" in library_flags("native")
+    with pytest.raises(InvalidParameterError, match=r"march must be one of \['portable'"):
+        library_flags("avx2")
 
 
 def test_fast_scalar_index_equals_scipy_and_is_undone(rng):
@@ -222,7 +232,8 @@ def _assert_same_decisions(problems, decisions, export: Path) -> dict[str, int]:
         generated = make_solver("box-socp", {"codegen_dir": str(export)}, "CODEGEN")
         b = generated.solve(problem)
         assert b.details["generated_solves"] >= 1
-        assert (a.status, a.fallback) == (b.status, b.fallback)
+        _assert_record_consistent(b)
+        assert (a.status, a.fallback) == (b.status, b.fallback), b.details.get("fallback_reason")
         np.testing.assert_allclose(b.u, a.u, rtol=0, atol=DECISION_U_TOL)
         if np.isfinite(a.value):
             scale = max(1.0, abs(a.value))
@@ -236,6 +247,21 @@ def _assert_same_decisions(problems, decisions, export: Path) -> dict[str, int]:
         counts["fallback"] += a.fallback is not None
         counts["infeasible"] += a.status == "infeasible"
     return counts
+
+
+def _assert_record_consistent(decision) -> None:
+    """A fallback's status and reason agree with its per-solve statuses."""
+    if decision.fallback is None:
+        return
+    statuses = decision.details["statuses"]
+    reason = decision.details["fallback_reason"]
+    assert reason != "optimal" and not reason.startswith("optimal")
+    solved = all(s in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) for s in statuses)
+    assert (decision.status == "uncertified") == (bool(statuses) and solved), (statuses, reason)
+    if decision.status == "uncertified":
+        # every rejection names the worst slack, and it is past the certificate's margin
+        worst = [float(x) for x in re.findall(r"worst robust slack (\S+) m", reason)]
+        assert worst and max(worst) < -SAFETY_TOL / 2
 
 
 def _assert_same_solves(problems, export: Path) -> None:
@@ -314,6 +340,24 @@ def test_generated_decisions_equal_clarabel_on_every_landing_cycle(landing):
     assert counts["cycles"] == len(problems) >= 50
     # the infeasible cycles near touchdown (QOCO has no certificate: the least violation is)
     assert counts["infeasible"] >= 1 and counts["fallback"] >= 1
+
+
+@pytest.mark.extras
+@needs_codegen
+def test_a_looser_qoco_tolerance_is_recorded_as_uncertified(landing):
+    """At QOCO tolerances of 1e-5 a landing cycle's solutions (cycle 43, measured; also at 1e-6)
+    violate a robust row past the certificate's 5e-7 m: that decision is recorded as
+    "uncertified" with the worst slack, never as a solver error whose reason is "optimal"."""
+    export, problems, _ = landing
+    loose = {"abstol": 1e-5, "reltol": 1e-5}
+    uncertified = 0
+    for problem in problems:
+        solver = make_solver("box-socp", {"codegen_dir": str(export), "solver_options": loose},
+                             "CODEGEN")
+        decision = solver.solve(problem)
+        _assert_record_consistent(decision)
+        uncertified += decision.status == "uncertified"
+    assert uncertified >= 1
 
 
 @pytest.mark.extras

@@ -10,13 +10,26 @@ max-clearance input.
 
 from __future__ import annotations
 
+import re
+from dataclasses import replace
+
+import cvxpy as cp
 import numpy as np
 import pytest
 
 from robust_myopic import Ball, Goodness, make_solver
 from robust_myopic.errors import InvalidParameterError
-from robust_myopic.solvers.conic.fallback import ADVISORY_HOLD, ADVISORY_TOL, advisory_cap
+from robust_myopic.solvers.conic import ConicFormulation
+from robust_myopic.solvers.conic.fallback import (
+    ADVISORY_HOLD,
+    ADVISORY_TOL,
+    Fallbacks,
+    advisory_cap,
+)
+from robust_myopic.solvers.conic.reuse import Chain
+from robust_myopic.solvers.conic.rows import SAFETY_TOL
 from robust_myopic.studies.instances import InstanceSpec, random_problem
+from robust_myopic.studies.scenarios.example1 import Example1Config, run_example1
 
 from .test_conic import build_problem_like
 
@@ -154,3 +167,48 @@ def test_advisory_cap_keeps_half_the_excess_or_all_of_a_small_one(least, before,
     """The cap against the rule written out by hand: least + max(h·excess, min(excess, tol))."""
     assert ADVISORY_HOLD == 0.5 and ADVISORY_TOL == 0.1
     assert advisory_cap(least, before, tol=tol) == pytest.approx(expected, abs=1e-15)
+
+
+def _chain(statuses, rejected=()):
+    return Chain(statuses=list(statuses), rejected=list(rejected))
+
+
+def test_fallback_outcome_follows_the_per_solve_statuses():
+    problem = _infeasible(0)
+    formulation = make_solver("box-socp")
+    assert isinstance(formulation, ConicFormulation)
+    fallbacks = Fallbacks(formulation, formulation.compile_exact(problem))
+    slack = "worst robust slack -9.6e-07 m below the certificate's -5e-07 m"
+    status, reason = fallbacks.outcome([_chain(["optimal", "optimal"], [slack, slack]),
+                                        _chain(["optimal_inaccurate"], [slack])])
+    assert status == "uncertified" and reason.startswith("uncertified: every solve (3)")
+    assert reason.count(slack) == 3
+    status, reason = fallbacks.outcome([_chain(["infeasible"]), _chain(["optimal"], [slack])])
+    assert status == "infeasible" and reason.startswith("infeasible; solved but uncertified")
+    status, reason = fallbacks.outcome([_chain(["optimal", "solver_error: ValueError: x"],
+                                               [slack])])
+    assert status == "solver_error" and reason.startswith("solver_error: ValueError: x")
+    assert fallbacks.outcome([]) == ("solver_error", "no solve")
+
+
+def test_solutions_that_fail_the_certificate_make_an_uncertified_decision():
+    """SCS, a first-order solver, at a loose tolerance (1e-2) returns "optimal" solutions that
+    violate a robust half-space by centimetres on the third cycle of Example 1's robust run:
+    the decision is recorded as uncertified with the worst slack, not as a solver error whose
+    reason is "optimal"."""
+    if "SCS" not in cp.installed_solvers():
+        pytest.skip("SCS (a cvxpy dependency) is not installed")
+    kept = []
+    run_example1(replace(Example1Config(), cycles=3), controller="robust", error=1.5,
+                 delta=2.25, formulation="box-socp",
+                 on_cycle=lambda ev: kept.append(ev.controller.last_problem))
+    loose = {"solver_options": {"eps_abs": 1e-2, "eps_rel": 1e-2}}
+    decisions = [make_solver("box-socp", loose, "SCS").solve(problem) for problem in kept]
+    uncertified = [d for d in decisions if d.status == "uncertified"]
+    assert uncertified
+    for d in uncertified:
+        assert d.fallback == "elastic" and not np.isfinite(d.value)
+        assert all(s in ("optimal", "optimal_inaccurate") for s in d.details["statuses"])
+        worst = [float(x) for x in
+                 re.findall(r"worst robust slack (\S+) m", d.details["fallback_reason"])]
+        assert worst and max(worst) < -SAFETY_TOL / 2

@@ -23,7 +23,7 @@ from ..problem import Problem
 from ..solvers import check_formulation, make_solver
 from ..solvers.codegen import MANIFEST, check_exportable
 from ..solvers.codegen.backend import DEFAULT_SETTINGS, leaf_table
-from ..solvers.codegen.generate import generate_solver
+from ..solvers.codegen.generate import generate_solver, library_flags
 from ..solvers.codegen.harness import (
     build_programs,
     memory_sizes,
@@ -81,7 +81,7 @@ def _cones(problem: cp.Problem) -> dict[str, Any]:
 
 def export_job(
     out: Path, scenario: str, formulation: str, controller: str = "robust",
-    delta: float | None = None, slots: int | None = None,
+    delta: float | None = None, slots: int | None = None, march: str = "portable",
 ) -> dict[str, Any]:
     """Generate, build and check the C solver of one controller; write ``out/export.json``.
 
@@ -99,13 +99,17 @@ def export_job(
         export serves every Δ.
     slots : int, optional
         Robust half-space slots of the generated problem (default: every row).
+    march : {"portable", "native"}, optional
+        Instruction set of the C library (:data:`~robust_myopic.solvers.codegen.generate.MARCH`):
+        ``"portable"`` (default) runs, with the same results, on every machine of the
+        architecture; ``"native"`` uses the build machine's vector instructions.
 
     Raises
     ------
     CodegenError
         ``ellipsoid-sdp`` / ``sampling``, or the extra or a compiler is missing.
     InvalidParameterError
-        Unknown scenario or controller, Δ <= 0, slots out of range.
+        Unknown scenario or controller, Δ <= 0, slots out of range, unknown ``march``.
     """
     if scenario not in ("example1", "asteroid"):
         raise InvalidParameterError(
@@ -114,6 +118,7 @@ def export_job(
         raise InvalidParameterError(
             f"controller must be 'robust' or 'nominal', got {controller!r}")
     check_exportable(check_formulation(formulation))
+    library_flags(march)
     if controller == "robust":
         delta = positive_float(2.0 if scenario == "example1" and delta is None else
                                4.0 if delta is None else delta, "delta")
@@ -125,7 +130,7 @@ def export_job(
     solver = make_solver(formulation)
     assert isinstance(solver, ConicFormulation)
     comp = solver.compile_exact(problem, slots)
-    info = generate_solver(comp.problem, out, f"{scenario}:{formulation}:{controller}")
+    info = generate_solver(comp.problem, out, f"{scenario}:{formulation}:{controller}", march)
     parameters = leaf_table(comp.problem.parameters())
     values = parameter_vector(comp.problem, parameters)
     usage = write_programs(out, parameters, problem.n_inputs, values)
@@ -140,7 +145,7 @@ def export_job(
     body = {
         "formulation": formulation, "scenario": scenario, "controller": controller,
         "delta": delta, "solver": "QOCOGEN", "module": info["module"],
-        "settings": dict(DEFAULT_SETTINGS),
+        "settings": dict(DEFAULT_SETTINGS), "march": march,
         "pair_slots": int(comp.pair_slots), "total_rows": int(st.n_checks * st.pieces),
         "n_inputs": int(st.m), "uncertain_scalars": int(sum(st.blocks)),
         "parameters": parameters, "parameter_values": int(values.size),
@@ -155,7 +160,7 @@ def export_job(
     }
     write_summary(out, MANIFEST, "export", {"scenario": scenario, "formulation": formulation,
                                            "controller": controller, "delta": delta,
-                                           "slots": slots}, body)
+                                           "slots": slots, "march": march}, body)
     print(format_table([{"scenario": scenario, "formulation": formulation,
                          "controller": controller, "slots": body["pair_slots"],
                          "parameters": values.size, "c_kB": body["code"]["c_bytes"] / 1e3,

@@ -42,11 +42,21 @@ NOT_EXPORTABLE = {
         "tests), not one conic program; export a conic SOCP formulation"),
 }
 
-#: QOCO settings the backend applies over qocogen's defaults: 10 bisection steps of the
-#: second-order-cone line search instead of 5 (with 5, QOCO stops with a numerical error
-#: on a cycle of the robust Example 1 run that Clarabel solves; with 10 every cycle agrees
-#: with Clarabel within 7e-7 in u).
-DEFAULT_SETTINGS: dict[str, Any] = {"bisect_iters": 10}
+#: QOCO settings the backend applies over qocogen's defaults:
+#:
+#: - ``bisect_iters = 10`` bisection steps of the second-order-cone line search instead of 5
+#:   (with 5, QOCO stops with a numerical error on a cycle of the robust Example 1 run that
+#:   Clarabel solves);
+#: - ``abstol = reltol = 1e-9`` instead of 1e-7. A solution must meet the robust half-space
+#:   rows (shifted by ``SAFETY_TOL`` = 1e-6 m) to within the certificate's margin
+#:   ``SAFETY_TOL / 2`` = 5e-7 m, else the decision falls back. QOCO's stopping test bounds
+#:   its scaled primal residual by ``abstol + reltol * max(|Gx|, |h|, ...)``, not a row's
+#:   violation in metres: at 1e-7 the landing's solutions violated a row by up to 9.7e-7 m
+#:   (all 59 cycles of the adversarial landing), so whether a cycle fell back depended on
+#:   the floating-point path (the host BLAS's kernels, the build's vector instructions); at
+#:   1e-8 by up to 2.5e-7 m, at 1e-9 by up to 8e-8 m (six times inside the margin) for 8 %
+#:   more iterations (``formulations/codegen.md``).
+DEFAULT_SETTINGS: dict[str, Any] = {"bisect_iters": 10, "abstol": 1e-9, "reltol": 1e-9}
 
 #: Name of the manifest written into an export directory.
 MANIFEST = "export.json"

@@ -27,10 +27,11 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ...errors import CodegenError, SolverError
+from ...errors import CodegenError, InvalidParameterError, SolverError
 from .backend import codegen_unavailable
 
-__all__ = ["build_wrapper", "code_size", "generate_solver", "patch_wrapper"]
+__all__ = ["MARCH", "build_wrapper", "code_size", "generate_solver", "library_flags",
+           "patch_wrapper"]
 
 
 @contextlib.contextmanager
@@ -46,12 +47,32 @@ def _inside(directory: Path) -> Iterator[None]:
 
 _INTS = (int, np.integer)
 
-#: Appended to the generated C library's CMakeLists: qocogen's own flag for its solver
-#: (``-march=native``, which cvxpygen's build of the library drops; about 12 % faster
-#: solves on Example 1), and the factorisation file at -O1.
-LDL_FLAGS = ('\nset (CMAKE_C_FLAGS "${CMAKE_C_FLAGS} -march=native")\n'
-             'set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/solver_code/ldl.c '
-             'PROPERTIES COMPILE_OPTIONS "-O1")\n')
+#: Instruction sets an export's C library is built for (option ``march``):
+#: ``"portable"`` (default), the compiler's default target (x86-64: SSE2, no FMA): the
+#: library runs on every machine of the architecture and computes the same floating-point
+#: results on each; ``"native"``, qocogen's own ``-march=native`` (which cvxpygen's build
+#: drops): the build machine's vector instructions and fused multiply-adds, so the export
+#: runs only where those exist and rounds differently on each kind of machine. Measured
+#: (whole-process C timing harness, medians): native / portable 0.85 on Example 1 (AVX-512
+#: build machine), 1.08 on the landing (AVX2 flags) — ``formulations/codegen.md``.
+MARCH = ("portable", "native")
+
+
+def library_flags(march: str = "portable") -> str:
+    """CMake lines appended to the generated C library's ``CMakeLists.txt``: the
+    instruction set (``march``, one of :data:`MARCH`) and qocogen's unrolled
+    factorisation ``ldl.c`` at -O1.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``march`` is not in :data:`MARCH`.
+    """
+    if march not in MARCH:
+        raise InvalidParameterError(f"march must be one of {list(MARCH)}, got {march!r}")
+    native = '\nset (CMAKE_C_FLAGS "${CMAKE_C_FLAGS} -march=native")' if march == "native" else ""
+    return (native + "\nset_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/solver_code/"
+            'ldl.c PROPERTIES COMPILE_OPTIONS "-O1")\n')
 
 
 class _ScalarIndex:
@@ -103,8 +124,9 @@ class _ScalarIndex:
             self.cls.__getitem__ = self.before
 
 
-def patch_wrapper(solver_dir: Path, module: str) -> None:
-    """Rename the pybind11 wrapper to ``module`` and make its classes module-local."""
+def patch_wrapper(solver_dir: Path, module: str, march: str = "portable") -> None:
+    """Rename the pybind11 wrapper to ``module`` and make its classes module-local; build
+    the C library for ``march`` (:func:`library_flags`)."""
     cpp = solver_dir / "cpp" / "src" / "cpg_module.cpp"
     text = cpp.read_text()
     if "PYBIND11_MODULE(cpg_module, m)" not in text:
@@ -121,7 +143,7 @@ def patch_wrapper(solver_dir: Path, module: str) -> None:
     text = re.sub(r"(?m)^add_executable \(cpg_example .*$", "", c_cmake.read_text())
     # qocogen's unrolled factorisation (ldl.c, megabytes for a landing problem) takes gcc
     # minutes at -O2/-O3 for a solve within 3 % of -O1's (measured on Example 1)
-    c_cmake.write_text(text + LDL_FLAGS)
+    c_cmake.write_text(text + library_flags(march))
     project = solver_dir / "pyproject.toml"
     text = project.read_text()
     if "[tool.scikit-build]" not in text:
@@ -160,7 +182,8 @@ def code_size(solver_dir: Path) -> dict[str, int]:
             "files": len(files)}
 
 
-def generate_solver(problem: cp.Problem, directory: Path, tag: str) -> dict[str, Any]:
+def generate_solver(problem: cp.Problem, directory: Path, tag: str,
+                    march: str = "portable") -> dict[str, Any]:
     """Generate and build the C solver of ``problem`` into ``directory/solver``.
 
     Parameters
@@ -171,6 +194,8 @@ def generate_solver(problem: cp.Problem, directory: Path, tag: str) -> dict[str,
         The export directory (created if needed).
     tag : str
         Text the wrapper's unique module name is derived from.
+    march : {"portable", "native"}, optional
+        Instruction set of the C library (:data:`MARCH`).
 
     Returns
     -------
@@ -181,9 +206,12 @@ def generate_solver(problem: cp.Problem, directory: Path, tag: str) -> dict[str,
     ------
     CodegenError
         The extra or a compiler is missing (the message says what to install).
+    InvalidParameterError
+        ``march`` is not in :data:`MARCH`.
     SolverError
         cvxpygen or the build failed.
     """
+    library_flags(march)  # checks march before any work
     missing = codegen_unavailable()
     if missing is not None:
         raise CodegenError(f"cannot export here: {missing}")
@@ -202,7 +230,7 @@ def generate_solver(problem: cp.Problem, directory: Path, tag: str) -> dict[str,
                           f"{exc}") from exc
     generate_s = time.perf_counter() - start
     solver_dir = directory / "solver"
-    patch_wrapper(solver_dir, module)
+    patch_wrapper(solver_dir, module, march)
     build_s = build_wrapper(solver_dir)
     return {"module": module, "generate_s": generate_s, "build_s": build_s,
             **code_size(solver_dir)}

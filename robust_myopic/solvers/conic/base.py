@@ -55,6 +55,8 @@ SOLVERS = ("CLARABEL", "SCS", "CODEGEN")
 MIN_SLOTS = 128
 SLOT_STEP = 32
 
+_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
 
 class ConicFormulation(ABC):
     """A conic formulation of the robust step (abstract; see module docstring).
@@ -325,7 +327,7 @@ class ConicFormulation(ABC):
         self._reuse.begin(fingerprint(problem, id(self._compiled), self.compilations))
         generated_before = self._generated.solves if self._generated is not None else 0
         reused = 0
-        first_status: str | None = None
+        chains: list[Chain] = []  # every start's passes, reused ones too
         for start_u in references(problem, self.starts, self.start_budget, self._reuse):
             chain = self._reuse.chains.get(start_u.tobytes())
             if chain is not None:  # the same problem from the same start: the same passes
@@ -338,8 +340,7 @@ class ConicFormulation(ABC):
                 solver_time += chain.solver_time
                 iterations += chain.iterations
                 statuses.extend(chain.statuses)
-            if first_status is None and chain.statuses:
-                first_status = chain.statuses[0]
+            chains.append(chain)
             for value, u, terms in chain.candidates:
                 if best is None or value > best[0]:
                     best = (value, u, terms)
@@ -361,18 +362,20 @@ class ConicFormulation(ABC):
             )
         assert self._fallbacks is not None
         u_fb, how = self._fallbacks.input(problem)
-        infeasible = first_status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE) or (
-            # QOCO has no infeasibility certificate: the fallback program's is one
-            self._generated is not None and self._fallbacks.infeasibility is not None
-            and self._fallbacks.infeasibility > SAFETY_TOL)
-        details["fallback_reason"] = statuses[-1] if statuses else "no solve"
+        status, details["fallback_reason"] = self._fallbacks.outcome(chains)
         return Decision(
-            u=u_fb, value=-np.inf, lower_bound=-np.inf,
-            status="infeasible" if infeasible else "solver_error", formulation=self.name,
+            u=u_fb, value=-np.inf, lower_bound=-np.inf, status=status, formulation=self.name,
             fallback=how, wall_time_s=time.perf_counter() - start, compile_time_s=compile_time,
             solve_time_s=solver_time, iterations=iterations,
             exhaustive=exhaustive_flags(outer=True), details=details,
         )
+
+    def _consider(self, chain: Chain, value: float, u: FloatArray, terms: FloatArray,
+                  safe: bool) -> None:
+        """:meth:`Chain.consider` with the compiled problem's every-row slack."""
+        comp = self._compiled
+        slack = comp.pair_slack if comp is not None and comp.pairs is not None else None
+        chain.consider(value, u, terms, safe, slack)
 
     def _chain(self, problem: Problem, start_u: FloatArray) -> tuple[Chain, float]:
         """The ``passes`` solves from one linearisation point (and the compile time spent)."""
@@ -387,13 +390,11 @@ class ConicFormulation(ABC):
             chain.solver_time += t_solve
             chain.iterations += iters
             chain.statuses.append(status)
-            if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
+            if status not in _SOLVED or comp.u.value is None:
                 break
             u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
             terms, safe = self.certified_terms(problem, u)
-            value = float(sum(terms.tolist(), 0.0))
-            if safe and np.isfinite(value):
-                chain.candidates.append((value, u, terms))
+            self._consider(chain, float(sum(terms.tolist(), 0.0)), u, terms, safe)
             if p + 1 < self.passes:
                 reference = u
         return chain, comp_time

@@ -134,8 +134,7 @@ class CuttingSet(BoxSOCP):
             u = self._repair(problem.decision_set.clip(np.asarray(comp.u.value, dtype=float)),
                              reference)
             value, z, terms, safe, at_z = self._value(problem, u, inner)
-            if safe and np.isfinite(value):
-                chain.candidates.append((value, u, terms))
+            self._consider(chain, value, u, terms, safe)
             t = float(comp.cuts.t.value) if comp.cuts.t.value is not None else np.inf
             violated = at_z < t - self.cut_tol * (1.0 + abs(t))
             if violated and not any(np.array_equal(z, w) for w in work[-self.cuts:]):

@@ -27,11 +27,13 @@ import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray
-from ...decision import Fallback
+from ...decision import Fallback, Status
 from ...problem import Problem
 from .compiled import Compiled
 from .direct import Program
 from .parameters import HalfspaceBlock, Structure
+from .reuse import Chain
+from .rows import SAFETY_TOL
 
 if TYPE_CHECKING:
     from .base import ConicFormulation
@@ -129,6 +131,33 @@ class Fallbacks:
         if u is not None:
             return u, "max_clearance"
         return problem.decision_set.clip(problem.reference_u), "previous"
+
+    def outcome(self, chains: list[Chain]) -> tuple[Status, str]:
+        """The status and ``fallback_reason`` of a decision whose ``chains`` (every start's
+        passes) hold no certified candidate; call it after :meth:`input`.
+
+        ``"uncertified"`` when every solve returned a solution and the certificate rejected
+        each (the reason says what it found, e.g. the worst robust slack against its
+        margin); otherwise ``"infeasible"`` (the first solve's status, or, for the generated
+        solver, which has no infeasibility certificate, a positive least violation of the
+        fallback program) or ``"solver_error"``, with the failed statuses as the reason.
+        """
+        statuses = [s for c in chains for s in c.statuses]
+        rejected = [r for c in chains for r in c.rejected]
+        failed = [s for s in statuses if s not in _SOLVED]
+        if not statuses:
+            return "solver_error", "no solve"
+        if not failed:
+            found = "; ".join(rejected) or "the solver set no solution values"
+            return "uncertified", (f"uncertified: every solve ({len(statuses)}) returned a "
+                                   f"solution, none passed the certificate: {found}")
+        infeasible = statuses[0] in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE) or (
+            self.formulation.solver == "CODEGEN" and self.infeasibility is not None
+            and self.infeasibility > SAFETY_TOL)  # QOCO has no infeasibility certificate
+        reason = "; ".join(dict.fromkeys(failed))
+        if rejected:
+            reason += "; solved but uncertified: " + "; ".join(rejected)
+        return ("infeasible" if infeasible else "solver_error"), reason
 
     def _solve_rows(self, kind: str) -> SlackProgram | None:
         """Solve the slack program ``kind`` on the current rows (None if it fails)."""

@@ -9,6 +9,7 @@ screen is the same. :class:`Reuse` keeps them, keyed by :func:`fingerprint`.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..._validate import FloatArray
 from ...problem import Problem
+from .rows import SAFETY_TOL
 
 __all__ = ["Chain", "Reuse", "fingerprint"]
 
@@ -23,12 +25,26 @@ __all__ = ["Chain", "Reuse", "fingerprint"]
 @dataclass
 class Chain:
     """The passes from one start: certified safe candidates ``(value, u, per-term values)``,
-    statuses and costs."""
+    statuses, why a solved pass gave no candidate (``rejected``), and costs."""
 
     candidates: list[tuple[float, FloatArray, FloatArray]] = field(default_factory=list)
     statuses: list[str] = field(default_factory=list)
+    rejected: list[str] = field(default_factory=list)
     solver_time: float = 0.0
     iterations: int = 0
+
+    def consider(self, value: float, u: FloatArray, terms: FloatArray, safe: bool,
+                 slack: Callable[[FloatArray], FloatArray] | None) -> None:
+        """Keep a solved pass's ``u`` as a candidate when it is certified (safe, finite
+        ``value``); otherwise note in :attr:`rejected` what the certificate found
+        (``slack``: every robust half-space row's slack at ``u``, for the worst one)."""
+        if safe and np.isfinite(value):
+            self.candidates.append((value, u, terms))
+        elif not safe and slack is not None:
+            self.rejected.append(f"worst robust slack {float(np.min(slack(u))):.3g} m below "
+                                 f"the certificate's {-SAFETY_TOL * 0.5:.3g} m")
+        else:
+            self.rejected.append(f"certified value {value:.6g} is not finite")
 
 
 def fingerprint(problem: Problem, *salt: Any) -> bytes:
