@@ -9,10 +9,11 @@ formulations (a separating half-space per piece).
 
 from __future__ import annotations
 
-from .base import Obstacle
-from .convex import Ball, ConvexObstacle, HalfBall, HalfSpace
-from .polytope import Polytope, glideslope_guard, glideslope_height
-from .union import Union, obstacle_from_dict, ring_of_balls
+from .convex import Ball, ConvexObstacle, HalfBall, HalfSpace, Obstacle
+from .polytope import Polytope
+from .scenes import glideslope_guard, glideslope_height, ring_of_balls
+from .serialize import obstacle_from_dict
+from .union import Union
 
 __all__ = [
     "Ball",

@@ -1,7 +1,13 @@
-"""Convex obstacle pieces: intersections of balls and half-spaces, and the named shapes."""
+"""The obstacle interface and its convex pieces: intersections of balls and half-spaces, and
+the named shapes.
+
+:class:`Obstacle` (a union of convex pieces) and :class:`ConvexObstacle` (one piece) live
+in one module because the interface names its pieces' type.
+"""
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -11,9 +17,46 @@ from numpy.typing import ArrayLike
 from .._validate import FloatArray, as_vector, positive_float
 from ..errors import DimensionError, InvalidParameterError
 from ..geometry import cap_distance, golden_section, inplane_unit, rim, unit_vector
-from .base import Obstacle
 
-__all__ = ["Ball", "ConvexObstacle", "HalfBall", "HalfSpace"]
+__all__ = ["Ball", "ConvexObstacle", "HalfBall", "HalfSpace", "Obstacle"]
+
+
+class Obstacle(ABC):
+    """A closed obstacle set in position space (abstract)."""
+
+    @property
+    @abstractmethod
+    def pieces(self) -> tuple[ConvexObstacle, ...]:
+        """The convex pieces whose union is the obstacle."""
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the position space."""
+        return self.pieces[0].dim
+
+    def signed_distance(self, points: ArrayLike) -> FloatArray:
+        """Signed Euclidean distance to the set: positive outside, negative inside."""
+        p = np.asarray(points, dtype=float)
+        return np.min(np.stack([piece.signed_distance(p) for piece in self.pieces]), axis=0)
+
+    def contains(self, points: ArrayLike, inflate: float | FloatArray = 0.0) -> FloatArray:
+        """Boolean array: is each point within distance ``inflate`` of the obstacle.
+
+        ``inflate`` (broadcast against the points) is a true Minkowski
+        inflation: a point is inside iff its signed distance is ``<= inflate``.
+        """
+        p = np.asarray(points, dtype=float)
+        return np.any(np.stack([piece.contains(p, inflate) for piece in self.pieces]), axis=0)
+
+    def segment_distance(self, start: ArrayLike, end: ArrayLike) -> FloatArray:
+        """Minimum signed distance over each segment ``start[i] -> end[i]`` (exact)."""
+        a = np.asarray(start, dtype=float)
+        b = np.asarray(end, dtype=float)
+        return np.min(np.stack([piece.segment_distance(a, b) for piece in self.pieces]), axis=0)
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready description (round-trips through :func:`obstacle_from_dict`)."""
 
 
 @dataclass(frozen=True, eq=False)
