@@ -1,4 +1,4 @@
-"""Solver-timing benchmarks: per-cycle latency, the Clarabel floor, the exact solver, growth.
+"""Formulation-timing benchmarks: per-cycle latency, the Clarabel floor, the exact solver, growth.
 
 Definitions (all times from :func:`time.perf_counter`, warm-up excluded):
 
@@ -44,10 +44,10 @@ import numpy as np
 from ..problem import Problem
 from ..sim.plant.gravity import BENNU_GM, PolyhedronGravity
 from ..sim.plant.shape import ShapeModel
-from ..solvers import make_solver
+from ..solvers import make_formulation
 from ..solvers.conic.base import ConicFormulation
 from ..solvers.conic.direct import DirectCache
-from ..solvers.sampling import SamplingSolver
+from ..solvers.exact.sampling import SamplingSolver
 
 __all__ = [
     "FormulationTiming",
@@ -117,11 +117,11 @@ def time_conic(
     name: str, problems: Sequence[Problem], repeats: int = 3, solver: str | None = None,
 ) -> FormulationTiming:
     """Time a conic formulation on ``problems`` (the first solve is the warm-up)."""
-    formulation = make_solver(name, None, solver)
+    formulation = make_formulation(name, None, solver)
     assert isinstance(formulation, ConicFormulation)
     timing = FormulationTiming()
     start = time.perf_counter()
-    formulation._compile(problems[0])
+    formulation.compile(problems[0])
     timing.compile_s = time.perf_counter() - start
     formulation.solve(problems[0])  # warm-up
     for problem in problems:
@@ -134,11 +134,11 @@ def time_conic(
                 timing.cuts.append(int(decision.details["cuts"]))
                 timing.cut_iterations.append(int(decision.details["cut_iterations"]))
             t0 = time.perf_counter()
-            formulation._assign_fitting(problem, problem.decision_set.clip(problem.reference_u))
-            comp = formulation._compiled
+            formulation.linearise(problem, problem.decision_set.clip(problem.reference_u))
+            comp = formulation.compiled
             assert comp is not None
             t1 = time.perf_counter()
-            _, solver_time, iters = formulation._run(comp.program)
+            _, solver_time, iters = formulation.run(comp.program)
             t2 = time.perf_counter()
             timing.update.append(t1 - t0)
             timing.resolve.append(t2 - t1)

@@ -25,17 +25,16 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray, check_options, positive_float, positive_int
 from ...decision import Decision, exhaustive_flags
-from ...errors import InvalidParameterError, UnknownFormulationError
-from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
+from ...errors import InvalidParameterError, UnknownSolverError
 from ...problem import Problem
-from ..codegen.backend import load_backend
+from .certify import Certification
 from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
 from .fallback import FALLBACKS, Fallbacks
@@ -43,6 +42,9 @@ from .parameters import Structure, TargetBlock
 from .reuse import Chain, Reuse, fingerprint
 from .rows import SAFETY_TOL, PairRows, pair_rows
 from .starts import references
+
+if TYPE_CHECKING:
+    from ..codegen.backend import GeneratedSolver
 
 __all__ = ["FALLBACKS", "MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
 
@@ -58,7 +60,7 @@ SLOT_STEP = 32
 _SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
-class ConicFormulation(ABC):
+class ConicFormulation(Certification, ABC):
     """A conic formulation of the robust step (abstract; see module docstring).
 
     Parameters
@@ -108,7 +110,7 @@ class ConicFormulation(ABC):
         name = "CLARABEL" if solver is None else str(solver).upper()
         if name not in SOLVERS or (name != "CODEGEN" and name not in cp.installed_solvers()):
             valid = [s for s in SOLVERS if s == "CODEGEN" or s in cp.installed_solvers()]
-            raise UnknownFormulationError(
+            raise UnknownSolverError(
                 f"unknown or unavailable solver {solver!r} for {self.name}; valid solvers are "
                 f"{valid}"
             )
@@ -118,8 +120,12 @@ class ConicFormulation(ABC):
         self.host_solver = "CLARABEL" if name == "CODEGEN" else name
         #: Options of the host solver (``solver_options`` go to the generated code instead).
         self.host_options = {} if name == "CODEGEN" else self.solver_options
-        self._generated = load_backend(self.name, name, opts.get("codegen_dir"),
-                                       self.solver_options)
+        self._generated: GeneratedSolver | None = None
+        if name == "CODEGEN" or opts.get("codegen_dir") is not None:  # the optional extra
+            from ..codegen.backend import load_backend
+
+            self._generated = load_backend(self.name, name, opts.get("codegen_dir"),
+                                           self.solver_options)
         #: Use the direct Clarabel path (DPP update + clarabel call) instead of Problem.solve.
         self.direct = bool(opts.get("direct", True))
         #: Hold only the robust half-space rows that may be active on the decision set.
@@ -171,9 +177,21 @@ class ConicFormulation(ABC):
         """The compiled cvxpy problem (None before the first decision)."""
         return None if self._compiled is None else self._compiled.problem
 
-    def _compile(self, problem: Problem, need: int | None = None) -> float:
+    @property
+    def compiled(self) -> Compiled | None:
+        """The compiled problem with its parameters, at the last linearisation (None before
+        the first decision or :meth:`compile`)."""
+        return self._compiled
+
+    @property
+    def fallbacks(self) -> Fallbacks | None:
+        """The fallback programs of the compiled problem (None before it exists)."""
+        return self._fallbacks
+
+    def compile(self, problem: Problem, need: int | None = None) -> float:
         """Compile for ``problem``'s structure, with room for ``need`` robust half-space rows
-        (default: those that may be active at the problem's reference input)."""
+        (default: those that may be active at the problem's reference input); returns the
+        seconds spent. :meth:`solve` calls it when the structure changes."""
         start = time.perf_counter()
         slots = None
         rows = None
@@ -235,13 +253,14 @@ class ConicFormulation(ABC):
         """The compiled problem of this formulation (hook: the cutting set adds cut slots)."""
         return Compiled(self, problem, slots)
 
-    def _assign_fitting(self, problem: Problem, reference: FloatArray) -> float:
-        """:meth:`_assign`, recompiling with more slots if the active rows do not fit
-        (returns the compile time spent)."""
+    def linearise(self, problem: Problem, reference: FloatArray) -> float:
+        """Write the compiled problem's parameters for ``problem`` linearised at
+        ``reference`` (one pass's update), recompiling with more slots if the rows that
+        may be active do not fit; returns the compile time spent (0 without one)."""
         need = self._assign(problem, reference)
         if need == 0:
             return 0.0
-        spent = self._compile(problem, need)
+        spent = self.compile(problem, need)
         self._assign(problem, reference)
         return spent
 
@@ -251,43 +270,10 @@ class ConicFormulation(ABC):
         assert self._compiled is not None
         return self._compiled.assign(problem, reference, self.prune, rows)
 
-    # -- certification ------------------------------------------------------------------------
-    def certified_value(self, problem: Problem, u: FloatArray) -> tuple[float, bool]:
-        """``(certified lower bound of the worst-case goodness at u, hard constraints certified)``.
-
-        Uses the current parameter values (the linearisation of the last pass).
-        """
-        terms, safe = self.certified_terms(problem, u)
-        return float(sum(terms.tolist(), 0.0)), safe
-
-    def certified_terms(self, problem: Problem, u: FloatArray) -> tuple[FloatArray, bool]:
-        """Per goodness term, the certified lower bound of its own worst case at ``u`` (their
-        sum is :meth:`certified_value`), and whether the hard constraints are certified."""
-        comp = self._compiled
-        assert comp is not None
-        tp = problem.term_points
-        values = np.zeros(len(problem.goodness.terms))
-        for t, term in enumerate(problem.goodness.terms):
-            if t in comp.targets:
-                assert isinstance(term, (TargetDistance, LandingTerm))
-                a, B = TargetBlock.evaluate(tp.c0[t] - term.target, tp.C[t], tp.E0[t],
-                                            tp.E1[t], u)
-                extra = {k: (None if v.value is None else np.asarray(v.value))
-                         for k, v in comp.target_vars[t].items()}
-                values[t] = -term.weight * self.certify_target(a, B, problem.blocks, extra)
-            elif t in comp.repulsions:
-                assert isinstance(term, ObstacleRepulsion)
-                h = float(comp.repulsions[t][0].evaluate(u)[0])
-                values[t] = -np.inf if h <= 0 else -term.tau / h**2
-        safe = True
-        if comp.pairs is not None:  # every row, also those not held in the problem
-            slack = comp.pair_slack(u)
-            safe = bool(np.all(slack >= -SAFETY_TOL * 0.5))
-        return values, safe
-
     # -- solve ------------------------------------------------------------------------------
-    def _run(self, program: Program) -> tuple[str, float, int]:
-        """Solve a compiled problem: (status, solver time, iterations).
+    def run(self, program: Program) -> tuple[str, float, int]:
+        """Solve a compiled program of this formulation (the main one or a fallback's):
+        ``(status, solver time, iterations)``.
 
         Any exception of the modelling layer or the numerical solver becomes a
         ``"solver_error: ..."`` status (the decision then falls back), never a
@@ -317,7 +303,7 @@ class ConicFormulation(ABC):
         recompiled = False
         if self._compiled is None or self._compiled.structure != Structure.of(problem):
             recompiled = self._compiled is not None
-            compile_time = self._compile(problem)
+            compile_time = self.compile(problem)
         comp = self._compiled
         assert comp is not None
         best: tuple[float, FloatArray, FloatArray] | None = None
@@ -383,10 +369,10 @@ class ConicFormulation(ABC):
         chain = Chain()
         reference = start_u
         for p in range(self.passes):
-            comp_time += self._assign_fitting(problem, reference)
+            comp_time += self.linearise(problem, reference)
             comp = self._compiled
             assert comp is not None
-            status, t_solve, iters = self._run(comp.program)
+            status, t_solve, iters = self.run(comp.program)
             chain.solver_time += t_solve
             chain.iterations += iters
             chain.statuses.append(status)

@@ -9,7 +9,7 @@ hard constraints, the decision box — is the same for every formulation.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import cvxpy as cp
 import numpy as np
@@ -22,10 +22,21 @@ from .direct import Program, set_value
 from .parameters import CutBlock, HalfspaceBlock, HalfspaceRows, Structure, TargetBlock
 from .rows import PairRows, held_rows, pair_rows
 
-if TYPE_CHECKING:
-    from .base import ConicFormulation
 
-__all__ = ["Compiled"]
+class CompiledFor(Protocol):
+    """What a compiled problem needs of its formulation
+    (:class:`~robust_myopic.solvers.conic.base.ConicFormulation` provides it)."""
+
+    name: str
+    h_min: float
+
+    def target_bound(
+        self, block: TargetBlock, u: cp.Variable, blocks: tuple[int, ...]
+    ) -> tuple[Any, list[Any], dict[str, Any]]:
+        """``(U ≥ max_z ‖a(u) + B(u) z‖², constraints, named variables)``."""
+        ...
+
+__all__ = ["Compiled", "CompiledFor"]
 
 
 class Compiled:
@@ -49,19 +60,57 @@ class Compiled:
     """
 
     def __init__(
-        self, formulation: ConicFormulation, problem: Problem, pair_slots: int | None = None,
+        self, formulation: CompiledFor, problem: Problem, pair_slots: int | None = None,
         elastic: bool = False, cuts: int = 0,
     ) -> None:
         self.structure = Structure.of(problem)
         st = self.structure
-        K = int(sum(st.blocks))
         self.u = cp.Variable(st.m, name="u")
-        u = self.u
         self.targets: dict[int, TargetBlock] = {}
         self.repulsions: dict[int, tuple[HalfspaceBlock, cp.Variable]] = {}
         self.target_vars: dict[int, dict[str, Any]] = {}
-        objective = []
-        constraints = [u >= np.array(st.lower), u <= np.array(st.upper)]
+        objective, constraints = self._goodness(formulation, problem, cuts)
+        #: The cut slots (``cuts > 0`` only).
+        self.cuts: CutBlock | None = None
+        if cuts:
+            self.cuts = CutBlock(problem, cuts, self.u, formulation.h_min)
+            constraints += self.cuts.constraints
+            objective = [-self.cuts.t]
+        self.pairs: HalfspaceBlock | None = None
+        #: The separating half-spaces ``(A, b)`` of the last linearisation (rows as in pairs).
+        self.pair_halfspaces: tuple[FloatArray, FloatArray] | None = None
+        #: Every robust half-space row of the last linearisation (rows as in pair_halfspaces).
+        self.pair_rows: HalfspaceRows | None = None
+        #: Which of those rows the slots of ``pairs`` hold (the rest hold on the decision set).
+        self.pair_index: np.ndarray = np.zeros(0, dtype=int)
+        total = st.n_checks * st.pieces
+        self.pair_slots = total if pair_slots is None else max(1, min(int(pair_slots), total))
+        #: Largest total violation of the robust half-spaces (elastic problems only; with
+        #: advisory pieces, of the rows of the other pieces).
+        self.cap: cp.Parameter | None = None
+        #: With advisory pieces (elastic problems only): 1 for each slot holding a row of an
+        #: advisory piece, 0 otherwise, and the largest total violation of those rows.
+        self.soft: cp.Parameter | None = None
+        self.soft_cap: cp.Parameter | None = None
+        if total:
+            constraints += self._pair_constraints(elastic)
+        goal = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
+        self.problem = cp.Problem(cp.Minimize(goal), constraints)
+        self.program = Program(self.problem)
+        if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
+            raise AssertionError(f"{formulation.name} is not DPP")
+
+    def _goodness(self, formulation: CompiledFor, problem: Problem, cuts: int
+                  ) -> tuple[list[Any], list[Any]]:
+        """The goodness terms' objective parts and constraints (the decision box first): a
+        target term's bound (the formulation's; its squared distance when nominal; none
+        with cuts, whose epigraph replaces the objective), a repulsion term's distance
+        variable over its robust half-space."""
+        st = self.structure
+        u = self.u
+        K = int(sum(st.blocks))
+        objective: list[Any] = []
+        constraints: list[Any] = [u >= np.array(st.lower), u <= np.array(st.upper)]
         for t, kind in enumerate(st.terms):
             term = problem.goodness.terms[t]
             if kind == "target":
@@ -88,50 +137,30 @@ class Compiled:
                 if not cuts:
                     constraints += [*hs.at_least(u, h), h >= formulation.h_min]
                     objective.append(term.tau * cp.power(h, -2))
-        #: The cut slots (``cuts > 0`` only).
-        self.cuts: CutBlock | None = None
-        if cuts:
-            self.cuts = CutBlock(problem, cuts, u, formulation.h_min)
-            constraints += self.cuts.constraints
-            objective = [-self.cuts.t]
-        self.pairs: HalfspaceBlock | None = None
-        #: The separating half-spaces ``(A, b)`` of the last linearisation (rows as in pairs).
-        self.pair_halfspaces: tuple[FloatArray, FloatArray] | None = None
-        #: Every robust half-space row of the last linearisation (rows as in pair_halfspaces).
-        self.pair_rows: HalfspaceRows | None = None
-        #: Which of those rows the slots of ``pairs`` hold (the rest hold on the decision set).
-        self.pair_index: np.ndarray = np.zeros(0, dtype=int)
-        total = st.n_checks * st.pieces
-        self.pair_slots = total if pair_slots is None else max(1, min(int(pair_slots), total))
-        #: Largest total violation of the robust half-spaces (elastic problems only; with
-        #: advisory pieces, of the rows of the other pieces).
-        self.cap: cp.Parameter | None = None
-        #: With advisory pieces (elastic problems only): 1 for each slot holding a row of an
-        #: advisory piece, 0 otherwise, and the largest total violation of those rows.
-        self.soft: cp.Parameter | None = None
-        self.soft_cap: cp.Parameter | None = None
-        if total:
-            self.pairs = HalfspaceBlock(self.pair_slots, K, st.m, st.blocks, name="pairs")
-            if elastic:
-                # sigma >= 0 as a constraint, not a variable attribute: cvxpy would substitute
-                # an attributed variable, and the direct path reads variables by column
-                sigma = cp.Variable(self.pair_slots, name="sigma")
-                self.cap = cp.Parameter(nonneg=True, name="cap")
-                constraints += [*self.pairs.at_least(u, -sigma), sigma >= 0]
-                if st.advisory:
-                    self.soft = cp.Parameter(self.pair_slots, nonneg=True, name="soft")
-                    self.soft_cap = cp.Parameter(nonneg=True, name="soft_cap")
-                    constraints += [(1.0 - self.soft) @ sigma <= self.cap,
-                                    self.soft @ sigma <= self.soft_cap]
-                else:
-                    constraints.append(cp.sum(sigma) <= self.cap)
-            else:
-                constraints += self.pairs.at_least(u)
-        goal = sum(objective[1:], objective[0]) if objective else cp.Constant(0.0)
-        self.problem = cp.Problem(cp.Minimize(goal), constraints)
-        self.program = Program(self.problem)
-        if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
-            raise AssertionError(f"{formulation.name} is not DPP")
+        return objective, constraints
+
+    def _pair_constraints(self, elastic: bool) -> list[Any]:
+        """The robust half-space slots ``pairs`` and their constraints: hard rows, or (elastic)
+        rows made soft by violations ``sigma >= 0`` whose total is capped."""
+        st = self.structure
+        u = self.u
+        self.pairs = HalfspaceBlock(self.pair_slots, int(sum(st.blocks)), st.m, st.blocks,
+                                    name="pairs")
+        if not elastic:
+            return list(self.pairs.at_least(u))
+        # sigma >= 0 as a constraint, not a variable attribute: cvxpy would substitute an
+        # attributed variable, and the direct path reads variables by column
+        sigma = cp.Variable(self.pair_slots, name="sigma")
+        self.cap = cp.Parameter(nonneg=True, name="cap")
+        constraints = [*self.pairs.at_least(u, -sigma), sigma >= 0]
+        if st.advisory:
+            self.soft = cp.Parameter(self.pair_slots, nonneg=True, name="soft")
+            self.soft_cap = cp.Parameter(nonneg=True, name="soft_cap")
+            constraints += [(1.0 - self.soft) @ sigma <= self.cap,
+                            self.soft @ sigma <= self.soft_cap]
+        else:
+            constraints.append(cp.sum(sigma) <= self.cap)
+        return constraints
 
     def assign(self, problem: Problem, reference: FloatArray, prune: bool = True,
                rows: PairRows | None = None) -> int:

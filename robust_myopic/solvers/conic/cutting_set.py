@@ -35,6 +35,7 @@ from ...errors import InvalidParameterError
 from ...problem import Problem
 from ..exact import AMBIGUOUS, UNSAFE_TOL, exact_clearance
 from ..exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
+from ..registry import register_formulation
 from .box_socp import BoxSOCP
 from .compiled import Compiled
 from .reuse import Chain
@@ -120,11 +121,11 @@ class CuttingSet(BoxSOCP):
         work = [inner.candidates[i] for i in order] + [inner.exact(start_u).z]
         iterations = 0
         for _ in range(self.max_iterations):
-            comp_time += self._assign_fitting(problem, reference)
+            comp_time += self.linearise(problem, reference)
             comp = self._compiled
             assert comp is not None and comp.cuts is not None
             comp.cuts.assign(problem, np.array(work[-self.cuts:]), reference)
-            status, t_solve, iters = self._run(comp.program)
+            status, t_solve, iters = self.run(comp.program)
             iterations += 1
             chain.solver_time += t_solve
             chain.iterations += iters
@@ -219,3 +220,6 @@ class CuttingSet(BoxSOCP):
                          "certified_terms": [float(v) for v in terms]},
             )
         return None
+
+
+register_formulation(CuttingSet.name, CuttingSet, tags=("conic", "socp"))

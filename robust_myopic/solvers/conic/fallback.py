@@ -21,7 +21,7 @@ one's backup). Both see every row, not only the slots of the main problem
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import cvxpy as cp
 import numpy as np
@@ -29,16 +29,25 @@ import numpy as np
 from ..._validate import FloatArray
 from ...decision import Fallback, Status
 from ...problem import Problem
-from .compiled import Compiled
+from .compiled import Compiled, CompiledFor
 from .direct import Program
 from .parameters import HalfspaceBlock, Structure
 from .reuse import Chain
 from .rows import SAFETY_TOL
 
-if TYPE_CHECKING:
-    from .base import ConicFormulation
 
-__all__ = ["ADVISORY_HOLD", "ADVISORY_TOL", "FALLBACKS", "Fallbacks", "SlackProgram",
+class FallbackFor(CompiledFor, Protocol):
+    """What the fallback programs need of their formulation
+    (:class:`~robust_myopic.solvers.conic.base.ConicFormulation` provides it)."""
+
+    fallback: str
+    solver: str
+
+    def run(self, program: Program) -> tuple[str, float, int]:
+        """Solve one of its compiled programs: ``(status, solver time, iterations)``."""
+        ...
+
+__all__ = ["ADVISORY_HOLD", "ADVISORY_TOL", "FALLBACKS", "FallbackFor", "Fallbacks", "SlackProgram",
            "advisory_cap"]
 
 #: Fallbacks of a decision with no certified optimum (option ``fallback``).
@@ -109,7 +118,7 @@ class SlackProgram:
 class Fallbacks:
     """The fallback programs of one compiled problem, each built on first use."""
 
-    def __init__(self, formulation: ConicFormulation, comp: Compiled) -> None:
+    def __init__(self, formulation: FallbackFor, comp: Compiled) -> None:
         self.formulation = formulation
         self.comp = comp
         self.clearance: SlackProgram | None = None
@@ -169,7 +178,7 @@ class Fallbacks:
             prog = SlackProgram.build(self.comp.structure, rows.n, kind)
             setattr(self, attr, prog)
         prog.hs.assign_rows(rows)
-        status, _, _ = self.formulation._run(prog.program)
+        status, _, _ = self.formulation.run(prog.program)
         return prog if status in _SOLVED and prog.u.value is not None else None
 
     def max_clearance(self, problem: Problem) -> FloatArray | None:
@@ -216,7 +225,7 @@ class Fallbacks:
             violation = violation[~soft]
         least = float(np.sum(violation))
         elastic.cap.value = least * (1.0 + 1e-6) + 1e-9
-        status, _, _ = self.formulation._run(elastic.program)
+        status, _, _ = self.formulation.run(elastic.program)
         if status not in _SOLVED or elastic.u.value is None:
             return None
         found = problem.decision_set.clip(np.asarray(elastic.u.value, dtype=float))
