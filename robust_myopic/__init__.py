@@ -9,6 +9,9 @@ errors — with an exact sampling solver or conic formulations chosen by name.
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from .controller import MyopicController
 from .decision import Decision
 from .errors import (
@@ -23,6 +26,7 @@ from .errors import (
     SolverError,
     UnknownFormulationError,
     UnknownOptionError,
+    UnknownSolverError,
 )
 from .goodness import Goodness, ObstacleRepulsion, TargetDistance
 from .inputs import InputBox
@@ -39,20 +43,50 @@ from .prediction import (
 )
 from .probing import ProbeDesign
 from .problem import Problem, build_problem
-from .sim.observation import (
-    Adversarial,
-    ConstantBias,
-    ObservationModel,
-    PerfectObservation,
-    RandomWalk,
-    UniformNoise,
-    make_error_model,
-)
-from .sim.record import RunRecord, load_run
-from .sim.simulate import run_closed_loop
-from .solvers import available_formulations, make_solver
-from .studies.theory import theorem1_bound
+from .solvers import available_formulations, make_formulation, make_solver
 from .uncertainty import Bias, Box, Ellipsoid, UncertaintySet
+
+if TYPE_CHECKING:  # the simulator and the studies are imported on first use (see __getattr__)
+    from .sim.observation import (
+        Adversarial,
+        ConstantBias,
+        ObservationModel,
+        PerfectObservation,
+        RandomWalk,
+        UniformNoise,
+        make_error_model,
+    )
+    from .sim.record import RunRecord, load_run
+    from .sim.simulate import run_closed_loop
+    from .studies.theory import theorem1_bound
+
+#: Names the package root re-exports from the simulator and the studies, imported on first
+#: use: ``import robust_myopic`` (and so the controller side) loads no module of ``sim/`` or
+#: ``studies/`` until one of these is touched.
+_LAZY = {
+    **dict.fromkeys(("Adversarial", "ConstantBias", "ObservationModel", "PerfectObservation",
+                     "RandomWalk", "UniformNoise", "make_error_model"),
+                    "robust_myopic.sim.observation"),
+    "RunRecord": "robust_myopic.sim.record",
+    "load_run": "robust_myopic.sim.record",
+    "run_closed_loop": "robust_myopic.sim.simulate",
+    "theorem1_bound": "robust_myopic.studies.theory",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import a lazily re-exported name (:data:`_LAZY`) on first use."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'robust_myopic' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.1.0"
 
@@ -99,12 +133,14 @@ __all__ = [
     "Union",
     "UnknownFormulationError",
     "UnknownOptionError",
+    "UnknownSolverError",
     "__version__",
     "available_formulations",
     "build_problem",
     "learn",
     "load_run",
     "make_error_model",
+    "make_formulation",
     "make_predictor",
     "make_solver",
     "predict_points",

@@ -31,7 +31,7 @@ from .learning import LearnedModel, learn
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem, term_times_at
-from .solvers import Solver, make_solver
+from .solvers import Formulation, make_formulation
 from .uncertainty import UncertaintySet
 
 __all__ = ["MyopicController"]
@@ -138,7 +138,8 @@ class MyopicController:
                           DeprecationWarning, stacklevel=2)
             formulation_options = solver_options
         #: The formulation object that makes each decision (built from the registry by name).
-        self.formulation_object: Solver = make_solver(formulation, formulation_options, solver)
+        self.formulation_object: Formulation = make_formulation(formulation, formulation_options,
+                                                                solver)
         self.decision_set = probes.decision_set(input_set)
         if initial_u is None:
             base = self.decision_set.center
@@ -152,7 +153,7 @@ class MyopicController:
         self.last_decision: Decision | None = None
 
     @property
-    def solver(self) -> Solver:
+    def solver(self) -> Formulation:
         """Deprecated name of :attr:`formulation_object` (it holds a formulation, not a solver)."""
         warnings.warn("MyopicController.solver is deprecated; use formulation_object",
                       DeprecationWarning, stacklevel=2)

@@ -21,6 +21,7 @@ __all__ = [
     "SolverError",
     "UnknownFormulationError",
     "UnknownOptionError",
+    "UnknownSolverError",
 ]
 
 
@@ -45,7 +46,13 @@ class IllConditionedProbesError(RobustMyopicError, ValueError):
 
 
 class UnknownFormulationError(RobustMyopicError, ValueError):
-    """A formulation or solver name is not registered."""
+    """A formulation name is not registered."""
+
+
+class UnknownSolverError(UnknownFormulationError):
+    """A numerical solver (backend) is unknown, not installed, or not one the chosen
+    formulation can use. A subclass of :class:`UnknownFormulationError` (which 0.1.0 raised
+    for it) until 0.2; catch this class."""
 
 
 class UnknownOptionError(RobustMyopicError, TypeError):

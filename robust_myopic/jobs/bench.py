@@ -21,7 +21,7 @@ from ..errors import InvalidParameterError
 from ..plotting import plot_codegen, plot_growth
 from ..problem import Problem
 from ..sim.plant.shape import load_obj
-from ..solvers import check_formulation, formulations_tagged, make_solver
+from ..solvers import check_formulation, formulations_tagged, make_formulation
 from ..studies.bench import (
     machine_info,
     matched_sampling_time,
@@ -310,7 +310,7 @@ def bench_job(
         scaling = _scaling_results(cfg, specs, formulations, bar)
     probe = families["asteroid"][-1]
     for name in formulations:
-        solver = make_solver(name)
+        solver = make_formulation(name)
         solver.solve(probe)
         results["asteroid"].setdefault(name, {})["peak_memory_bytes"] = peak_memory(
             partial(solver.solve, probe))

@@ -15,7 +15,7 @@ from .._io import atomic_write_bytes
 from .._validate import positive_int
 from ..errors import InvalidParameterError
 from ..solvers import check_formulation
-from ..solvers.sampling import SamplingSolver
+from ..solvers.exact.sampling import SamplingSolver
 from ..studies.campaign import SCENARIOS, aggregate, finished_runs, run_campaign, throughput
 from ..studies.executors import make_executor
 from ..studies.theory import theorem1_check

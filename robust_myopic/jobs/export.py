@@ -20,7 +20,7 @@ import numpy as np
 from .._validate import positive_float
 from ..errors import CodegenError, InvalidParameterError
 from ..problem import Problem
-from ..solvers import check_formulation, make_solver
+from ..solvers import check_formulation, make_formulation
 from ..solvers.codegen import MANIFEST, check_exportable
 from ..solvers.codegen.backend import DEFAULT_SETTINGS, leaf_table
 from ..solvers.codegen.generate import generate_solver, library_flags
@@ -127,7 +127,7 @@ def export_job(
     out = Path(out)
     start = time.perf_counter()
     problem = first_problem(scenario, controller, delta, formulation)
-    solver = make_solver(formulation)
+    solver = make_formulation(formulation)
     assert isinstance(solver, ConicFormulation)
     comp = solver.compile_exact(problem, slots)
     info = generate_solver(comp.problem, out, f"{scenario}:{formulation}:{controller}", march)

@@ -29,7 +29,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..problem import Problem
-from ..solvers import make_solver
+from ..solvers import make_formulation
 from ..solvers.codegen import MANIFEST, GeneratedSolver
 from ..solvers.codegen.harness import parameter_vector, run_harness
 from ..solvers.conic import ConicFormulation
@@ -56,7 +56,7 @@ def time_generated(problems: Sequence[Problem], export: Path, repeats: int = 5
     """Per-cycle times (s) and ``u`` differences of the export's solver on ``problems``."""
     manifest = json.loads((Path(export) / MANIFEST).read_text())
     gen = GeneratedSolver(export)
-    solver = make_solver(str(manifest["formulation"]))
+    solver = make_formulation(str(manifest["formulation"]))
     assert isinstance(solver, ConicFormulation)
     out: dict[str, list[Any]] = {k: [] for k in (
         "floor_s", "direct_s", "cvxpy_s", "wrapper_s", "wrapper_c_s", "iterations",

@@ -147,7 +147,7 @@ def theorem1_check(runs: int = 2, seed: int = 0, cycles: int = 40,
     (central differences). Cycles with ``G = -inf`` are counted, not measured.
     """
     from ..sim.plant.systems import DoubleIntegrator
-    from ..solvers.sampling import SamplingSolver
+    from ..solvers.exact.sampling import SamplingSolver
     from .campaign import draw, quantiles
     from .scenarios.example1 import Example1Config, perturbed_example1, run_example1
 

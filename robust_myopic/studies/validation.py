@@ -39,10 +39,10 @@ from .._validate import FloatArray
 from ..errors import InvalidParameterError
 from ..goodness import LandingTerm
 from ..problem import Problem
-from ..solvers import Solver, make_solver
+from ..solvers import Formulation, make_formulation
+from ..solvers.exact.sampling import SamplingSolver
 from ..solvers.exact.touchdown import landing_worst_case
 from ..solvers.exact.touchdown_bound import touchdown_bound
-from ..solvers.sampling import SamplingSolver
 
 __all__ = ["FormulationOutcome", "InstanceResult", "summarize", "touchdown_certified_value",
            "touchdown_value", "validate_problems"]
@@ -252,7 +252,8 @@ def validate_problems(
         ``solver="CODEGEN"``).
     """
     ref = reference or SamplingSolver()
-    solvers: dict[str, Solver] = {f: make_solver(f, options, solver) for f in formulations}
+    solvers: dict[str, Formulation] = {f: make_formulation(f, options, solver)
+                                       for f in formulations}
     results: list[InstanceResult] = []
     for source, index, problem in problems:
         start = time.perf_counter()

@@ -12,6 +12,7 @@ from typing import Any
 import cvxpy as cp
 
 from ..._validate import FloatArray
+from ..registry import register_formulation
 from .base import ConicFormulation
 from .parameters import TargetBlock, block_frobenius, triangle_bound
 
@@ -35,3 +36,6 @@ class BoxSOCP(ConicFormulation):
     ) -> float:
         """``(‖a‖ + Σ_j ‖B_j‖)²``."""
         return triangle_bound(a, B)
+
+
+register_formulation(BoxSOCP.name, BoxSOCP, tags=("conic", "socp"))

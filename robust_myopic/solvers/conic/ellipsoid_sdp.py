@@ -20,6 +20,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray
+from ..registry import register_formulation
 from .base import ConicFormulation
 from .parameters import TargetBlock, triangle_bound
 
@@ -91,3 +92,6 @@ class EllipsoidSDP(ConicFormulation):
                     bounds.append(t)
                     break
         return min(bounds)
+
+
+register_formulation(EllipsoidSDP.name, EllipsoidSDP, tags=("conic", "sdp"))

@@ -13,6 +13,7 @@ from typing import Any
 import cvxpy as cp
 
 from ..._validate import FloatArray
+from ..registry import register_formulation
 from .base import ConicFormulation
 from .parameters import TargetBlock, block_frobenius, frobenius_bound
 
@@ -36,3 +37,6 @@ class EllipsoidSOCP(ConicFormulation):
     ) -> float:
         """``(‖a‖ + Σ_blocks ‖B_block‖_F)²``."""
         return frobenius_bound(a, B, blocks)
+
+
+register_formulation(EllipsoidSOCP.name, EllipsoidSOCP, tags=("conic", "socp"))

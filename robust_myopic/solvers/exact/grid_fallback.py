@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validate import FloatArray
-from ..problem import Problem
-from .conic.fallback import advisory_cap
-from .exact.inner import InnerMinimizer
-from .exact.screen import SafetyScreen
+from ..._validate import FloatArray
+from ...problem import Problem
+from ..conic.fallback import advisory_cap
+from .inner import InnerMinimizer
+from .screen import SafetyScreen
 
 __all__ = ["elastic_grid_index"]
 

@@ -23,22 +23,16 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from .._validate import FloatArray, check_options, positive_float, positive_int
-from ..decision import Decision, Fallback, exhaustive_flags
-from ..errors import InvalidParameterError
-from ..problem import Problem
-from .conic.fallback import FALLBACKS
-from .exact import (
-    AMBIGUOUS,
-    UNSAFE,
-    UNSAFE_TOL,
-    exact_clearance,
-    exact_piece_clearance,
-    pair_slacks,
-    screen,
-)
-from .exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
+from ..._validate import FloatArray, check_options, positive_float, positive_int
+from ...decision import Decision, Fallback, exhaustive_flags
+from ...errors import InvalidParameterError, UnknownSolverError
+from ...problem import Problem
+from ..conic.fallback import FALLBACKS
+from ..registry import register_formulation
 from .grid_fallback import elastic_grid_index
+from .inner import DEFAULT_VERTEX_CAP, InnerMinimizer
+from .screen import AMBIGUOUS, UNSAFE, UNSAFE_TOL, pair_slacks, screen
+from .socp import exact_clearance, exact_piece_clearance
 
 __all__ = ["SamplingSolver"]
 
@@ -90,7 +84,19 @@ class SamplingSolver:
     #: conic formulations' names, one vocabulary.
     FALLBACKS = FALLBACKS
 
-    def __init__(self, options: dict[str, Any] | None = None) -> None:
+    #: Numerical solvers it accepts: its exact safety test solves small SOCPs with Clarabel
+    #: (None means the same).
+    SOLVERS = ("CLARABEL",)
+
+    def __init__(self, options: dict[str, Any] | None = None,
+                 solver: str | None = None) -> None:
+        if solver is not None and str(solver).upper() not in self.SOLVERS:
+            raise UnknownSolverError(
+                f"the sampling formulation's exact safety test uses Clarabel; solver must be "
+                f"None or 'CLARABEL', got solver={solver!r} (choose a conic formulation to "
+                "use another solver)")
+        #: The numerical solver of the exact safety test.
+        self.solver = "CLARABEL"
         check_options(options, self.OPTIONS, "the sampling solver")
         opts = dict(options or {})
         self.grid_budget = positive_int(opts.get("grid_budget", 2500), "grid_budget")
@@ -379,3 +385,6 @@ class SamplingSolver:
         if j is not None and v > val0:
             return cand, v, lo, True
         return u0, val0, low0, False
+
+
+register_formulation(SamplingSolver.name, SamplingSolver, tags=("exact",))
