@@ -41,6 +41,24 @@ def _command(sub: Any, name: str, help: str,
     return command
 
 
+def _formulation_option(command: Any, default: Any, several: bool = True,
+                        default_text: str | None = None) -> None:
+    """The one spelling of a formulation choice: ``--formulation NAME [NAME ...]`` (one name
+    where the command runs one), ``box-socp`` by default and the exact reference by name
+    (``sampling``); ``--formulations`` stays a hidden alias."""
+    shown = default_text or (default if isinstance(default, str) else " ".join(default))
+    many = " ... (several, or 'all')" if several else ""
+    help_ = (f"formulation{many}: one of {available_formulations()} (default {shown}; the "
+             "exact reference is 'sampling')")
+    if several:
+        command.add_argument("--formulation", nargs="+", default=default, metavar="NAME",
+                             help=help_)
+        command.add_argument("--formulations", dest="formulation", nargs="+",
+                             help=argparse.SUPPRESS)
+    else:
+        command.add_argument("--formulation", default=default, metavar="NAME", help=help_)
+
+
 def _scenario_commands(sub: Any) -> None:
     """``demo``, ``example1`` and ``asteroid``."""
     _command(sub, "demo", help="run the main job (Example 1 and a short Bennu landing, "
@@ -53,8 +71,7 @@ def _scenario_commands(sub: Any) -> None:
                      help="robust bound Δ = ratio × e (default 1.5, as in the paper)")
     ex1.add_argument("--error-model", choices=list(ERROR_MODELS), default="constant",
                      help="observation-error model (default constant, as in the paper)")
-    ex1.add_argument("--formulation", default="sampling",
-                     help=f"formulation, one of {available_formulations()} (default sampling)")
+    _formulation_option(ex1, "box-socp", several=False)
     ex1.add_argument("--solver", default=None, help="numerical solver of a conic formulation")
     ex1.add_argument("--seed", type=int, default=0, help="seed of random error models")
     ex1.add_argument("--codegen-dir", type=Path, nargs="+", default=None, metavar="DIR",
@@ -65,9 +82,7 @@ def _scenario_commands(sub: Any) -> None:
                      metavar="E", help="observation errors e on z (m); default 1 2 3 4")
     ast.add_argument("--delta-ratio", type=float, default=2.0,
                      help="robust bound Δ = ratio × e (default 2, as in the paper)")
-    ast.add_argument("--formulation", nargs="+", default=["sampling"], metavar="NAME",
-                     help=f"formulation(s) among {available_formulations()} or 'all' "
-                     "(default sampling)")
+    _formulation_option(ast, ["box-socp"])
     ast.add_argument("--shape", default=None, metavar="PATH",
                      help="OBJ shape model (default: the generated Bennu-sized ellipsoid)")
     ast.add_argument("--shape-units", choices=["km", "m"], default="km",
@@ -101,8 +116,7 @@ def _study_commands(sub: Any) -> None:
     bench = _command(sub, "bench", help="solver-timing benchmarks")
     bench.add_argument("--quick", action="store_true",
                        help="small configuration (under a minute on 2 cores)")
-    bench.add_argument("--formulations", nargs="+", default=None, metavar="NAME",
-                       help="formulations to time (default all four)")
+    _formulation_option(bench, None, default_text="the four conic formulations")
     bench.add_argument("--codegen", type=Path, default=None, metavar="DIR",
                        help="also time the generated C solver (needs the [codegen] extra) on "
                        "every cycle of a robust Example 1 run and a robust landing; the "
@@ -134,8 +148,7 @@ def _study_commands(sub: Any) -> None:
     camp.add_argument("--scenario", choices=["example1", "asteroid"], required=True)
     camp.add_argument("--runs", type=int, required=True, help="number of campaign runs")
     camp.add_argument("--seed", type=int, default=0, help="campaign seed")
-    camp.add_argument("--formulation", nargs="+", default=["box-socp"], metavar="NAME",
-                      help="formulation(s), or 'all' (default box-socp)")
+    _formulation_option(camp, ["box-socp"])
     camp.add_argument("--executor", choices=["serial", "process", "dask"], default="process",
                       help="where runs execute (default a local process pool)")
     camp.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -152,8 +165,7 @@ def _study_commands(sub: Any) -> None:
     val.add_argument("--instances", type=int, default=200,
                      help="number of seeded random instances (default 200)")
     val.add_argument("--seed", type=int, default=0, help="seed of the first instance")
-    val.add_argument("--formulations", nargs="+", default=None, metavar="NAME",
-                     help="conic formulations to validate (default all)")
+    _formulation_option(val, None, default_text="every conic formulation")
     val.add_argument("--example1-errors", type=float, nargs="*",
                      default=[0.0, 0.5, 1.0, 1.5, 2.0, 2.5], metavar="E",
                      help="Example 1 runs whose every cycle is validated (0 = perfect)")
@@ -168,6 +180,11 @@ def _study_commands(sub: Any) -> None:
     val.add_argument("--codegen-dir", type=Path, default=None, metavar="DIR",
                      help="with --solver CODEGEN: the export directory of the validated "
                      "formulation (every validated problem must have its structure)")
+
+
+def _names(chosen: list[str] | None) -> list[str] | None:
+    """The formulations of ``--formulation`` (``all``: every registered one)."""
+    return available_formulations() if chosen == ["all"] else chosen
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -186,9 +203,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 solver=args.solver, seed=args.seed, codegen_dirs=args.codegen_dir,
             )
         elif args.command == "asteroid":
-            names = available_formulations() if args.formulation == ["all"] else args.formulation
             jobs.asteroid_job(
-                args.out, errors=args.errors, delta_ratio=args.delta_ratio, formulations=names,
+                args.out, errors=args.errors, delta_ratio=args.delta_ratio,
+                formulations=_names(args.formulation) or ["box-socp"],
                 shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
                 approach_ring=args.approach_ring,
                 approach_guard="off" if args.no_approach_guard else args.approach_guard,
@@ -196,20 +213,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,
-                           formulations=args.formulations or jobs.BENCH_FORMULATIONS,
+                           formulations=_names(args.formulation) or jobs.BENCH_FORMULATIONS,
                            codegen=args.codegen, only_codegen=args.only_codegen)
         elif args.command == "campaign":
-            names = available_formulations() if args.formulation == ["all"] else args.formulation
             jobs.campaign_job(
                 args.out, scenario=args.scenario, runs=args.runs, seed=args.seed,
-                formulations=names, executor=args.executor, scheduler=args.scheduler,
+                formulations=_names(args.formulation) or ["box-socp"], executor=args.executor,
+                scheduler=args.scheduler,
                 workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
                 sampling_options=args.sampling_options,
             )
         elif args.command == "validate":
             jobs.validate_job(
                 args.out, instances=args.instances, seed=args.seed,
-                formulations=args.formulations or jobs.CONIC,
+                formulations=_names(args.formulation) or jobs.CONIC,
                 example1_errors=args.example1_errors, example1_cycles=args.example1_cycles,
                 landing_errors=args.landing_errors, landing_instances=args.landing_instances,
                 solver=args.solver, codegen_dir=args.codegen_dir,
