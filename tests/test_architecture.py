@@ -11,6 +11,8 @@
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -58,7 +60,8 @@ SIM = [p for p in MODULES if role(module_name(p)) == "sim"]
 
 def test_the_roles_are_where_the_tree_says():
     names = {module_name(p) for p in CONTROLLER}
-    assert {"robust_myopic.learning", "robust_myopic.controller", "robust_myopic.solvers.sampling",
+    assert {"robust_myopic.learning", "robust_myopic.controller",
+            "robust_myopic.solvers.exact.sampling",
             "robust_myopic.solvers.conic", "robust_myopic.uncertainty"} <= names
     assert "robust_myopic.sim.simulate" in {module_name(p) for p in SIM}
 
@@ -88,3 +91,96 @@ def test_the_checker_sees_violations_in_relative_and_lazy_imports():
     assert sorted(m for m in names if _forbidden(m, OUTSIDE)) == [
         "robust_myopic.sim", "robust_myopic.sim.plant", "robust_myopic.studies.bench",
         "robust_myopic.studies.bench.x"]
+
+
+SIDE_ROOMS = ("sim", "studies", "jobs", "codegen", "plotting", "cli")
+
+
+def test_importing_the_controller_loads_nothing_of_the_simulator_studies_or_codegen():
+    code = ("import robust_myopic.controller, sys; "
+            "print(' '.join(sorted(m for m in sys.modules if m.startswith('robust_myopic'))))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, cwd=PACKAGE.parent)
+    loaded = done.stdout.split()
+    assert "robust_myopic.controller" in loaded and "robust_myopic.solvers.conic.base" in loaded
+    bad = [m for m in loaded if any(part in SIDE_ROOMS for part in m.split(".")[1:])]
+    assert not bad, f"import robust_myopic.controller loads {bad}"
+
+
+def test_lazy_root_names_still_resolve():
+    import robust_myopic
+
+    assert robust_myopic.run_closed_loop.__module__ == "robust_myopic.sim.simulate"
+    assert robust_myopic.theorem1_bound.__module__ == "robust_myopic.studies.theory"
+    assert "RunRecord" in dir(robust_myopic)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        _ = robust_myopic.nope
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports (anywhere in the file, TYPE_CHECKING too)."""
+    names = {module_name(p): p for p in MODULES}
+    graph: dict[str, set[str]] = {}
+    for name, path in names.items():
+        targets = set()
+        for imported in imported_modules(path):
+            if imported in names:
+                targets.add(imported)
+            elif imported.rsplit(".", 1)[0] in names:  # "from .x import name"
+                targets.add(imported.rsplit(".", 1)[0])
+        graph[name] = targets - {name}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_import_cycle_not_even_under_type_checking():
+    assert _cycles(_import_graph()) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_no_module_over_400_lines_and_no_function_over_80():
+    long_modules, long_functions = [], []
+    for path in MODULES:
+        text = path.read_text()
+        if text.count("\n") > 400:
+            long_modules.append(f"{module_name(path)} ({text.count(chr(10))})")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > 80:
+                    long_functions.append(f"{module_name(path)}.{node.name} ({n})")
+    assert not long_modules and not long_functions, (long_modules, long_functions)
