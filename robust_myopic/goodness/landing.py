@@ -10,7 +10,13 @@ from .._validate import FloatArray, as_vector, positive_float
 from ..errors import InvalidParameterError
 from ..geometry import Surface
 
-__all__ = ["LandingTerm", "MapSurface", "outward_axis"]
+__all__ = ["TOUCHDOWN_SAMPLES", "LandingTerm", "MapSurface", "outward_axis"]
+
+#: Samples on ``[0, t_max]`` of the predicted path whose polyline
+#: :meth:`LandingTerm.touchdown_time` crosses with a map surface.
+#: :func:`~robust_myopic.solvers.exact.touchdown_bound.touchdown_bound` bounds the crossing
+#: of this same polyline, so its bound is sound only while both use this one count.
+TOUCHDOWN_SAMPLES = 241
 
 
 #: The map surface the landing term may use (a :class:`~robust_myopic.geometry.Surface`).
@@ -197,7 +203,7 @@ class LandingTerm:
         c2 = 0.5 * (p2 - 2.0 * p1 + p0)
         c1 = p1 - p0 - c2
         if self.surface is not None:
-            s = np.linspace(0.0, self.t_max, 241)
+            s = np.linspace(0.0, self.t_max, TOUCHDOWN_SAMPLES)
             path = c0 + c1 * s[:, None] + c2 * (s * s)[:, None]
             index, frac, _ = self.surface.first_intersection(path[:-1], path[1:])
             if index is not None:

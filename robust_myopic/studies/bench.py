@@ -25,7 +25,8 @@ integrator calls it) and all points in one call (``gravity_batched_s_per_point``
 on points 1–300 m above the surface, with ESA's polyhedral-gravity on the same
 points (``parallel=False``) when the caller supplies it (the package does not import
 that GPL code; the tests do); and
-``ShapeModel.first_intersection`` per call on 240-segment predicted descent paths
+``ShapeModel.first_intersection`` per call on predicted descent paths of the landing
+term's polyline (:data:`~robust_myopic.goodness.landing.TOUCHDOWN_SAMPLES` samples)
 (``first_intersection_s_per_call``, as the landing term calls it).
 """
 
@@ -41,6 +42,7 @@ from typing import Any
 import clarabel
 import numpy as np
 
+from ..goodness.landing import TOUCHDOWN_SAMPLES
 from ..problem import Problem
 from ..sim.plant.gravity import BENNU_GM, PolyhedronGravity
 from ..sim.plant.shape import ShapeModel
@@ -289,8 +291,8 @@ def time_truth(shape: ShapeModel, points: int = 200, paths: int = 20, repeats: i
     points : int
         Field points, 1–300 m above random faces.
     paths : int
-        Descent paths of 240 segments (300 s of constant-acceleration flight
-        from 10–300 m above random faces).
+        Descent paths of ``TOUCHDOWN_SAMPLES - 1`` segments, the landing term's polyline
+        (300 s of constant-acceleration flight from 10–300 m above random faces).
     repeats : int
         Timed repetitions (median; one warm-up run first).
     seed : int
@@ -310,7 +312,7 @@ def time_truth(shape: ShapeModel, points: int = 200, paths: int = 20, repeats: i
          + rng.uniform(1.0, 300.0, size=(points, 1)) * normals[faces])
     single = _median_time(lambda: [gravity.evaluate(x[None]) for x in X], repeats) / points
     batched = _median_time(lambda: gravity.evaluate(X), repeats) / points
-    s = np.linspace(0.0, 300.0, 241)[:, None]
+    s = np.linspace(0.0, 300.0, TOUCHDOWN_SAMPLES)[:, None]
     starts = rng.integers(0, shape.faces.shape[0], size=paths)
     polylines = [shape.triangles[f].mean(axis=0) + rng.uniform(10.0, 300.0) * normals[f]
                  + (rng.normal(size=3) * 0.3 - 0.5 * normals[f]) * s
@@ -325,6 +327,7 @@ def time_truth(shape: ShapeModel, points: int = 200, paths: int = 20, repeats: i
         "esa_gravity_s_per_point": (
             None if reference is None
             else _median_time(reference(shape, gravity.density, X), repeats) / points),
-        "first_intersection_s_per_call": crossing, "first_intersection_segments": 240,
+        "first_intersection_s_per_call": crossing,
+        "first_intersection_segments": TOUCHDOWN_SAMPLES - 1,
         "first_intersection_paths": paths, "first_intersection_hits": hits,
     }

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from ..._validate import FloatArray
 from ...errors import InvalidParameterError
 from ...goodness import LandingTerm
+from ...goodness.landing import TOUCHDOWN_SAMPLES
 from ...problem import Problem
 from .inner import InnerMinimizer
 from .touchdown import touchdown_points
@@ -27,10 +28,13 @@ from .touchdown import touchdown_points
 __all__ = ["TouchdownBound", "touchdown_bound"]
 
 #: Cells of the look-ahead grid on ``[0, t_max]`` on which :func:`touchdown_bound` bounds the
-#: height above the site's plane (a map surface uses the term's own 240 polyline segments).
+#: height above the site's plane (a map surface uses the term's own polyline segments).
 BOUND_CELLS = 2000
 #: Sub-cells per segment of a map surface's polyline on which its crossing is bounded.
 SUB_CELLS = 8
+#: Points of the grid on which a map surface's crossing is bounded: the term's own polyline
+#: (:data:`~robust_myopic.goodness.landing.TOUCHDOWN_SAMPLES`), each segment in ``SUB_CELLS``.
+_MAP_GRID = (TOUCHDOWN_SAMPLES - 1) * SUB_CELLS + 1
 #: Cells per sub-box of the grid on which the touchdown distance is bounded within its window.
 FINE_CELLS = 64
 #: Largest number of sub-boxes of the uncertainty set (box sets only).
@@ -161,11 +165,11 @@ def _windows(paths: _Paths, term: LandingTerm, sd: Callable[[FloatArray], FloatA
         reach = (0.5 * (low[:, :-1] + low[:, 1:])
                  - 0.5 * np.maximum(slope[:, :-1], slope[:, 1:]) * np.diff(s))
     else:
-        # the term's own polyline (touchdown_time: 241 samples), on a grid SUB_CELLS times finer
-        # (the polyline is linear between its samples: points and generators interpolated)
-        coarse = np.linspace(0.0, term.t_max, 241)
-        s = np.linspace(0.0, term.t_max, 240 * SUB_CELLS + 1)
-        seg = np.minimum(np.arange(s.size) // SUB_CELLS, 239)
+        # the term's own polyline (touchdown_time: TOUCHDOWN_SAMPLES), on a grid SUB_CELLS times
+        # finer (the polyline is linear between its samples: points and generators interpolated)
+        coarse = np.linspace(0.0, term.t_max, TOUCHDOWN_SAMPLES)
+        s = np.linspace(0.0, term.t_max, _MAP_GRID)
+        seg = np.minimum(np.arange(s.size) // SUB_CELLS, TOUCHDOWN_SAMPLES - 2)
         w = (s - coarse[seg]) / (coarse[1] - coarse[0])
         mc, _ = paths.centre(np.broadcast_to(coarse, (J, coarse.size)), z)
         m = mc[:, seg] * (1.0 - w)[None, :, None] + mc[:, seg + 1] * w[None, :, None]
@@ -213,7 +217,8 @@ def touchdown_bound(problem: Problem, u: ArrayLike, term_index: int | None = Non
       affine in ``z``: its range over the sub-box at a time is exact
       (``h(z_c) ± Σ r_i |n·M_i|``), and between grid times it moves by at most
       the largest ``|∂h/∂s|`` (convex in ``s``: its cell maximum is at a cell
-      end). With a map surface, the term's own 241-sample polyline is bounded
+      end). With a map surface, the term's own polyline of
+      :data:`~robust_myopic.goodness.landing.TOUCHDOWN_SAMPLES` samples is bounded
       through the signed distance of the centre path's vertices (1-Lipschitz
       along each segment) minus ``Σ r_i ‖M_i‖``. ``s_lo`` starts the first cell
       where a consistent path may reach the surface; ``s_hi`` is the first grid
@@ -254,7 +259,7 @@ def touchdown_bound(problem: Problem, u: ArrayLike, term_index: int | None = Non
         if sd is None:
             return None
     paths = _Paths(problem, term_index, uu)
-    n_grid = 240 * SUB_CELLS + 1 if sd is not None else BOUND_CELLS + 1
+    n_grid = _MAP_GRID if sd is not None else BOUND_CELLS + 1
     s_grid = np.linspace(0.0, term.t_max, n_grid)
     late = np.linspace(term.t_min, term.t_max, 401)
     splittable = problem.is_box
