@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, cast
 
 import numpy as np
@@ -203,6 +204,111 @@ def _windows(paths: _Paths, term: LandingTerm, sd: Callable[[FloatArray], FloatA
     return lo, np.maximum(hi, lo), np.asarray(any_touch), np.asarray(all_cross)
 
 
+#: Per sub-box (rows): the bound, the window's first and last grid index, whether any path
+#: may cross and whether all are proven to.
+_Bounds = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _box_bounds(paths: _Paths, term: LandingTerm, sd: Callable[[FloatArray], FloatArray] | None,
+                s_grid: FloatArray, late: FloatArray, z: FloatArray, half: FloatArray,
+                span: _Span) -> _Bounds:
+    """Bounds, windows (lo, hi indices), any-touch and all-cross flags of sub-boxes."""
+    lo, hi, any_touch, all_cross = _windows(paths, term, sd, z, half, span)
+    a_s, b_s = s_grid[lo], s_grid[hi]
+    fine = a_s[:, None] + (b_s - a_s)[:, None] * np.linspace(0.0, 1.0, FINE_CELLS + 1)
+    m, dm = paths.centre(fine, z)
+    extra, dextra = paths.columns(fine, half)
+    err = np.linalg.norm(m - term.target, axis=2) + extra
+    lip = np.linalg.norm(dm, axis=2) + dextra
+    cells = (0.5 * (err[:, :-1] + err[:, 1:])
+             + 0.5 * np.maximum(lip[:, :-1], lip[:, 1:]) * np.diff(fine, axis=1))
+    bound = np.where(any_touch, np.maximum(cells.max(axis=1), err.max(axis=1)), 0.0)
+    if not all_cross.all():  # closest approach: at most the bound at any one time
+        grid = np.broadcast_to(late, (z.shape[0], late.size))
+        mc, _ = paths.centre(grid, z)
+        ex, _ = paths.columns(grid, half)
+        closest = (np.linalg.norm(mc - term.target, axis=2) + ex).min(axis=1)
+        bound = np.where(all_cross, bound, np.maximum(bound, closest))
+    return bound, lo, hi, any_touch, all_cross
+
+
+def _touchdown_distance(problem: Problem, term_index: int, term: LandingTerm, u: FloatArray,
+                        z: FloatArray) -> float:
+    """Largest touchdown distance of the consistent trajectories at perturbations ``z`` (rows)."""
+    pts, _ = touchdown_points(problem, term_index, u, z)
+    return float(np.linalg.norm(pts - term.target, axis=1).max())
+
+
+def _halve(paths: _Paths, z: FloatArray, half: FloatArray, bounds: _Bounds, pick: np.ndarray,
+           n_grid: int) -> tuple[FloatArray, FloatArray, _Span]:
+    """The picked sub-boxes halved on their most influential axis: centres, half-widths, spans."""
+    _, lo, hi, any_touch, all_cross = bounds
+    weight = half[pick] * np.linalg.norm(paths.gen[0], axis=0)[None]
+    axis = np.argmax(weight + 1e-12 * half[pick], axis=1)
+    rows = np.arange(pick.size)
+    hs = half[pick].copy()
+    hs[rows, axis] *= 0.5
+    z_lo, z_hi = z[pick].copy(), z[pick].copy()
+    z_lo[rows, axis] -= hs[rows, axis]
+    z_hi[rows, axis] += hs[rows, axis]
+    cz, ch = np.vstack([z_lo, z_hi]), np.vstack([hs, hs])
+    k_lo = np.where(any_touch[pick], lo[pick], 0)
+    k_hi = np.where(any_touch[pick], hi[pick], n_grid - 1)
+    cspan = (np.tile(k_lo, 2), np.tile(k_hi, 2), np.tile(all_cross[pick], 2))
+    return cz, ch, cspan
+
+
+def _branch_and_bound(problem: Problem, paths: _Paths,
+                      evaluate: Callable[[FloatArray, FloatArray, _Span], _Bounds],
+                      distance: Callable[[FloatArray], float], n_grid: int, budget: int
+                      ) -> tuple[_Bounds, float]:
+    """Branch and bound (box sets): the final sub-boxes' bounds and the lower bound ``lower_m``."""
+    K = problem.n_uncertain
+    splittable = problem.is_box
+    z, half = np.zeros((1, K)), np.ones((1, K))
+    span = (np.zeros(1, dtype=int), np.full(1, n_grid - 1), np.zeros(1, dtype=bool))
+    bound, lo, hi, any_touch, all_cross = evaluate(z, half, span)
+    probe = [np.zeros((1, K))]
+    if splittable:
+        inner = InnerMinimizer(problem, vertex_cap=16, seed=0)
+        probe.append(inner.candidates)
+    lower = distance(np.vstack(probe))
+    while splittable and z.shape[0] < budget:
+        tol = BOUND_TOL_M + BOUND_TOL_REL * lower
+        open_ = np.flatnonzero(bound > lower + tol)
+        if open_.size == 0:
+            break
+        pick = open_[np.argsort(-bound[open_])][: min(SPLIT_ROUND, budget - z.shape[0])]
+        cz, ch, cspan = _halve(paths, z, half, (bound, lo, hi, any_touch, all_cross), pick,
+                               n_grid)
+        cb, clo, chi, ct, ca = evaluate(cz, ch, cspan)
+        keep = np.setdiff1d(np.arange(z.shape[0]), pick)
+        z, half = np.vstack([z[keep], cz]), np.vstack([half[keep], ch])
+        bound = np.concatenate([bound[keep], cb])
+        lo, hi = np.concatenate([lo[keep], clo]), np.concatenate([hi[keep], chi])
+        any_touch = np.concatenate([any_touch[keep], ct])
+        all_cross = np.concatenate([all_cross[keep], ca])
+        top = np.argsort(-cb)[:SPLIT_ROUND // 4 + 1]  # consistent trajectories: the centres
+        lower = max(lower, distance(cz[top]))
+    return (bound, lo, hi, any_touch, all_cross), lower
+
+
+def _result(term: LandingTerm, s_grid: FloatArray, bounds: _Bounds, lower: float
+            ) -> TouchdownBound:
+    """The bound of the final partition: its largest sub-box bound, the union of its windows."""
+    bound, lo, hi, any_touch, all_cross = bounds
+    final = [(float(bound[j]),
+              (float(s_grid[lo[j]]), float(s_grid[hi[j]])) if any_touch[j]
+              else (float("nan"), float("nan")), bool(all_cross[j]))
+             for j in range(bound.shape[0])]
+    error = max(b for b, _, _ in final)
+    windows = [w for _, w, _ in final if np.isfinite(w[0])]
+    window = ((min(w[0] for w in windows), max(w[1] for w in windows)) if windows
+              else (float("nan"), float("nan")))
+    return TouchdownBound(error, -term.weight * error**2, lower, window,
+                          all(c for _, _, c in final), len(final))
+
+
 def touchdown_bound(problem: Problem, u: ArrayLike, term_index: int | None = None,
                     budget: int = SPLIT_BUDGET) -> TouchdownBound | None:
     """A certified upper bound of every consistent trajectory's touchdown distance at ``u``.
@@ -247,8 +353,7 @@ def touchdown_bound(problem: Problem, u: ArrayLike, term_index: int | None = Non
     if int(budget) < 1:
         raise InvalidParameterError(f"budget must be at least 1 sub-box, got {budget}")
     uu = np.asarray(u, dtype=float)
-    K = problem.n_uncertain
-    if K == 0:
+    if problem.n_uncertain == 0:
         p, t = touchdown_points(problem, term_index, uu, np.zeros((1, 0)))
         err = float(np.linalg.norm(p[0] - term.target))
         return TouchdownBound(err, -term.weight * err**2, err, (float(t[0]), float(t[0])),
@@ -262,75 +367,7 @@ def touchdown_bound(problem: Problem, u: ArrayLike, term_index: int | None = Non
     n_grid = _MAP_GRID if sd is not None else BOUND_CELLS + 1
     s_grid = np.linspace(0.0, term.t_max, n_grid)
     late = np.linspace(term.t_min, term.t_max, 401)
-    splittable = problem.is_box
-
-    def evaluate(z: FloatArray, half: FloatArray, span: _Span
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Bounds, windows (lo, hi indices), any-touch and all-cross flags of sub-boxes."""
-        lo, hi, any_touch, all_cross = _windows(paths, term, sd, z, half, span)
-        a_s, b_s = s_grid[lo], s_grid[hi]
-        fine = a_s[:, None] + (b_s - a_s)[:, None] * np.linspace(0.0, 1.0, FINE_CELLS + 1)
-        m, dm = paths.centre(fine, z)
-        extra, dextra = paths.columns(fine, half)
-        err = np.linalg.norm(m - term.target, axis=2) + extra
-        lip = np.linalg.norm(dm, axis=2) + dextra
-        cells = (0.5 * (err[:, :-1] + err[:, 1:])
-                 + 0.5 * np.maximum(lip[:, :-1], lip[:, 1:]) * np.diff(fine, axis=1))
-        bound = np.where(any_touch, np.maximum(cells.max(axis=1), err.max(axis=1)), 0.0)
-        if not all_cross.all():  # closest approach: at most the bound at any one time
-            grid = np.broadcast_to(late, (z.shape[0], late.size))
-            mc, _ = paths.centre(grid, z)
-            ex, _ = paths.columns(grid, half)
-            closest = (np.linalg.norm(mc - term.target, axis=2) + ex).min(axis=1)
-            bound = np.where(all_cross, bound, np.maximum(bound, closest))
-        return bound, lo, hi, any_touch, all_cross
-
-    def touchdown_distance(z: FloatArray) -> float:
-        pts, _ = touchdown_points(problem, term_index, uu, z)
-        return float(np.linalg.norm(pts - term.target, axis=1).max())
-
-    z, half = np.zeros((1, K)), np.ones((1, K))
-    span = (np.zeros(1, dtype=int), np.full(1, n_grid - 1), np.zeros(1, dtype=bool))
-    bound, lo, hi, any_touch, all_cross = evaluate(z, half, span)
-    probe = [np.zeros((1, K))]
-    if splittable:
-        inner = InnerMinimizer(problem, vertex_cap=16, seed=0)
-        probe.append(inner.candidates)
-    lower = touchdown_distance(np.vstack(probe))
-    while splittable and z.shape[0] < budget:
-        tol = BOUND_TOL_M + BOUND_TOL_REL * lower
-        open_ = np.flatnonzero(bound > lower + tol)
-        if open_.size == 0:
-            break
-        pick = open_[np.argsort(-bound[open_])][: min(SPLIT_ROUND, budget - z.shape[0])]
-        weight = half[pick] * np.linalg.norm(paths.gen[0], axis=0)[None]
-        axis = np.argmax(weight + 1e-12 * half[pick], axis=1)
-        rows = np.arange(pick.size)
-        hs = half[pick].copy()
-        hs[rows, axis] *= 0.5
-        z_lo, z_hi = z[pick].copy(), z[pick].copy()
-        z_lo[rows, axis] -= hs[rows, axis]
-        z_hi[rows, axis] += hs[rows, axis]
-        cz, ch = np.vstack([z_lo, z_hi]), np.vstack([hs, hs])
-        k_lo = np.where(any_touch[pick], lo[pick], 0)
-        k_hi = np.where(any_touch[pick], hi[pick], n_grid - 1)
-        cspan = (np.tile(k_lo, 2), np.tile(k_hi, 2), np.tile(all_cross[pick], 2))
-        cb, clo, chi, ct, ca = evaluate(cz, ch, cspan)
-        keep = np.setdiff1d(np.arange(z.shape[0]), pick)
-        z, half = np.vstack([z[keep], cz]), np.vstack([half[keep], ch])
-        bound = np.concatenate([bound[keep], cb])
-        lo, hi = np.concatenate([lo[keep], clo]), np.concatenate([hi[keep], chi])
-        any_touch = np.concatenate([any_touch[keep], ct])
-        all_cross = np.concatenate([all_cross[keep], ca])
-        top = np.argsort(-cb)[:SPLIT_ROUND // 4 + 1]  # consistent trajectories: the centres
-        lower = max(lower, touchdown_distance(cz[top]))
-    final = [(float(bound[j]),
-              (float(s_grid[lo[j]]), float(s_grid[hi[j]])) if any_touch[j]
-              else (float("nan"), float("nan")), bool(all_cross[j]))
-             for j in range(z.shape[0])]
-    error = max(b for b, _, _ in final)
-    windows = [w for _, w, _ in final if np.isfinite(w[0])]
-    window = ((min(w[0] for w in windows), max(w[1] for w in windows)) if windows
-              else (float("nan"), float("nan")))
-    return TouchdownBound(error, -term.weight * error**2, lower, window,
-                          all(c for _, _, c in final), len(final))
+    evaluate = partial(_box_bounds, paths, term, sd, s_grid, late)
+    distance = partial(_touchdown_distance, problem, term_index, term, uu)
+    bounds, lower = _branch_and_bound(problem, paths, evaluate, distance, n_grid, budget)
+    return _result(term, s_grid, bounds, lower)
