@@ -17,7 +17,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from .._validate import positive_float
+from .._validate import FloatArray, positive_float
 from ..errors import CodegenError, InvalidParameterError
 from ..problem import Problem
 from ..solvers import check_formulation, make_solver
@@ -32,6 +32,7 @@ from ..solvers.codegen.harness import (
     write_programs,
 )
 from ..solvers.conic import ConicFormulation
+from ..solvers.conic.compiled import Compiled
 from ..solvers.conic.direct import solve_cvxpy
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
@@ -79,6 +80,49 @@ def _cones(problem: cp.Problem) -> dict[str, Any]:
             "second_order": [int(q) for q in dims.soc], "psd": [int(s) for s in dims.psd]}
 
 
+def _checked_delta(scenario: str, formulation: str, controller: str, delta: float | None,
+                   march: str) -> float | None:
+    """The arguments of :func:`export_job` checked; the robust controller's Δ (or its default)."""
+    if scenario not in ("example1", "asteroid"):
+        raise InvalidParameterError(
+            f"scenario must be 'example1' or 'asteroid', got {scenario!r}")
+    if controller not in ("robust", "nominal"):
+        raise InvalidParameterError(
+            f"controller must be 'robust' or 'nominal', got {controller!r}")
+    check_exportable(check_formulation(formulation))
+    library_flags(march)
+    if controller == "robust":
+        delta = positive_float(2.0 if scenario == "example1" and delta is None else
+                               4.0 if delta is None else delta, "delta")
+    elif delta is not None:
+        raise InvalidParameterError("delta is for the robust controller; drop it for nominal")
+    return delta
+
+
+def _clarabel_u(comp: Compiled) -> FloatArray:
+    """Clarabel's decision on the exported instance (the reference of the C example's)."""
+    status, _, _ = solve_cvxpy(comp.problem, "CLARABEL", {})
+    u_clarabel = None if comp.u.value is None else np.asarray(comp.u.value, dtype=float)
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or u_clarabel is None:
+        raise CodegenError(f"Clarabel did not solve the exported instance ({status})")
+    return u_clarabel
+
+
+def _print_export(out: Path, usage: Path, body: dict[str, Any]) -> None:
+    """Print the export's summary row (from ``export.json``'s ``body``) and where it wrote."""
+    example = body["example"]
+    print(format_table([{"scenario": body["scenario"], "formulation": body["formulation"],
+                         "controller": body["controller"], "slots": body["pair_slots"],
+                         "parameters": body["parameter_values"],
+                         "c_kB": body["code"]["c_bytes"] / 1e3,
+                         "build_s": body["build_time_s"]["total"],
+                         "c_solve_ms": example["solve_time_s"] * 1e3,
+                         "u_diff": example["max_abs_diff_u"]}],
+                       ["scenario", "formulation", "controller", "slots", "parameters", "c_kB",
+                        "build_s", "c_solve_ms", "u_diff"]))
+    print(f"wrote {out / MANIFEST}, the solver in {out / 'solver'}, the C example in {usage}")
+
+
 def export_job(
     out: Path, scenario: str, formulation: str, controller: str = "robust",
     delta: float | None = None, slots: int | None = None, march: str = "portable",
@@ -111,19 +155,7 @@ def export_job(
     InvalidParameterError
         Unknown scenario or controller, Δ <= 0, slots out of range, unknown ``march``.
     """
-    if scenario not in ("example1", "asteroid"):
-        raise InvalidParameterError(
-            f"scenario must be 'example1' or 'asteroid', got {scenario!r}")
-    if controller not in ("robust", "nominal"):
-        raise InvalidParameterError(
-            f"controller must be 'robust' or 'nominal', got {controller!r}")
-    check_exportable(check_formulation(formulation))
-    library_flags(march)
-    if controller == "robust":
-        delta = positive_float(2.0 if scenario == "example1" and delta is None else
-                               4.0 if delta is None else delta, "delta")
-    elif delta is not None:
-        raise InvalidParameterError("delta is for the robust controller; drop it for nominal")
+    delta = _checked_delta(scenario, formulation, controller, delta, march)
     out = Path(out)
     start = time.perf_counter()
     problem = first_problem(scenario, controller, delta, formulation)
@@ -136,10 +168,7 @@ def export_job(
     usage = write_programs(out, parameters, problem.n_inputs, values)
     programs_s = build_programs(usage)
     example = run_example(usage)
-    status, _, _ = solve_cvxpy(comp.problem, "CLARABEL", {})
-    u_clarabel = None if comp.u.value is None else np.asarray(comp.u.value, dtype=float)
-    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or u_clarabel is None:
-        raise CodegenError(f"Clarabel did not solve the exported instance ({status})")
+    u_clarabel = _clarabel_u(comp)
     diff = float(np.max(np.abs(np.asarray(example["u"]) - u_clarabel)))
     st = comp.structure
     body = {
@@ -161,12 +190,5 @@ def export_job(
     write_summary(out, MANIFEST, "export", {"scenario": scenario, "formulation": formulation,
                                            "controller": controller, "delta": delta,
                                            "slots": slots, "march": march}, body)
-    print(format_table([{"scenario": scenario, "formulation": formulation,
-                         "controller": controller, "slots": body["pair_slots"],
-                         "parameters": values.size, "c_kB": body["code"]["c_bytes"] / 1e3,
-                         "build_s": body["build_time_s"]["total"],
-                         "c_solve_ms": example["solve_time_s"] * 1e3, "u_diff": diff}],
-                       ["scenario", "formulation", "controller", "slots", "parameters", "c_kB",
-                        "build_s", "c_solve_ms", "u_diff"]))
-    print(f"wrote {out / MANIFEST}, the solver in {out / 'solver'}, the C example in {usage}")
+    _print_export(out, usage, body)
     return body
