@@ -119,6 +119,43 @@ def random_landing_problems(count: int, seed: int = 0) -> list[tuple[str, int, P
     return out
 
 
+def _check_conic(formulations: Sequence[str]) -> None:
+    """Raise InvalidParameterError unless every formulation is a conic one."""
+    for f in formulations:
+        if f not in formulations_tagged("conic"):
+            raise InvalidParameterError(
+                f"formulations must be conic formulations among {list(CONIC)}, got {f!r}"
+            )
+
+
+def _collect_problems(
+    n: int, seed: int, example1_errors: Sequence[float], example1_cycles: int | None,
+    landing_errors: Sequence[float], landing_instances: int,
+) -> tuple[list[tuple[str, int, Problem]], list[float]]:
+    """The validated problems (random, Example 1, landing family) and the checked landing errors."""
+    problems: list[tuple[str, int, Problem]] = [
+        ("random", i, random_problem(seed + i)) for i in range(n)
+    ]
+    problems += example1_problems(example1_errors, example1_cycles)
+    errs = [positive_float(e, "landing_errors") for e in landing_errors]
+    problems += asteroid_problems(errs)
+    problems += random_landing_problems(positive_int(landing_instances, "landing_instances",
+                                               minimum=0), seed)
+    return problems, errs
+
+
+def _write_table(out: Path, rows: list[dict[str, Any]], figures: dict[str, Any],
+                 formulations: Sequence[str], landing_family: bool) -> str:
+    """Write ``out/validation.md`` (the landing family's table too if it ran); return its text."""
+    table = format_table(rows, TABLE_COLUMNS)
+    if landing_family:
+        landing = [{"formulation": f, **figures["landing"][f]} for f in formulations]
+        table += "\n\nlanding family (per-trajectory touchdown)\n" + format_table(
+            landing, LANDING_COLUMNS)
+    atomic_write_bytes(out / "validation.md", (table + "\n").encode())
+    return table
+
+
 def validate_job(
     out: Path,
     *,
@@ -148,20 +185,10 @@ def validate_job(
     ``out/validation.png``; returns the summary dictionary.
     """
     n = positive_int(instances, "instances", minimum=0)
-    for f in formulations:
-        if f not in formulations_tagged("conic"):
-            raise InvalidParameterError(
-                f"formulations must be conic formulations among {list(CONIC)}, got {f!r}"
-            )
+    _check_conic(formulations)
     out = Path(out)
-    problems: list[tuple[str, int, Problem]] = [
-        ("random", i, random_problem(seed + i)) for i in range(n)
-    ]
-    problems += example1_problems(example1_errors, example1_cycles)
-    errs = [positive_float(e, "landing_errors") for e in landing_errors]
-    problems += asteroid_problems(errs)
-    problems += random_landing_problems(positive_int(landing_instances, "landing_instances",
-                                               minimum=0), seed)
+    problems, errs = _collect_problems(n, seed, example1_errors, example1_cycles,
+                                       landing_errors, landing_instances)
     with tqdm(total=len(problems), desc="validate", disable=not echo, leave=False) as bar:
         options = None if codegen_dir is None else {"codegen_dir": str(codegen_dir)}
         results = validate_problems(problems, formulations, solver=solver, progress=bar.update,
@@ -191,12 +218,7 @@ def validate_job(
         "figures": ["validation.png"],
     }
     write_summary(out, "validation.json", "validate", parameters, body)
-    table = format_table(rows, TABLE_COLUMNS)
-    if sections["landing"]:
-        landing = [{"formulation": f, **figures["landing"][f]} for f in formulations]
-        table += "\n\nlanding family (per-trajectory touchdown)\n" + format_table(
-            landing, LANDING_COLUMNS)
-    atomic_write_bytes(out / "validation.md", (table + "\n").encode())
+    table = _write_table(out, rows, figures, formulations, bool(sections["landing"]))
     plot_validation(results, formulations, out / "validation.png")
     if echo:
         print(table)
