@@ -1,4 +1,5 @@
-"""Bennu: shape checks, polyhedral gravity, rotating-frame dynamics, touchdown, scenario input."""
+"""Bennu: shape checks, polyhedral gravity physics, rotating-frame dynamics, touchdown,
+scenario input (the gravity cross-checks against other evaluations: test_gravity.py)."""
 
 from __future__ import annotations
 
@@ -135,24 +136,6 @@ def test_paper_landing_site_is_on_the_nolan_surface(bennu):
     assert bennu.vertices.shape == (1348, 3) and bennu.faces.shape == (2692, 3)
     assert bennu.surface_distance([[-26.0, 0.0, 243.0]])[0] <= 0.05
     assert bennu.volume == pytest.approx(6.2266e7, rel=1e-4)
-
-
-@pytest.mark.extras
-def test_agrees_with_polyhedral_gravity_package(body):
-    pg = pytest.importorskip("polyhedral_gravity",
-                             reason="the optional cross-check polyhedral-gravity (GPL-3, "
-                             "test-time only) is not installed")
-    gravity = PolyhedronGravity(body, GM=BENNU_GM)
-    poly = pg.Polyhedron((body.vertices, body.faces), density=gravity.density,
-                         integrity_check=pg.PolyhedronIntegrity.DISABLE)
-    rng = np.random.default_rng(3)
-    d = rng.normal(size=(50, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    X = d * rng.uniform(350.0, 2000.0, size=(50, 1))
-    ref = pg.evaluate(poly, X, parallel=False)
-    U, A, _ = gravity.evaluate(X)
-    np.testing.assert_allclose(U, [r[0] for r in ref], rtol=1e-8)
-    np.testing.assert_allclose(A, [r[1] for r in ref], rtol=1e-8, atol=1e-20)
 
 
 def test_touchdown_is_detected_between_integration_steps(ellipsoid):

@@ -2,7 +2,8 @@
 
 * a reference copy of the per-edge / per-face Werner & Scheeres formula the
   package used before the dyads were tabled (kept here, not in the package);
-* ESA's polyhedral-gravity (marked ``extras``; skips when it is not installed);
+* ESA's polyhedral-gravity (marked ``extras``; skips when it is not installed) —
+  the package's only cross-check against it;
 * single-point against batched evaluation and any chunk size.
 
 Speed is measured by ``robust-myopic bench``, not here.
@@ -141,18 +142,32 @@ def test_density_and_gm_give_the_same_field():
     np.testing.assert_allclose(by_rho.acceleration(x), by_gm.acceleration(x), rtol=1e-14)
 
 
+def shell_points(n: int = 50, seed: int = 3) -> np.ndarray:
+    """``n`` points in random directions 350 m to 2 km from the centre (where the lander flies)."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return d * rng.uniform(350.0, 2000.0, size=(n, 1))
+
+
 @pytest.mark.extras
-def test_matches_polyhedral_gravity_to_1e_10(body):
+def test_agrees_with_esa_polyhedral_gravity(body):
+    """U, ∇U and ∇²U against ESA's polyhedral-gravity to 1e-10 (see ``assert_close``) at
+    the field points (near the faces, inside, 1 km out, the centre) and on a 350 m – 2 km
+    shell, where ∇U also agrees component by component to 1e-8."""
     pg = pytest.importorskip("polyhedral_gravity",
                              reason="the optional cross-check polyhedral-gravity (GPL-3, "
                              "test-time only) is not installed")
     gravity = PolyhedronGravity(body, GM=BENNU_GM)
     poly = pg.Polyhedron((body.vertices, body.faces), density=gravity.density,
                          integrity_check=pg.PolyhedronIntegrity.DISABLE)
-    X = field_points(body, 9)
+    shell = shell_points()
+    X = np.concatenate([field_points(body, 9), shell])
     ref = pg.evaluate(poly, X, parallel=False)
     U_ref = np.array([r[0] for r in ref])
     A_ref = np.array([r[1] for r in ref])
     L_ref = np.array([sum(r[2][:3]) for r in ref])  # trace of the gravity gradient
     U, A, L = gravity.evaluate(X)
     assert_close(U, A, L, U_ref, A_ref, L_ref, 1e-10, gravity.G_rho)
+    on_shell = slice(len(X) - len(shell), None)
+    np.testing.assert_allclose(A[on_shell], A_ref[on_shell], rtol=1e-8, atol=1e-20)
