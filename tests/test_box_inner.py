@@ -90,7 +90,7 @@ def test_minimum_inside_an_edge_is_found_where_vertices_miss_it():
     assert G(vertices).min() > found.value + 0.05
 
 
-def test_issue_instance_1001_reference_is_the_true_worst_case():
+def test_exact_inner_minimum_equals_brute_force_off_the_vertices_of_a_bias_set():
     """``random_problem(1001, bias)``: vertex enumeration was 1.1 % optimistic at this input."""
     problem = random_problem(1001, InstanceSpec(set_kind="bias"))
     u = np.array([-0.25469311, -0.95465918])  # the sampling solver's input before the fix

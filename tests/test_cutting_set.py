@@ -41,7 +41,7 @@ def test_certified_value_is_the_worst_case_at_the_returned_input(seed):
     assert exhaustive and d.value == pytest.approx(exact, rel=1e-8)
 
 
-def test_issue_instance_1017_gap_within_one_percent():
+def test_cutting_set_decision_is_within_one_percent_of_the_best_where_box_socp_is_not():
     """``random_problem(1017, m=3, box, one velocity sample)``: box-socp's gap was 1.21."""
     problem = random_problem(1017, InstanceSpec(m=3, set_kind="box", velocity_samples=1))
     ref = SamplingSolver()
@@ -55,7 +55,7 @@ def test_issue_instance_1017_gap_within_one_percent():
     assert (best - box_exact) / abs(best) > 0.5  # the per-term bound's decision, for contrast
 
 
-def test_issue_instance_1029_is_solved():
+def test_cutting_set_finds_a_safe_input_where_box_socp_reports_infeasible():
     """``random_problem(1029, box, uncertain velocity)``: every other formulation reports
     infeasible although a safe input of value -23.35 exists."""
     problem = random_problem(1029, InstanceSpec(set_kind="box", uncertain_velocity=True))
