@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from robust_myopic import Ball, Goodness, TargetDistance, build_problem, learn, make_solver
+from robust_myopic.solvers import formulations_tagged
 from robust_myopic.solvers.conic.base import SAFETY_TOL
 from robust_myopic.solvers.conic.ellipsoid_sdp import EllipsoidSDP
 from robust_myopic.solvers.conic.parameters import TargetBlock
@@ -16,7 +17,7 @@ from robust_myopic.solvers.sampling import SamplingSolver
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios import Example1Config, run_example1
 
-CONIC = ["box-socp", "ellipsoid-socp", "ellipsoid-sdp", "cutting-set"]
+CONIC = formulations_tagged("conic")
 
 
 @pytest.mark.parametrize("name", CONIC)
