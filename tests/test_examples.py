@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from robust_myopic.solvers import formulations_tagged
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TIMEOUT_S = 180
 
@@ -78,7 +80,7 @@ def check_bench(stdout: str, out: Path) -> None:
     rows = table_rows(stdout)
     cells = {(r["family"], r["formulation"]): r for r in rows}
     expected = {(fam, f) for fam in ("example1", "asteroid")
-                for f in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp", "cutting-set")}
+                for f in (*formulations_tagged("exact"), *formulations_tagged("conic"))}
     assert set(cells) == expected
     for (_, f), row in cells.items():
         assert float(row["wall_median_s"]) > 0.0
@@ -100,8 +102,7 @@ def check_campaign(stdout: str, out: Path) -> None:
 
 def check_validate(stdout: str, out: Path) -> None:
     rows = table_rows(stdout)
-    assert [r["formulation"] for r in rows] == ["box-socp", "ellipsoid-socp", "ellipsoid-sdp",
-                                                "cutting-set"]
+    assert [r["formulation"] for r in rows] == list(formulations_tagged("conic"))
     for r in rows:
         assert int(r["instances"]) == 3 + 2 + 1  # 3 random, 2 Example 1 cycles, 1 landing
         assert float(r["conservative_fraction"]) == 1.0
