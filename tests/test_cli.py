@@ -8,6 +8,11 @@ import os
 import pytest
 
 from robust_myopic.cli import build_parser, main
+from robust_myopic.solvers import formulations_tagged
+
+CONIC = formulations_tagged("conic")
+#: What validate and bench run by default: the exact reference, then every conic formulation.
+EVERY = (*formulations_tagged("exact"), *CONIC)
 
 RUN_FIELDS = {
     "scenario", "controller", "formulation", "error", "delta", "collided", "min_clearance",
@@ -110,7 +115,8 @@ def test_validate_cli_on_a_tiny_configuration(tmp_path):
     assert main(args) == 0
     report = json.loads((tmp_path / "validation.json").read_text())
     assert report["command"] == "validate" and report["problems"] == 9
-    for name in ("box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
+    assert sorted(report["formulations"]) == sorted(CONIC)
+    for name in CONIC:
         figures = report["formulations"][name]
         assert VALIDATION_FIELDS <= set(figures)
         assert figures["instances"] == 9
@@ -134,7 +140,7 @@ def test_validate_cli_on_a_tiny_configuration(tmp_path):
     assert (tmp_path / "validation.png").exists() and (tmp_path / "validation.md").exists()
 
 
-@pytest.mark.parametrize("formulation", ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"])
+@pytest.mark.parametrize("formulation", CONIC)
 def test_example1_fig_s2_outcome_with_each_conic_formulation(tmp_path, formulation):
     errors = ["0.5", "1", "1.5", "2", "2.5"]
     args = ["example1", "--out", str(tmp_path), "--errors", *errors, "--formulation",
@@ -217,7 +223,7 @@ def test_bench_on_a_tiny_configuration_writes_every_field(tmp_path):
                                                              if BENNU.exists() else [])
     assert sorted(report["results"]) == sorted(families)
     for family in families:
-        for name in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
+        for name in EVERY:
             assert BENCH_FIELDS <= set(report["results"][family][name]), (family, name)
         row = report["results"][family]["box-socp"]
         assert row["overhead_ratio"] > 0
@@ -229,7 +235,7 @@ def test_bench_on_a_tiny_configuration_writes_every_field(tmp_path):
             row["decision_median_s"] / report["results"]["asteroid"]["box-socp"]
             ["decision_median_s"])
     for family in ("inputs", "states", "uncertain", "obstacles"):
-        for name in ("sampling", "box-socp", "ellipsoid-socp", "ellipsoid-sdp"):
+        for name in EVERY:
             fit = report["scaling"][family][name]
             assert {"sizes", "wall_median_s", "exponent", "exp_rate"} <= set(fit)
     assert report["machine"]["cores"] == os.cpu_count()
