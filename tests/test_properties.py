@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from robust_myopic import ProbeDesign, learn, make_solver
+from robust_myopic.solvers import formulations_tagged
 from robust_myopic.solvers.conic.parameters import HalfspaceBlock
 from robust_myopic.solvers.sampling import SamplingSolver
 from robust_myopic.studies.instances import random_problem
@@ -37,8 +38,7 @@ def test_learning_is_exact_on_affine_systems(m, n, size, eps, data):
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 10_000), name=st.sampled_from(["box-socp", "ellipsoid-socp",
-                                                          "ellipsoid-sdp"]))
+@given(seed=st.integers(0, 10_000), name=st.sampled_from(formulations_tagged("conic")))
 def test_conic_values_are_conservative_and_safe(seed, name):
     problem = random_problem(seed)
     decision = make_solver(name).solve(problem)
