@@ -14,10 +14,17 @@ import numpy as np
 import pytest
 
 from robust_myopic import make_solver
+from robust_myopic.solvers import formulations_tagged
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios import Example1Config, run_example1
 
-CONIC = ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"]
+CONIC = formulations_tagged("conic")
+#: Without cutting-set: every comparison holds for it too, but its program before any cut
+#: is infeasible on 7 of the 18 instances (measured), so it falls short of the 12 solved
+#: solutions the recompilation test asks for.
+RECOMPILED = tuple(f for f in CONIC if f != "cutting-set")
+#: One formulation per cone (each runs two 12-cycle closed loops: one per cone keeps it short).
+ONE_PER_CONE = (formulations_tagged("socp")[0], formulations_tagged("sdp")[0])
 
 #: Specs whose compiled structures differ (inputs, uncertain scalars, obstacle count, sets).
 SPECS = [
@@ -36,7 +43,7 @@ def reference_solution(prob: cp.Problem, u: cp.Variable) -> tuple[str, np.ndarra
     return prob.status, None if u.value is None else np.array(u.value, dtype=float)
 
 
-@pytest.mark.parametrize("name", CONIC)
+@pytest.mark.parametrize("name", RECOMPILED)
 def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
     formulation = make_solver(name)
     compared = fallbacks = 0
@@ -101,7 +108,7 @@ def test_fallback_values_of_direct_and_cvxpy_paths_agree():
             assert values[0][1] == pytest.approx(values[1][1], abs=1e-6)
 
 
-@pytest.mark.parametrize("name", ["box-socp", "ellipsoid-sdp"])
+@pytest.mark.parametrize("name", ONE_PER_CONE)
 def test_direct_and_cvxpy_paths_give_the_same_example1_decisions(name):
     cfg = replace(Example1Config(), cycles=12)
     runs = {}
