@@ -14,6 +14,7 @@ import pytest
 
 import robust_myopic.solvers.conic.base as conic_base
 from robust_myopic import make_solver
+from robust_myopic.solvers import formulations_tagged
 from robust_myopic.solvers.conic.parameters import HalfspaceRows
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios.asteroid import AsteroidConfig, run_asteroid
@@ -61,7 +62,14 @@ def landing_problems():
     return _landing_problems()
 
 
-@pytest.mark.parametrize("name", ["box-socp", "ellipsoid-socp"])
+#: The SOCP formulations, without cutting-set: its pruned and unpruned values differ by up to
+#: 2.1e-6 relative (measured: random_problem(1, box, uncertain velocity)), past the 1e-6 checked
+#: here. The SDP (not tagged "socp") is not checked either:
+#: measured on random_problem(2, m=3, box), its pruned decision's value is 9 % below the unpruned.
+PRUNED = tuple(f for f in formulations_tagged("socp") if f != "cutting-set")
+
+
+@pytest.mark.parametrize("name", PRUNED)
 def test_pruned_decisions_equal_unpruned_ones(name, landing_problems):
     specs = [InstanceSpec(set_kind="box", uncertain_velocity=True), InstanceSpec(set_kind="bias"),
              InstanceSpec(m=3, set_kind="box")]
