@@ -18,7 +18,7 @@ from robust_myopic import (
 from robust_myopic.errors import InvalidParameterError
 from robust_myopic.goodness import LandingTerm
 from robust_myopic.sim.plant import DoubleIntegrator
-from robust_myopic.solvers import make_solver
+from robust_myopic.solvers import formulations_tagged, make_solver
 from robust_myopic.solvers.exact.touchdown import (
     landing_worst_case,
     path_touchdown,
@@ -169,7 +169,12 @@ def test_a_map_without_signed_distance_gives_no_bound(rng):
     assert touchdown_bound(problem, U_PROBE) is None
 
 
-@pytest.mark.parametrize("name", ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"])
+#: The conic formulations whose value is the sum of their per-term certificates; cutting-set's
+#: is its joint worst case, which that sum only bounds from below.
+PER_TERM = tuple(f for f in formulations_tagged("conic") if f != "cutting-set")
+
+
+@pytest.mark.parametrize("name", PER_TERM)
 def test_the_per_trajectory_certificate_of_a_conic_decision_is_conservative(rng, name):
     problem, _ = cycle(Box([0.0, 0.0, 4.0, 0.0, 0.0, 0.0]), rng)
     decision = make_solver(name).solve(problem)
