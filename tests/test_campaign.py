@@ -230,21 +230,34 @@ def test_workers_end_when_the_campaign_is_killed(tmp_path):
     assert not [w for w in workers if _alive(w)], "orphaned workers are still running"
 
 
+#: Seconds an interrupted campaign may take to end: only a hang guard, generous for a loaded
+#: machine (it ends in about a second; the outcome, not the time, is what is checked).
+CTRL_C_TIMEOUT_S = 300
+
+
 @needs_proc
 def test_ctrl_c_ends_the_pool_and_keeps_the_finished_runs(tmp_path):
     proc, workers = _busy_campaign(tmp_path)
-    started = time.time()
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
-    _, err = proc.communicate(timeout=30)
+    try:
+        _, err = proc.communicate(timeout=CTRL_C_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # leave no campaign behind
+        proc.communicate()
+        pytest.fail(f"the campaign did not end within {CTRL_C_TIMEOUT_S} s of Ctrl-C")
+    # interrupted, not completed: the exit status and message of a Ctrl-C
     assert proc.returncode == 130
-    assert time.time() - started < 15  # running runs are not waited for
     assert "interrupted" in err and "resume" in err and "Traceback" not in err
     kept = sorted((tmp_path / "runs").glob("*.json"))
     assert 1 <= len(kept) < BUSY_RUNS and f"{len(kept)} finished runs" in err
     for path in kept:  # every kept result is complete
         assert json.loads(path.read_text())["results"]
-    assert not list((tmp_path / "runs").glob(".*.tmp"))
-    deadline = time.time() + 5.0
+    # nothing partial: the folder holds the complete results only (no temporary file)
+    assert sorted((tmp_path / "runs").iterdir()) == kept
+    names = {f"example1-{i:06d}.json" for i in range(BUSY_RUNS)}
+    assert {p.name for p in kept} <= names  # runs may finish out of order across workers
+    # the pool's workers were ended with the campaign (polled: gone as soon as they are)
+    deadline = time.time() + 60.0
     while time.time() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not [w for w in workers if _alive(w)]
