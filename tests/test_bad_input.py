@@ -25,6 +25,7 @@ from robust_myopic import (
     RobustMyopicError,
     UnknownFormulationError,
     UnknownOptionError,
+    UnknownSolverError,
 )
 from robust_myopic.cli import main
 from robust_myopic.sim.plant import (
@@ -38,7 +39,7 @@ from robust_myopic.sim.plant import (
     load_obj,
     spin_rate,
 )
-from robust_myopic.solvers.sampling import SamplingSolver
+from robust_myopic.solvers.exact.sampling import SamplingSolver
 from robust_myopic.studies.scenarios import Example1Config, example1_controller
 from robust_myopic.studies.theory import theorem1_bound
 
@@ -64,7 +65,7 @@ def observations(value=0.0, rows=4):
 
 def test_every_error_is_a_package_error_and_a_builtin():
     for cls in (DimensionError, InvalidParameterError, NonFiniteError, IllConditionedProbesError,
-                UnknownFormulationError, MeshError):
+                UnknownFormulationError, UnknownSolverError, MeshError):
         assert issubclass(cls, RobustMyopicError) and issubclass(cls, ValueError)
     assert issubclass(UnknownOptionError, RobustMyopicError)
     assert issubclass(UnknownOptionError, TypeError)
@@ -175,17 +176,17 @@ CASES = [
     ("controller goodness", lambda: ctrl(goodness="G"), InvalidParameterError, "goodness"),
     ("controller uncertainty", lambda: ctrl(uncertainty=[1.0]), InvalidParameterError,
      "uncertainty"),
-    ("make_solver formulation", lambda: rm.make_solver("box-sdp-typo"), UnknownFormulationError,
-     r"valid formulations are \[.*'sampling'"),
-    ("sampling numerical solver", lambda: rm.make_solver("sampling", solver="CLARABEL"),
-     UnknownFormulationError, "solver"),
+    ("make_formulation formulation", lambda: rm.make_formulation("box-sdp-typo"),
+     UnknownFormulationError, r"valid formulations are \[.*'sampling'"),
+    ("sampling numerical solver", lambda: rm.make_formulation("sampling", solver="SCS"),
+     UnknownSolverError, r"solver must be None or 'CLARABEL'"),
     ("sampling option", lambda: SamplingSolver({"grid_budget": 0}), InvalidParameterError,
      "grid_budget"),
     ("sampling time_limit", lambda: SamplingSolver({"time_limit": -1}), InvalidParameterError,
      "time_limit"),
-    ("conic option", lambda: rm.make_solver("ellipsoid-sdp", {"passes": 0}),
+    ("conic option", lambda: rm.make_formulation("ellipsoid-sdp", {"passes": 0}),
      InvalidParameterError, "passes"),
-    ("conic unknown", lambda: rm.make_solver("box-socp", {"warm": True}), UnknownOptionError,
+    ("conic unknown", lambda: rm.make_formulation("box-socp", {"warm": True}), UnknownOptionError,
      "warm"),
     # scenario builders
     ("nominal with delta", lambda: example1_controller(Example1Config(), "nominal", delta=1.0),

@@ -18,7 +18,7 @@ from robust_myopic import (
 from robust_myopic.errors import InvalidParameterError
 from robust_myopic.goodness import LandingTerm
 from robust_myopic.sim.plant import DoubleIntegrator
-from robust_myopic.solvers import formulations_tagged, make_solver
+from robust_myopic.solvers import formulations_tagged, make_formulation
 from robust_myopic.solvers.exact.touchdown import (
     landing_worst_case,
     path_touchdown,
@@ -31,7 +31,7 @@ from robust_myopic.solvers.exact.touchdown_bound import (
 )
 from robust_myopic.studies.validation import touchdown_certified_value, touchdown_value
 
-from .helpers import collect
+from ..helpers import collect
 
 SITE = np.zeros(3)
 UP = np.array([0.0, 0.0, 1.0])
@@ -177,11 +177,11 @@ PER_TERM = tuple(f for f in formulations_tagged("conic") if f != "cutting-set")
 @pytest.mark.parametrize("name", PER_TERM)
 def test_the_per_trajectory_certificate_of_a_conic_decision_is_conservative(rng, name):
     problem, _ = cycle(Box([0.0, 0.0, 4.0, 0.0, 0.0, 0.0]), rng)
-    decision = make_solver(name).solve(problem)
+    decision = make_formulation(name).solve(problem)
     assert decision.feasible
     terms = decision.details["certified_terms"]
     assert sum(terms) == pytest.approx(decision.value, rel=1e-12)
-    from robust_myopic.solvers.sampling import SamplingSolver
+    from robust_myopic.solvers.exact.sampling import SamplingSolver
 
     exact, _, _ = SamplingSolver().evaluate(problem, decision.u)
     g_td, e_td = touchdown_value(problem, decision.u, float(exact))

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import robust_myopic.solvers.conic.base as conic_base
-from robust_myopic import make_solver
+from robust_myopic import make_formulation
 from robust_myopic.solvers import formulations_tagged
 from robust_myopic.solvers.conic.parameters import HalfspaceRows
 from robust_myopic.studies.instances import InstanceSpec, random_problem
@@ -75,7 +75,7 @@ def test_pruned_decisions_equal_unpruned_ones(name, landing_problems):
              InstanceSpec(m=3, set_kind="box")]
     problems = [random_problem(seed, spec) for seed in range(4) for spec in specs]
     problems += landing_problems
-    pruned, full = make_solver(name), make_solver(name, {"prune": False})
+    pruned, full = make_formulation(name), make_formulation(name, {"prune": False})
     fewer = 0
     for problem in problems:
         a, b = pruned.solve(problem), full.solve(problem)
@@ -83,7 +83,7 @@ def test_pruned_decisions_equal_unpruned_ones(name, landing_problems):
         if np.isfinite(b.value):
             assert a.value == pytest.approx(b.value, rel=1e-6, abs=1e-7)
             np.testing.assert_allclose(a.u, b.u, atol=1e-5)  # flat optima: u to solver tol
-        comp = pruned._compiled
+        comp = pruned.compiled
         if comp.pairs is not None and comp.pair_slots < comp.pair_rows.n:
             fewer += 1
     assert fewer >= len(landing_problems)  # the guarded landings held fewer rows than pairs
@@ -93,14 +93,14 @@ def test_slots_grow_with_one_recompilation(landing_problems, monkeypatch):
     problem = landing_problems[0]
     monkeypatch.setattr(conic_base, "MIN_SLOTS", 1)
     monkeypatch.setattr(conic_base, "SLOT_STEP", 1)
-    formulation = make_solver("box-socp")
-    formulation._compile(problem, need=1)  # too few slots for this problem's active rows
-    assert formulation._compiled.pair_slots == 2
+    formulation = make_formulation("box-socp")
+    formulation.compile(problem, need=1)  # too few slots for this problem's active rows
+    assert formulation.compiled.pair_slots == 2
     decision = formulation.solve(problem)
     assert decision.details["recompiled"] and formulation.compilations == 2
-    comp = formulation._compiled
+    comp = formulation.compiled
     assert comp.pair_slots >= comp.pair_index.size > 2
-    reference = make_solver("box-socp", {"prune": False}).solve(problem)
+    reference = make_formulation("box-socp", {"prune": False}).solve(problem)
     np.testing.assert_allclose(decision.u, reference.u, atol=1e-6)
     # certification checks every row, also the ones the problem does not hold
     slack = comp.pair_slack(decision.u)
@@ -113,7 +113,7 @@ def test_second_landing_pass_reuses_the_grid_start(landing_problems):
     # the grid start's passes are reused, not solved again
     from dataclasses import replace
 
-    formulation = make_solver("box-socp")
+    formulation = make_formulation("box-socp")
     first = landing_problems[0]
     before = formulation.solve(first)
     second = replace(first, reference_u=before.u)
@@ -121,7 +121,7 @@ def test_second_landing_pass_reuses_the_grid_start(landing_problems):
     decision = formulation.solve(second)
     assert decision.details["reused_starts"] == 1
     assert 1 <= formulation.solves - solves <= formulation.passes  # the reference start only
-    fresh = make_solver("box-socp").solve(second)
+    fresh = make_formulation("box-socp").solve(second)
     np.testing.assert_allclose(decision.u, fresh.u, atol=1e-6)
     assert decision.value == pytest.approx(fresh.value, rel=1e-6)
 

@@ -10,7 +10,7 @@ from robust_myopic.jobs.bench import BenchConfig, _truth_results
 from robust_myopic.sim.plant import ellipsoid_mesh
 from robust_myopic.studies.bench import time_truth
 
-from .helpers import BENNU
+from ..helpers import BENNU
 
 TRUTH_FIELDS = {
     "body", "faces", "edges", "points", "gravity_single_s_per_point",

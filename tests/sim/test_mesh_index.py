@@ -14,7 +14,7 @@ import pytest
 from robust_myopic.sim.plant import ShapeModel
 from robust_myopic.sim.plant.mesh_index import MeshIndex
 
-from .helpers import body_model
+from ..helpers import body_model
 
 
 @pytest.fixture(scope="module", params=["ellipsoid2", "ellipsoid3", "nolan"])

@@ -8,7 +8,7 @@ import pytest
 from robust_myopic import ProbeDesign, learn
 from robust_myopic.sim.plant import ControlAffineSystem
 
-from .helpers import collect, constant_system
+from ..helpers import collect, constant_system
 
 
 @pytest.mark.parametrize("m,n", [(1, 2), (2, 4), (3, 6)])

@@ -20,7 +20,7 @@ from robust_myopic import (
     TargetDistance,
     build_problem,
     learn,
-    make_solver,
+    make_formulation,
 )
 from robust_myopic.solvers.exact import (
     SAFE,
@@ -184,9 +184,9 @@ def test_robust_value_is_never_above_nominal_and_nominal_equals_delta_zero(rng):
     probes, W, Y = random_cycle(rng)
     goodness = Goodness([TargetDistance([1.0, 2.0])], horizon=3.0,
                         obstacle=Ball(Y[-1, :2] + [2.0, 0.0], 1.0))
-    nominal = make_solver("sampling").solve(build(goodness, probes, W, Y, None))
-    zero = make_solver("sampling").solve(build(goodness, probes, W, Y, Box([0.0] * 4)))
-    robust = make_solver("sampling").solve(build(goodness, probes, W, Y, Box([0.2] * 4)))
+    nominal = make_formulation("sampling").solve(build(goodness, probes, W, Y, None))
+    zero = make_formulation("sampling").solve(build(goodness, probes, W, Y, Box([0.0] * 4)))
+    robust = make_formulation("sampling").solve(build(goodness, probes, W, Y, Box([0.2] * 4)))
     np.testing.assert_allclose(zero.u, nominal.u)
     assert zero.value == nominal.value
     assert robust.value <= nominal.value + 1e-12
@@ -200,7 +200,7 @@ def test_bias_and_ellipsoid_sets_match_independent_worst_cases(rng):
     probes, W, Y = random_cycle(rng)
     goodness = Goodness([TargetDistance([1.0, 2.0])], horizon=3.0)
     radii = np.array([0.2, 0.3, 0.0, 0.0])
-    d = make_solver("sampling").solve(build(goodness, probes, W, Y, Bias(radii)))
+    d = make_formulation("sampling").solve(build(goodness, probes, W, Y, Bias(radii)))
     assert d.status == "optimal" and d.exhaustive["vertices"]
     vertices = [np.array([sx * radii[0], sy * radii[1], 0.0, 0.0])
                 for sx in (-1, 1) for sy in (-1, 1)]
@@ -209,7 +209,7 @@ def test_bias_and_ellipsoid_sets_match_independent_worst_cases(rng):
     assert d.value == pytest.approx(brute, rel=1e-9, abs=1e-9)
 
     ball = Ellipsoid.ball(0.2, 4, components=[0, 1])
-    e = make_solver("sampling").solve(build(goodness, probes, W, Y, ball))
+    e = make_formulation("sampling").solve(build(goodness, probes, W, Y, ball))
     assert e.status == "optimal"
     samples = []
     for _ in range(300):

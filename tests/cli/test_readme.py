@@ -11,7 +11,7 @@ from robust_myopic import available_formulations
 
 
 def test_readme_python_example_runs(capsys):
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = re.search(r"```python\n(.*?)```", text, re.S)
     assert block is not None
     namespace: dict = {}
@@ -32,14 +32,14 @@ def test_readme_python_example_runs(capsys):
 
 
 def _module_table() -> dict[str, str]:
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     section = text.split("## What is in the package", 1)[1].split("\n## ", 1)[0]
     rows = [line for line in section.splitlines() if line.startswith("| `")]
     return {cell: row for row in rows for cell in re.findall(r"`([^`]+)`", row.split("|")[1])}
 
 
 def test_the_readme_module_table_matches_the_tree():
-    package = Path(__file__).resolve().parents[1] / "robust_myopic"
+    package = Path(__file__).resolve().parents[2] / "robust_myopic"
     table = _module_table()
     entries = {p.name + ("/" if p.is_dir() else "") for p in package.iterdir()
                if p.name not in ("__init__.py", "py.typed", "__pycache__")}

@@ -13,7 +13,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from robust_myopic import make_solver
+from robust_myopic import make_formulation
 from robust_myopic.solvers import formulations_tagged
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios import Example1Config, run_example1
@@ -45,15 +45,15 @@ def reference_solution(prob: cp.Problem, u: cp.Variable) -> tuple[str, np.ndarra
 
 @pytest.mark.parametrize("name", RECOMPILED)
 def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
-    formulation = make_solver(name)
+    formulation = make_formulation(name)
     compared = fallbacks = 0
     for round_ in range(3):
         for k, spec in enumerate(SPECS):
             problem = random_problem(1000 + 10 * round_ + k, spec)
             formulation.solve(problem)  # recompiles: the structure changed
-            comp = formulation._compiled
+            comp = formulation.compiled
             formulation._assign(problem, problem.decision_set.clip(problem.reference_u))
-            status, _, _ = formulation._run(comp.program)
+            status, _, _ = formulation.run(comp.program)
             assert not status.startswith("solver_error"), status
             direct = None if comp.u.value is None else np.array(comp.u.value, dtype=float)
             ref_status, ref_u = reference_solution(comp.problem, comp.u)
@@ -62,9 +62,9 @@ def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
                 np.testing.assert_allclose(direct, ref_u, atol=1e-6)
                 compared += 1
             if comp.pairs is not None:  # the fallback problems: their own programs and caches
-                formulation._fallbacks.elastic_input(problem)
-                el = formulation._fallbacks.elastic
-                status_el, _, _ = formulation._run(el.program)
+                formulation.fallbacks.elastic_input(problem)
+                el = formulation.fallbacks.elastic
+                status_el, _, _ = formulation.run(el.program)
                 direct_el = None if el.u.value is None else float(el.problem.objective.value)
                 try:
                     ref_status_el, ref_el = reference_solution(el.problem, el.u)
@@ -74,10 +74,10 @@ def test_every_direct_solve_matches_problem_solve_across_recompilations(name):
                 if ref_el is not None:
                     assert direct_el == pytest.approx(float(el.problem.value), rel=1e-5,
                                                       abs=1e-6)
-                formulation._fallbacks.max_clearance(problem)
-                fb = formulation._fallbacks.clearance
+                formulation.fallbacks.max_clearance(problem)
+                fb = formulation.fallbacks.clearance
                 prog, u_fb = fb.program, fb.u
-                status_fb, _, _ = formulation._run(prog)
+                status_fb, _, _ = formulation.run(prog)
                 direct_fb = None if u_fb.value is None else float(prog.problem.objective.value)
                 ref_status_fb, ref_fb = reference_solution(prog.problem, u_fb)
                 assert status_fb == ref_status_fb
@@ -94,12 +94,12 @@ def test_fallback_values_of_direct_and_cvxpy_paths_agree():
         problem = random_problem(2000 + k, spec)
         values = []
         for direct in (True, False):
-            formulation = make_solver("box-socp", {"direct": direct})
+            formulation = make_formulation("box-socp", {"direct": direct})
             formulation.solve(problem)
-            if formulation._compiled.pairs is None:
+            if formulation.compiled.pairs is None:
                 break
-            formulation._fallbacks.max_clearance(problem)
-            fb = formulation._fallbacks.clearance
+            formulation.fallbacks.max_clearance(problem)
+            fb = formulation.fallbacks.clearance
             how = "max_clearance" if fb.u.value is not None else "none"
             prog = fb.program
             values.append((how, prog.problem.objective.value))
@@ -136,7 +136,7 @@ def test_a_solver_exception_inside_a_decision_becomes_a_recorded_fallback(monkey
 
     monkeypatch.setattr(direct.DirectCache, "solve", explode)
     problem = random_problem(3, InstanceSpec(set_kind="box"))
-    decision = make_solver("box-socp").solve(problem)
+    decision = make_formulation("box-socp").solve(problem)
     assert decision.status == "solver_error"
     assert decision.fallback == "previous"
     assert "Bad input data" in decision.details["fallback_reason"]
@@ -166,18 +166,18 @@ def test_lean_map_reproduces_cvxpys_problem_data_for_every_parameter_value(name)
 
     from robust_myopic.solvers.conic.direct import LeanMap
 
-    formulation = make_solver(name)
+    formulation = make_formulation(name)
     checked = 0
     for k, spec in enumerate(SPECS):
         problem = random_problem(3000 + k, spec)
         formulation.solve(problem)
-        program = formulation._compiled.program
+        program = formulation.compiled.program
         assert program.ready  # the lean map was built and matched the first data
         rng = np.random.default_rng(k)
         for _ in range(3):  # new parameter values: a new linearisation point
             u = rng.uniform(problem.decision_set.lower, problem.decision_set.upper)
-            formulation._assign_fitting(problem, u)
-            program = formulation._compiled.program
+            formulation.linearise(problem, u)
+            program = formulation.compiled.program
             data, _, _ = program.problem.get_problem_data("CLARABEL", enforce_dpp=True)
             P, q, A, b = program.lean.apply()
             np.testing.assert_array_equal(q, data[cs.C])

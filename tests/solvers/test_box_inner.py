@@ -112,10 +112,10 @@ def test_exact_inner_minimum_equals_brute_force_off_the_vertices_of_a_bias_set()
 
 
 def test_sampling_solver_is_exact_on_the_bias_instance():
-    from robust_myopic.solvers import make_solver
+    from robust_myopic.solvers import make_formulation
 
     problem = random_problem(1001, InstanceSpec(set_kind="bias"))
-    decision = make_solver("sampling").solve(problem)
+    decision = make_formulation("sampling").solve(problem)
     assert decision.exhaustive["inner"]
     res = InnerMinimizer(problem).exact(decision.u)
     assert decision.value == pytest.approx(res.value, abs=1e-12)

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from robust_myopic.errors import InvalidParameterError, UnknownOptionError
-from robust_myopic.solvers import make_solver
-from robust_myopic.solvers.sampling import SamplingSolver
+from robust_myopic.solvers import make_formulation
+from robust_myopic.solvers.exact.sampling import SamplingSolver
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 
 
@@ -30,7 +30,7 @@ def _brute_worst(problem, u, points=801):
 def test_certified_value_is_the_worst_case_at_the_returned_input(seed):
     problem = random_problem(seed)
     assert problem.is_box and problem.n_uncertain == 2
-    d = make_solver("cutting-set").solve(problem)
+    d = make_formulation("cutting-set").solve(problem)
     assert d.status == "optimal"
     brute = _brute_worst(problem, d.u)
     # conservative: never above the true worst case (grid minimum >= true minimum) ...
@@ -46,8 +46,8 @@ def test_cutting_set_decision_is_within_one_percent_of_the_best_where_box_socp_i
     problem = random_problem(1017, InstanceSpec(m=3, set_kind="box", velocity_samples=1))
     ref = SamplingSolver()
     reference = ref.solve(problem)
-    cut = make_solver("cutting-set").solve(problem)
-    box = make_solver("box-socp").solve(problem)
+    cut = make_formulation("cutting-set").solve(problem)
+    box = make_formulation("box-socp").solve(problem)
     cut_exact = ref.evaluate(problem, cut.u)[0]
     box_exact = ref.evaluate(problem, box.u)[0]
     best = max(reference.value, cut_exact)
@@ -59,9 +59,9 @@ def test_cutting_set_finds_a_safe_input_where_box_socp_reports_infeasible():
     """``random_problem(1029, box, uncertain velocity)``: every other formulation reports
     infeasible although a safe input of value -23.35 exists."""
     problem = random_problem(1029, InstanceSpec(set_kind="box", uncertain_velocity=True))
-    box = make_solver("box-socp").solve(problem)
+    box = make_formulation("box-socp").solve(problem)
     assert box.status != "optimal"
-    d = make_solver("cutting-set").solve(problem)
+    d = make_formulation("cutting-set").solve(problem)
     assert d.status == "optimal"
     exact, _, exhaustive = SamplingSolver().evaluate(problem, d.u)
     assert np.isfinite(exact) and exhaustive  # safe: the exact test, not the half-spaces
@@ -70,20 +70,20 @@ def test_cutting_set_finds_a_safe_input_where_box_socp_reports_infeasible():
 
 
 def test_reports_cuts_and_iterations():
-    d = make_solver("cutting-set", {"cuts": 4, "max_iterations": 3}).solve(random_problem(1))
+    d = make_formulation("cutting-set", {"cuts": 4, "max_iterations": 3}).solve(random_problem(1))
     assert 1 <= d.details["cuts"] <= 4
     assert 1 <= d.details["cut_iterations"] <= 3 * 2  # two starts
 
 
 def test_bad_options_name_the_parameter():
     with pytest.raises(UnknownOptionError, match="cut_slots"):
-        make_solver("cutting-set", {"cut_slots": 4})
+        make_formulation("cutting-set", {"cut_slots": 4})
     with pytest.raises(InvalidParameterError, match="cuts"):
-        make_solver("cutting-set", {"cuts": 1})
+        make_formulation("cutting-set", {"cuts": 1})
     with pytest.raises(InvalidParameterError, match="cut_tol"):
-        make_solver("cutting-set", {"cut_tol": -1.0})
+        make_formulation("cutting-set", {"cut_tol": -1.0})
     with pytest.raises(ValueError, match="time_budget"):
-        make_solver("cutting-set", {"time_budget": 0.0})
+        make_formulation("cutting-set", {"time_budget": 0.0})
 
 
 def test_repair_moves_an_infeasible_solution_back_onto_the_rows():
@@ -91,9 +91,9 @@ def test_repair_moves_an_infeasible_solution_back_onto_the_rows():
     the (feasible) linearisation point just enough that every row holds; the exact safety
     test then agrees."""
     problem = random_problem(2)
-    f = make_solver("cutting-set")
+    f = make_formulation("cutting-set")
     d = f.solve(problem)
-    comp = f._compiled
+    comp = f.compiled
     slack = comp.pair_slack(d.u)
     assert slack.size and slack.min() >= -1e-6
     ref = d.u

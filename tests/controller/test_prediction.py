@@ -14,7 +14,7 @@ from robust_myopic import (
 )
 from robust_myopic.sim.plant import DoubleIntegrator, LinearSystem
 
-from .helpers import collect
+from ..helpers import collect
 
 
 def test_mechanical_prediction_of_flown_path_is_exact_for_double_integrator(rng):

@@ -17,10 +17,10 @@ from robust_myopic import (
 from robust_myopic.errors import DimensionError, InvalidParameterError
 from robust_myopic.goodness import LandingTerm
 from robust_myopic.sim.plant import DoubleIntegrator
-from robust_myopic.solvers import make_solver
+from robust_myopic.solvers import make_formulation
 from robust_myopic.solvers.exact.inner import InnerMinimizer
 
-from .helpers import collect
+from ..helpers import collect
 
 SITE = np.array([3.0, -2.0, 1.0])
 NORMAL = np.array([-0.363, -0.106, 0.926]) / np.linalg.norm([-0.363, -0.106, 0.926])
@@ -104,5 +104,5 @@ def test_the_exact_worst_case_is_the_certain_crossing_and_the_axis_distance_plus
         assert result.exhaustive
         assert result.value == pytest.approx(expected, rel=1e-9)
     # and the exact solver's decision attains the best such value on the decision box
-    decision = make_solver("sampling").solve(oblique)
+    decision = make_formulation("sampling").solve(oblique)
     assert decision.value == pytest.approx(inner.exact(decision.u).value, rel=1e-9)

@@ -80,11 +80,11 @@ def test_a_killed_campaign_resumes_to_exactly_n_results(tmp_path):
 def test_injected_faults_become_recorded_fallbacks(tmp_path, monkeypatch):
     from dataclasses import replace
 
-    from robust_myopic import solvers
     from robust_myopic.sim.observation import ObservationModel
     from robust_myopic.sim.plant import DoubleIntegrator
     from robust_myopic.sim.simulate import run_closed_loop
-    from robust_myopic.solvers.sampling import SamplingSolver
+    from robust_myopic.solvers import registry
+    from robust_myopic.solvers.exact.sampling import SamplingSolver
     from robust_myopic.studies.scenarios import Example1Config, example1_controller
 
     class Flaky(SamplingSolver):
@@ -103,7 +103,7 @@ def test_injected_faults_become_recorded_fallbacks(tmp_path, monkeypatch):
             return super().solve(problem)
 
     # registered for this test only (monkeypatch removes it afterwards)
-    monkeypatch.setitem(solvers._REGISTRY, "flaky-test", lambda options, solver: Flaky())
+    monkeypatch.setitem(registry._REGISTRY, "flaky-test", lambda options, solver: Flaky())
 
     class NanSensor(ObservationModel):
         name = "nan-sensor"

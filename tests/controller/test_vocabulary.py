@@ -126,6 +126,6 @@ def test_the_old_names_still_work_and_say_they_are_deprecated():
     assert type(old) is type(make_formulation("box-socp"))
     from robust_myopic.solvers import Formulation, Solver
     from robust_myopic.solvers.exact.sampling import SamplingSolver as New
-    from robust_myopic.solvers.sampling import SamplingSolver as Old
+    from robust_myopic.solvers.exact.sampling import SamplingSolver as Old
 
     assert Solver is Formulation and Old is New

@@ -16,10 +16,10 @@ from robust_myopic import (
     TargetDistance,
     build_problem,
     learn,
-    make_solver,
+    make_formulation,
 )
 
-from .helpers import collect, constant_system
+from ..helpers import collect, constant_system
 
 F = np.array([0.3, -0.2])
 G = np.array([[1.0, 0.4], [-0.3, 0.8]])
@@ -40,7 +40,7 @@ def make_problem(goodness, y0=(1.0, 2.0)):
 def test_unconstrained_maximiser_is_found_exactly():
     target = np.array([2.0, 1.0])
     problem, y = make_problem(Goodness([TargetDistance(target)], horizon=S))
-    decision = make_solver("sampling").solve(problem)
+    decision = make_formulation("sampling").solve(problem)
     u_star = np.linalg.solve(G, (target - y) / S - F)
     assert problem.decision_set.contains(u_star)
     np.testing.assert_allclose(decision.u, u_star, atol=1e-6)
@@ -55,7 +55,7 @@ def test_constrained_maximiser_is_the_projection_on_the_obstacle_boundary():
     goodness = Goodness([TargetDistance(target)], horizon=S, obstacle=HalfSpace(n, b),
                         path_check=False)
     problem, y = make_problem(goodness)
-    decision = make_solver("sampling").solve(problem)
+    decision = make_formulation("sampling").solve(problem)
     p_opt = target - 0.5 * n
     u_opt = np.linalg.solve(G, (p_opt - y) / S - F)
     np.testing.assert_allclose(decision.u, u_opt, atol=1e-5)
@@ -71,7 +71,7 @@ def test_nonconvex_goodness_beats_a_dense_brute_force_grid():
         path_check=False,
     )
     problem, y = make_problem(goodness)
-    decision = make_solver("sampling").solve(problem)
+    decision = make_formulation("sampling").solve(problem)
     # independent brute force: evaluate G on a 401 x 401 grid of the decision set
     box = problem.decision_set
     axes = [np.linspace(lo, hi, 401) for lo, hi in zip(box.lower, box.upper, strict=True)]
@@ -89,7 +89,7 @@ def test_infeasible_problem_returns_max_clearance_fallback():
     goodness = Goodness([TargetDistance([0.0, 0.0])], horizon=S, obstacle=Ball([1.0, 2.0], 50.0),
                         path_check=False)
     problem, _ = make_problem(goodness)
-    decision = make_solver("sampling", {"fallback": "max_clearance"}).solve(problem)
+    decision = make_formulation("sampling", {"fallback": "max_clearance"}).solve(problem)
     assert decision.status == "infeasible" and decision.fallback == "max_clearance"
     assert not decision.feasible and np.all(np.isfinite(decision.u))
     assert problem.decision_set.contains(decision.u)
@@ -101,11 +101,11 @@ def test_lazy_branch_and_bound_finds_the_best_exact_candidate(seed):
     brute-force maximum of the exact worst case over every candidate (each one screened
     and evaluated on its own by ``evaluate``)."""
     from robust_myopic.solvers.exact.inner import InnerMinimizer
-    from robust_myopic.solvers.sampling import _Stats
+    from robust_myopic.solvers.exact.sampling import _Stats
     from robust_myopic.studies.instances import InstanceSpec, random_problem
 
     problem = random_problem(seed, InstanceSpec(set_kind="box", obstacles=3))
-    solver = make_solver("sampling")
+    solver = make_formulation("sampling")
     box = problem.decision_set
     U = np.vstack([box.grid(11 if box.dim <= 2 else 5),  # more than one screened block
                    np.random.default_rng(seed).uniform(box.lower, box.upper, (40, box.dim))])
@@ -139,7 +139,7 @@ def test_elastic_fallback_is_the_best_worst_case_among_the_admissible_grid_point
     goodness = Goodness([TargetDistance([0.0, 0.0])], horizon=S,
                         obstacle=Union([Ball([4.0, 1.0], 2.0), square]), path_check=False)
     problem, _ = make_problem(goodness)
-    solver = make_solver("sampling", {"grid_budget": 400})  # elastic by default
+    solver = make_formulation("sampling", {"grid_budget": 400})  # elastic by default
     decision = solver.solve(problem)
     assert decision.status == "infeasible" and decision.fallback == "elastic"
     box = problem.decision_set
@@ -156,8 +156,8 @@ def test_elastic_fallback_is_the_best_worst_case_among_the_admissible_grid_point
     assert values[np.flatnonzero(np.all(grid == decision.u, axis=1))[0]] == pytest.approx(
         values.max(), rel=1e-12)
     # the max-clearance option: another point here
-    other = make_solver("sampling", {"grid_budget": 400, "fallback": "max_clearance"}).solve(
+    other = make_formulation("sampling", {"grid_budget": 400, "fallback": "max_clearance"}).solve(
         problem)
     assert other.fallback == "max_clearance" and not np.allclose(other.u, decision.u)
     with pytest.raises(ValueError, match="fallback"):
-        make_solver("sampling", {"fallback": "closest"})
+        make_formulation("sampling", {"fallback": "closest"})

@@ -21,7 +21,7 @@ from robust_myopic.sim.plant import (
     ellipsoid_mesh,
 )
 
-from .helpers import body_model
+from ..helpers import body_model
 
 
 def reference_gravity(shape: ShapeModel, G_rho: float, x: np.ndarray):

@@ -8,12 +8,12 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from robust_myopic import Ball, Goodness, TargetDistance, build_problem, learn, make_solver
+from robust_myopic import Ball, Goodness, TargetDistance, build_problem, learn, make_formulation
 from robust_myopic.solvers import formulations_tagged
 from robust_myopic.solvers.conic.base import SAFETY_TOL
 from robust_myopic.solvers.conic.ellipsoid_sdp import EllipsoidSDP
 from robust_myopic.solvers.conic.parameters import TargetBlock
-from robust_myopic.solvers.sampling import SamplingSolver
+from robust_myopic.solvers.exact.sampling import SamplingSolver
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios import Example1Config, run_example1
 
@@ -24,9 +24,9 @@ CONIC = formulations_tagged("conic")
 def test_robust_halfspace_counterpart_equals_vertex_enumeration(name):
     for seed in range(6):
         problem = random_problem(seed, InstanceSpec(set_kind="box", uncertain_velocity=True))
-        solver = make_solver(name)
+        solver = make_formulation(name)
         solver.solve(problem)
-        comp = solver._compiled
+        comp = solver.compiled
         A, b = comp.pair_halfspaces
         pts = problem.check_points
         Q = A.shape[0] // pts.n_points
@@ -104,7 +104,7 @@ def test_fallback_is_used_and_recorded_when_infeasible(name):
     goodness = Goodness(list(problem.goodness.terms[:1]), horizon=problem.goodness.horizon,
                         obstacle=obstacle)
     infeasible = build_problem_like(problem, goodness)
-    decision = make_solver(name).solve(infeasible)
+    decision = make_formulation(name).solve(infeasible)
     assert decision.status == "infeasible"
     assert decision.fallback in ("elastic", "max_clearance", "previous")
     assert not decision.feasible and np.all(np.isfinite(decision.u))
@@ -135,7 +135,7 @@ def test_certified_value_is_conservative_and_decisions_are_safe(name):
     checked = 0
     for seed in range(12):
         problem = random_problem(100 + seed)
-        decision = make_solver(name).solve(problem)
+        decision = make_formulation(name).solve(problem)
         if decision.status != "optimal":
             continue
         value, _, _ = exact.evaluate(problem, decision.u)
@@ -149,9 +149,9 @@ def test_unknown_solver_and_options():
     from robust_myopic import UnknownFormulationError, UnknownOptionError
 
     with pytest.raises(UnknownFormulationError, match="CLARABEL"):
-        make_solver("box-socp", solver="GUROBI")
+        make_formulation("box-socp", solver="GUROBI")
     with pytest.raises(UnknownOptionError, match="passes"):
-        make_solver("ellipsoid-sdp", {"pases": 3})
+        make_formulation("ellipsoid-sdp", {"pases": 3})
 
 
 def test_nominal_conic_without_uncertainty(rng):
@@ -160,5 +160,5 @@ def test_nominal_conic_without_uncertainty(rng):
     nominal = build_problem_like(
         problem, Goodness([TargetDistance([1.0, 1.0])], horizon=2.0), uncertainty=None
     )
-    values = [make_solver(n).solve(nominal).value for n in CONIC]
+    values = [make_formulation(n).solve(nominal).value for n in CONIC]
     assert np.ptp(values) < 1e-6 * max(1.0, abs(values[0]))

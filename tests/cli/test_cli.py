@@ -185,7 +185,7 @@ def test_asteroid_cli_reports_a_bad_shape_path(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_asteroid_paper_table_on_the_nolan_mesh(tmp_path):
-    from .helpers import BENNU
+    from ..helpers import BENNU
 
     if not BENNU.exists():
         pytest.skip("Nolan 2013 Bennu model not present")
@@ -212,7 +212,7 @@ BENCH_FIELDS = {
 def test_bench_on_a_tiny_configuration_writes_every_field(tmp_path):
     from robust_myopic.jobs.bench import BenchConfig, bench_job
 
-    from .helpers import BENNU
+    from ..helpers import BENNU
 
     tiny = BenchConfig(example1_cycles=2, asteroid_cycles=2, repeats=1, sampling_problems=1,
                        matched_problems=1, scaling_instances=1, inputs=(1, 2), states=(2, 4),

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from robust_myopic import make_solver
+from robust_myopic import make_formulation
 from robust_myopic.errors import CodegenError, InvalidParameterError, UnknownFormulationError
 from robust_myopic.jobs import export_job
 from robust_myopic.solvers.codegen import (
@@ -56,21 +56,21 @@ def test_sdp_and_sampling_are_not_exportable_and_say_why():
 
 def test_codegen_solver_bad_input(tmp_path):
     with pytest.raises(InvalidParameterError, match="codegen_dir"):
-        make_solver("box-socp", None, "CODEGEN")
+        make_formulation("box-socp", None, "CODEGEN")
     with pytest.raises(CodegenError, match=r"codegen_dir .* has no export\.json"):
-        make_solver("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+        make_formulation("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
     with pytest.raises(CodegenError, match="semidefinite"):
-        make_solver("ellipsoid-sdp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+        make_formulation("ellipsoid-sdp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
     with pytest.raises(InvalidParameterError, match="only with solver='CODEGEN'"):
-        make_solver("box-socp", {"codegen_dir": str(tmp_path)})
+        make_formulation("box-socp", {"codegen_dir": str(tmp_path)})
     (tmp_path / "export.json").write_text("{}")
     with pytest.raises(CodegenError, match="not an export manifest"):
-        make_solver("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+        make_formulation("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
     (tmp_path / "export.json").write_text(json.dumps({
         "formulation": "box-socp", "pair_slots": 3, "parameters": [], "variables": [],
         "module": "rm_cpg_missing"}))
     with pytest.raises(CodegenError, match="no built wrapper"):
-        make_solver("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
+        make_formulation("box-socp", {"codegen_dir": str(tmp_path)}, "CODEGEN")
 
 
 def test_export_bad_input(tmp_path):
@@ -106,7 +106,7 @@ def test_exact_slots_are_checked():
     need = [pair_rows(p, p.reference_u, True).index.size for p in problems]
     problem = problems[int(np.argmax(need))]
     assert max(need) >= 2
-    solver = make_solver("box-socp")
+    solver = make_formulation("box-socp")
     assert isinstance(solver, ConicFormulation)
     with pytest.raises(InvalidParameterError, match="slots must be between"):
         solver.compile_exact(problem, 0)
@@ -209,11 +209,11 @@ def _clarabel_decisions(problems):
     """Each problem decided on the Clarabel path, and the most rows any cycle held."""
     decisions, need = [], 0
     for problem in problems:
-        solver = make_solver("box-socp")
+        solver = make_formulation("box-socp")
         assert isinstance(solver, ConicFormulation)
         decisions.append(solver.solve(problem))
-        assert solver._compiled is not None
-        need = max(need, int(solver._compiled.pair_index.size))
+        assert solver.compiled is not None
+        need = max(need, int(solver.compiled.pair_index.size))
     return decisions, need
 
 
@@ -229,7 +229,7 @@ def _assert_same_decisions(problems, decisions, export: Path) -> dict[str, int]:
     """Decide every problem with the generated solver; compare with the Clarabel path's."""
     counts = {"cycles": 0, "fallback": 0, "infeasible": 0}
     for problem, a in zip(problems, decisions, strict=True):
-        generated = make_solver("box-socp", {"codegen_dir": str(export)}, "CODEGEN")
+        generated = make_formulation("box-socp", {"codegen_dir": str(export)}, "CODEGEN")
         b = generated.solve(problem)
         assert b.details["generated_solves"] >= 1
         _assert_record_consistent(b)
@@ -268,7 +268,7 @@ def _assert_same_solves(problems, export: Path) -> None:
     """The first pass's program of every cycle: generated u equals Clarabel's within 1e-6."""
     manifest = json.loads((export / "export.json").read_text())
     gen = GeneratedSolver(export)
-    solver = make_solver("box-socp")
+    solver = make_formulation("box-socp")
     assert isinstance(solver, ConicFormulation)
     for problem in problems:
         comp = solver.compile_exact(problem, manifest["pair_slots"])
@@ -352,7 +352,7 @@ def test_a_looser_qoco_tolerance_is_recorded_as_uncertified(landing):
     loose = {"abstol": 1e-5, "reltol": 1e-5}
     uncertified = 0
     for problem in problems:
-        solver = make_solver("box-socp", {"codegen_dir": str(export), "solver_options": loose},
+        solver = make_formulation("box-socp", {"codegen_dir": str(export), "solver_options": loose},
                              "CODEGEN")
         decision = solver.solve(problem)
         _assert_record_consistent(decision)
@@ -381,7 +381,7 @@ def test_fig_s2_closed_loop_with_the_generated_solver(example1_export, tmp_path)
 def test_harness_and_wrapper_solve_the_same(example1_export):
     manifest = json.loads((example1_export / "export.json").read_text())
     problems = _example1_problems(6)
-    solver = make_solver("box-socp")
+    solver = make_formulation("box-socp")
     assert isinstance(solver, ConicFormulation)
     gen = GeneratedSolver(example1_export)
     vectors, wrapped = [], []
@@ -402,10 +402,10 @@ def test_harness_and_wrapper_solve_the_same(example1_export):
 @needs_codegen
 def test_wrong_export_for_the_problem_is_refused(example1_export):
     nominal = _example1_problems(1, controller="nominal")[0]
-    solver = make_solver("box-socp", {"codegen_dir": str(example1_export)}, "CODEGEN")
+    solver = make_formulation("box-socp", {"codegen_dir": str(example1_export)}, "CODEGEN")
     with pytest.raises(CodegenError, match="export the solver of this controller"):
         solver.solve(nominal)
-    other = make_solver("ellipsoid-socp", {"codegen_dir": str(example1_export)}, "CODEGEN")
+    other = make_formulation("ellipsoid-socp", {"codegen_dir": str(example1_export)}, "CODEGEN")
     with pytest.raises(CodegenError, match="holds a box-socp solver"):
         other.solve(_example1_problems(1)[0])
 

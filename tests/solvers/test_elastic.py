@@ -17,7 +17,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from robust_myopic import Ball, Goodness, make_solver
+from robust_myopic import Ball, Goodness, make_formulation
 from robust_myopic.errors import InvalidParameterError
 from robust_myopic.solvers.conic import ConicFormulation
 from robust_myopic.solvers.conic.fallback import (
@@ -37,7 +37,7 @@ CONIC = ["box-socp", "ellipsoid-socp", "ellipsoid-sdp"]
 
 
 def _violation(formulation, u):
-    slack = formulation._compiled.pair_slack(u)
+    slack = formulation.compiled.pair_slack(u)
     return float(np.sum(np.maximum(0.0, -slack)))
 
 
@@ -63,7 +63,7 @@ def test_elastic_input_has_the_least_total_violation(name):
     tested = 0
     for seed in range(6):
         problem = _infeasible(seed)
-        formulation = make_solver(name)
+        formulation = make_formulation(name)
         decision = formulation.solve(problem)
         if decision.status != "infeasible":
             continue
@@ -72,7 +72,7 @@ def test_elastic_input_has_the_least_total_violation(name):
         best = min(_violation(formulation, u) for u in grid)
         mine = _violation(formulation, decision.u)
         assert mine <= best + 1e-3 * (1.0 + best)
-        u_mc = formulation._fallbacks.max_clearance(problem)
+        u_mc = formulation.fallbacks.max_clearance(problem)
         assert mine <= _violation(formulation, u_mc) * (1 + 1e-4) + 1e-6  # to solver tolerance
         tested += 1
     assert tested >= 3
@@ -83,11 +83,11 @@ def test_elastic_problem_has_the_hard_optimum_when_feasible(name):
     compared = 0
     for seed in range(8):
         problem = random_problem(seed, InstanceSpec(set_kind="box", uncertain_velocity=True))
-        formulation = make_solver(name, {"starts": 0, "passes": 1})
+        formulation = make_formulation(name, {"starts": 0, "passes": 1})
         decision = formulation.solve(problem)
-        if decision.status != "optimal" or formulation._compiled.pairs is None:
+        if decision.status != "optimal" or formulation.compiled.pairs is None:
             continue
-        u_el = formulation._fallbacks.elastic_input(problem)  # same linearisation as the decision
+        u_el = formulation.fallbacks.elastic_input(problem)  # same linearisation as the decision
         np.testing.assert_allclose(u_el, decision.u, atol=2e-5)
         compared += 1
     assert compared >= 3
@@ -95,10 +95,10 @@ def test_elastic_problem_has_the_hard_optimum_when_feasible(name):
 
 def test_max_clearance_fallback_is_kept_as_an_option():
     problem = _infeasible(0)
-    decision = make_solver("box-socp", {"fallback": "max_clearance"}).solve(problem)
+    decision = make_formulation("box-socp", {"fallback": "max_clearance"}).solve(problem)
     assert decision.status == "infeasible" and decision.fallback == "max_clearance"
     with pytest.raises(InvalidParameterError, match="fallback"):
-        make_solver("box-socp", {"fallback": "nearest"})
+        make_formulation("box-socp", {"fallback": "nearest"})
 
 
 def _square(centre, half, advisory):
@@ -127,13 +127,13 @@ def test_advisory_rows_may_keep_the_previous_inputs_violation_the_others_may_not
             goodness = Goodness(list(base.goodness.terms), horizon=base.goodness.horizon,
                                 obstacle=obstacle)
             problem = build_problem_like(base, goodness)
-            formulation = make_solver("box-socp")
+            formulation = make_formulation("box-socp")
             decision = formulation.solve(problem)
             decisions[advisory] = decision
             if decision.status != "infeasible" or not advisory:
                 continue
             assert decision.fallback == "elastic"
-            comp = formulation._compiled
+            comp = formulation.compiled
             st = comp.structure
             assert st.advisory == (1,)
             soft = np.arange(st.n_checks * st.pieces) // st.n_checks == 1
@@ -142,7 +142,7 @@ def test_advisory_rows_may_keep_the_previous_inputs_violation_the_others_may_not
                 v = np.maximum(0.0, -comp.pair_slack(problem.decision_set.clip(u)))
                 return float(v[soft].sum()), float(v[~soft].sum())
 
-            least = formulation._fallbacks.least
+            least = formulation.fallbacks.least
             soft_least, hard_least = parts(np.asarray(least.u.value, dtype=float))
             soft_prev, _ = parts(problem.reference_u)
             soft_u, hard_u = parts(decision.u)
@@ -175,7 +175,7 @@ def _chain(statuses, rejected=()):
 
 def test_fallback_outcome_follows_the_per_solve_statuses():
     problem = _infeasible(0)
-    formulation = make_solver("box-socp")
+    formulation = make_formulation("box-socp")
     assert isinstance(formulation, ConicFormulation)
     fallbacks = Fallbacks(formulation, formulation.compile_exact(problem))
     slack = "worst robust slack -9.6e-07 m below the certificate's -5e-07 m"
@@ -203,7 +203,7 @@ def test_solutions_that_fail_the_certificate_make_an_uncertified_decision():
                  delta=2.25, formulation="box-socp",
                  on_cycle=lambda ev: kept.append(ev.controller.last_problem))
     loose = {"solver_options": {"eps_abs": 1e-2, "eps_rel": 1e-2}}
-    decisions = [make_solver("box-socp", loose, "SCS").solve(problem) for problem in kept]
+    decisions = [make_formulation("box-socp", loose, "SCS").solve(problem) for problem in kept]
     uncertified = [d for d in decisions if d.status == "uncertified"]
     assert uncertified
     for d in uncertified:

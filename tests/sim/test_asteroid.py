@@ -21,7 +21,7 @@ from robust_myopic.sim.plant import (
 )
 from robust_myopic.studies.scenarios import AsteroidConfig, build_scene
 
-from .helpers import BENNU
+from ..helpers import BENNU
 
 needs_bennu = pytest.mark.skipif(not BENNU.exists(), reason="Nolan 2013 Bennu model not present")
 

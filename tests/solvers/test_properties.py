@@ -9,13 +9,13 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from robust_myopic import ProbeDesign, learn, make_solver
+from robust_myopic import ProbeDesign, learn, make_formulation
 from robust_myopic.solvers import formulations_tagged
 from robust_myopic.solvers.conic.parameters import HalfspaceBlock
-from robust_myopic.solvers.sampling import SamplingSolver
+from robust_myopic.solvers.exact.sampling import SamplingSolver
 from robust_myopic.studies.instances import random_problem
 
-from .helpers import collect, constant_system
+from ..helpers import collect, constant_system
 
 finite = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
 
@@ -41,7 +41,7 @@ def test_learning_is_exact_on_affine_systems(m, n, size, eps, data):
 @given(seed=st.integers(0, 10_000), name=st.sampled_from(formulations_tagged("conic")))
 def test_conic_values_are_conservative_and_safe(seed, name):
     problem = random_problem(seed)
-    decision = make_solver(name).solve(problem)
+    decision = make_formulation(name).solve(problem)
     assume(decision.status == "optimal")
     exact, _, _ = SamplingSolver().evaluate(problem, decision.u)
     assert np.isfinite(exact)  # no consistent trajectory collides
