@@ -31,6 +31,7 @@ from .learning import LearnedModel, learn
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem, term_times_at
+from .side_information import SideInformation
 from .solvers import Formulation, make_formulation
 from .uncertainty import UncertaintySet
 
@@ -66,6 +67,12 @@ class MyopicController:
         Deprecated name of ``formulation_options`` (kept working; warns).
     initial_u : array_like, optional
         Base input of the first cycle (default: centre of the decision set).
+    side_information : SideInformation, optional
+        What is known of the plant beyond control-affinity (Lipschitz constants of ``f``
+        and ``G``): the hard constraints of the check points it covers are certified
+        against the consistent set inflated by the model-error radius
+        (:mod:`robust_myopic.model_error`). None (default): the certificate covers
+        observation error on an exactly control-affine model only.
     horizon_passes : int, optional
         Most decisions per cycle when a goodness term's time depends on the input
         (:class:`~robust_myopic.goodness.LandingTerm`): the problem is rebuilt
@@ -99,6 +106,7 @@ class MyopicController:
         formulation_options: dict[str, Any] | None = None,
         solver_options: dict[str, Any] | None = None,
         initial_u: ArrayLike | None = None,
+        side_information: SideInformation | None = None,
         horizon_passes: int = 2,
     ) -> None:
         if not isinstance(goodness, Goodness):
@@ -114,6 +122,10 @@ class MyopicController:
                 f"uncertainty must be an UncertaintySet (Box, Ellipsoid, Bias) or None, "
                 f"got {type(uncertainty).__name__}"
             )
+        if side_information is not None and not isinstance(side_information, SideInformation):
+            raise InvalidParameterError(
+                f"side_information must be a SideInformation or None, got "
+                f"{type(side_information).__name__}")
         if probes.n_inputs != input_set.dim:
             raise DimensionError(
                 f"probes have {probes.n_inputs} inputs but input_set has {input_set.dim}"
@@ -128,6 +140,7 @@ class MyopicController:
         self.eps = positive_float(eps, "eps")
         self.predictor = predictor
         self.uncertainty = uncertainty
+        self.side_information = side_information
         self.formulation = formulation
         if solver_options is not None:
             if formulation_options is not None:
@@ -191,7 +204,7 @@ class MyopicController:
     def _problem(self, model: LearnedModel, reference: ArrayLike) -> Problem:
         problem = build_problem(
             model, self.predictor, self.goodness, self.probes, self.input_set,
-            self.uncertainty, reference_u=reference,
+            self.uncertainty, reference_u=reference, side_information=self.side_information,
         )
         self.last_problem = problem
         return problem

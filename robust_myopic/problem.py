@@ -21,11 +21,13 @@ from scipy.optimize import lsq_linear
 
 from ._validate import FloatArray, as_vector
 from .errors import DimensionError
-from .goodness import Goodness, LandingTerm
+from .goodness import CheckSpec, Goodness, LandingTerm
 from .inputs import InputBox
 from .learning import LearnedModel
+from .model_error import learning_error_bound, model_error_radius
 from .prediction import AffinePoints, Predictor, Schedule, predict_points
 from .probing import ProbeDesign
+from .side_information import SideInformation
 from .uncertainty import Generator, UncertaintySet, block_slices
 
 __all__ = ["Problem", "build_problem", "term_times_at"]
@@ -46,9 +48,16 @@ class Problem:
     check_points : AffinePoints
         Hard-constraint check points (empty without obstacle).
     check_radius : ndarray
-        Obstacle inflation at each check point.
+        Obstacle inflation at each check point: the goodness margin, the tube radius and
+        ``model_radius``.
     check_labels : tuple of str
         ``"path"``, ``"point"`` or ``"tube"`` for each check point.
+    model_radius : ndarray
+        The model-error radius ``ρ_k`` included in ``check_radius`` (zeros without side
+        information; :mod:`robust_myopic.model_error`). The certified set of check point
+        ``k`` is ``{c_k(u) + E_k(u) z + ρ_k b : z in the set, ‖b‖ <= 1}``.
+    flown : ndarray of bool
+        The check points on the path the next cycle flies (the probe sequence).
     blocks : tuple of int
         Sizes of the unit-ball blocks of ``z`` (empty for a nominal problem).
     reference_u : ndarray
@@ -77,6 +86,8 @@ class Problem:
     uncertainty: dict[str, object] | None = None
     metadata: dict[str, object] = field(default_factory=dict)
     landing_paths: dict[int, AffinePoints] = field(default_factory=dict)
+    model_radius: FloatArray = field(default_factory=lambda: np.zeros(0))
+    flown: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def n_inputs(self) -> int:
@@ -214,26 +225,80 @@ def _term_times(
     return np.asarray(goodness.term_times(latest_path, reach), dtype=float)
 
 
+@dataclass(frozen=True, eq=False)
+class _Checks:
+    """The hard-constraint check points with their radii, labels and flown mask."""
+
+    points: AffinePoints
+    radius: FloatArray
+    labels: tuple[str, ...]
+    model_radius: FloatArray
+    flown: np.ndarray
+    model_error: dict[str, object]
+
+
+def _model_radii(
+    model: LearnedModel, predictor: Predictor, specs: list[CheckSpec], flown: list[np.ndarray],
+    decision_set: InputBox, input_set: InputBox, uncertainty: UncertaintySet | None,
+    side: SideInformation,
+) -> tuple[list[FloatArray], dict[str, object]]:
+    """The model-error radius of every check point the side information covers."""
+    n = model.n_states
+    sample = np.zeros(n) if uncertainty is None else uncertainty.sample_bounds(n)
+    diff = np.zeros(n) if uncertainty is None else uncertainty.difference_bounds(n)
+    bound = learning_error_bound(model, side, diff)
+    norm = float(np.linalg.norm(np.maximum(np.abs(input_set.lower), np.abs(input_set.upper))))
+    radii = []
+    for spec, mask in zip(specs, flown, strict=True):
+        cover = mask if side.covers == "flown" else np.ones_like(mask)
+        rho = np.zeros(spec.times.size)
+        if np.any(cover):
+            full = model_error_radius(model, predictor, spec.schedule, spec.times, decision_set,
+                                      side, bound, sample, diff, norm)
+            rho[cover] = full[cover]
+        radii.append(rho)
+    every = np.concatenate(radii) if radii else np.zeros(0)
+    info: dict[str, object] = {
+        "bounded": bool(bound.finite), "covers": side.covers,
+        "max_radius": float(every.max()) if every.size else 0.0,
+        "spectral_radius": bound.spectral_radius,
+        "learning_error_max": float(np.max(bound.H)) if bound.finite else None}
+    return radii, info
+
+
 def _check_points(
     model: LearnedModel, predictor: Predictor, goodness: Goodness, probes: ProbeDesign,
-) -> tuple[AffinePoints, FloatArray, tuple[str, ...]]:
+    decision_set: InputBox, input_set: InputBox, uncertainty: UncertaintySet | None,
+    side: SideInformation | None,
+) -> _Checks:
     """The hard-constraint check points, their inflation radii and labels."""
     m = model.n_inputs
     specs = goodness.check_specs(predictor, probes, model.eps)
+    flown_until = probes.n_probes * model.eps + 1e-9
+    masks = [(s.label == "path") & (s.times <= flown_until) for s in specs]
+    info: dict[str, object] = {"bounded": False, "reason": "model error not bounded"}
     if specs:
         checks = AffinePoints.concatenate(
             [predict_points(model, predictor, s.schedule, s.times) for s in specs]
         )
-        radius = np.concatenate([s.radius for s in specs])
+        if side is None:
+            radii = [np.zeros(s.times.size) for s in specs]
+        else:
+            radii, info = _model_radii(model, predictor, specs, masks, decision_set, input_set,
+                                       uncertainty, side)
+        rho = np.concatenate(radii)
+        radius = np.concatenate([s.radius for s in specs]) + rho
         labels = tuple(label for s in specs for label in [s.label] * s.times.size)
-        return checks, radius, labels
+        return _Checks(checks, radius, labels, rho, np.concatenate(masks), info)
     empty = np.zeros(0)
     n_d = model.n_states * (m + 2)
     checks = AffinePoints(
         empty, np.zeros((0, goodness.dim)), np.zeros((0, goodness.dim, m)),
         np.zeros((0, goodness.dim, n_d)), np.zeros((0, goodness.dim, n_d, m)),
     )
-    return checks, empty, ()
+    if side is not None:
+        info = {"bounded": True, "covers": side.covers, "max_radius": 0.0}
+    return _Checks(checks, empty, (), empty, np.zeros(0, dtype=bool), info)
 
 
 def build_problem(
@@ -244,6 +309,7 @@ def build_problem(
     input_set: InputBox,
     uncertainty: UncertaintySet | None = None,
     reference_u: ArrayLike | None = None,
+    side_information: SideInformation | None = None,
 ) -> Problem:
     """Assemble the :class:`Problem` of one decision.
 
@@ -263,6 +329,10 @@ def build_problem(
         Perturbations of the probe states (None: nominal, observations are truth).
     reference_u : array_like, optional
         Previous decision (default: centre of the decision set).
+    side_information : SideInformation, optional
+        Bounds of the plant's departure from the learned model: the check points it covers
+        are inflated by the model-error radius (None: the certificate covers observation
+        error on an exactly control-affine model only, ``metadata["model_error"]`` says so).
     """
     if predictor.dim != goodness.dim:
         raise DimensionError(
@@ -275,7 +345,9 @@ def build_problem(
     ref = decision_set.center if reference_u is None else as_vector(reference_u, "reference_u", m)
     ref = decision_set.clip(ref)
     terms, times = _term_points(model, predictor, goodness, decision_set, ref)
-    checks, radius, labels = _check_points(model, predictor, goodness, probes)
+    chk = _check_points(model, predictor, goodness, probes, decision_set, input_set,
+                        uncertainty, side_information)
+    checks = chk.points
     n_samples = m + 2
     if uncertainty is None:
         gen = Generator(np.zeros((model.n_states * n_samples, 0)), ())
@@ -291,12 +363,14 @@ def build_problem(
         goodness=goodness,
         term_points=terms,
         check_points=checks,
-        check_radius=radius,
-        check_labels=labels,
+        check_radius=chk.radius,
+        check_labels=chk.labels,
         blocks=blocks,
         reference_u=ref,
         n_uncertain_total=gen.n_uncertain,
         uncertainty=None if uncertainty is None else uncertainty.to_dict(),
-        metadata={"term_times": times.tolist()},
+        metadata={"term_times": times.tolist(), "model_error": chk.model_error},
         landing_paths=dict(zip(paths, kept[2:], strict=True)),
+        model_radius=chk.model_radius,
+        flown=chk.flown,
     )

@@ -126,6 +126,11 @@ class UncertaintySet(ABC):
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
 
+    def difference_bounds(self, n_states: int) -> FloatArray:
+        """Per-component bound ``|d_(k+1),i - d_k,i| <= b_i`` between consecutive samples
+        (twice :meth:`sample_bounds`; zero for a :class:`Bias`, whose samples share one offset)."""
+        return 2.0 * self.sample_bounds(n_states)
+
     def n_uncertain(self, n_states: int, n_samples: int) -> int:
         """K, the number of uncertain scalars."""
         return self.generator(n_states, n_samples).n_uncertain
@@ -248,6 +253,10 @@ class Bias(UncertaintySet):
                 f"Bias radii have {self.radii.size} components but the state has {n_states}"
             )
         return self.radii
+
+    def difference_bounds(self, n_states: int) -> FloatArray:
+        """Zero: consecutive samples share the offset."""
+        return np.zeros_like(self.sample_bounds(n_states))
 
     def _contains(self, d: FloatArray, tol: float) -> bool:
         same = bool(np.all(np.abs(d - d[0]) <= tol))

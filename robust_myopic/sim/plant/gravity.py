@@ -278,20 +278,34 @@ class PolyhedronGravity:
         self.chunk = (max(1, _CHUNK_ELEMENTS // self._tables.n_edges) if chunk is None
                       else max(1, int(chunk)))
 
-    def evaluate(self, points: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(U, ∇U, ∇²U)`` at ``(N, 3)`` points (m²/s², m/s², 1/s²)."""
-        p = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+    def _sums(self, p: FloatArray) -> FloatArray:
+        """The weighted table sums ``[s, c, M, Σω]`` at ``(N, 3)`` points."""
         n = p.shape[0]
         table_t = self._tables.table_t
         if n == 1:  # one matrix-vector product over contiguous rows
             w = _weights(p, self._tables, _Workspace(1, self._tables))
-            return _combine(p, (table_t @ w[0])[None], self.G_rho)
+            return (table_t @ w[0])[None]
         sums = np.empty((n, 14))
         ws = _Workspace(min(n, self.chunk), self._tables)
         for s in range(0, n, self.chunk):
             x = p[s : s + self.chunk]
             np.matmul(_weights(x, self._tables, ws), table_t.T, out=sums[s : s + len(x)])
-        return _combine(p, sums, self.G_rho)
+        return sums
+
+    def evaluate(self, points: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(U, ∇U, ∇²U)`` at ``(N, 3)`` points (m²/s², m/s², 1/s²)."""
+        p = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+        return _combine(p, self._sums(p), self.G_rho)
+
+    def hessian(self, points: ArrayLike) -> FloatArray:
+        """The gravity gradient ``∇∇U`` at ``(N, 3)`` points, shape ``(N, 3, 3)`` (1/s²).
+
+        Werner & Scheeres (1997) eq. 16: ``Gρ Σ_e E_e L_e - Gρ Σ_f F_f ω_f`` — the matrix
+        ``M`` of the acceleration ``Gρ (M x - c)`` (the derivative terms of ``L_e`` and
+        ``ω_f`` cancel). Finite off the edges; it grows like ``log(1/distance)`` at an edge.
+        """
+        p = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+        return self.G_rho * self._sums(p)[:, 4:13].reshape(-1, 3, 3)
 
     def potential(self, points: ArrayLike) -> FloatArray:
         """``U`` at ``(N, 3)`` points."""

@@ -25,6 +25,7 @@ constant-input path's first crossing of that plane.
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -39,6 +40,7 @@ from ...errors import InvalidParameterError
 from ...goodness import LandingTerm, ObstacleRepulsion, Term
 from ...goodness.landing import outward_axis
 from ...obstacles import Ball, Obstacle, Union, glideslope_guard, ring_of_balls
+from ...side_information import SideInformation
 from ...sim.plant.gravity import PolyhedronGravity
 from ...sim.plant.lander import AsteroidLander, spin_rate
 from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
@@ -47,7 +49,8 @@ from ...sim.simulate import CycleEvent, run_closed_loop
 from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "aim_axis", "approach_guard", "asteroid_controller",
-           "build_scene", "perturbed_asteroid", "run_asteroid"]
+           "build_scene", "gravity_gradient_bound", "landing_side_information",
+           "perturbed_asteroid", "run_asteroid"]
 
 PAPER_R0 = (200.0, -100.0, 330.0)
 PAPER_TARGET = (-26.0, 0.0, 243.0)
@@ -115,6 +118,14 @@ class AsteroidConfig:
     lowest one ``2 Δ sin θ`` off the site's axis on a site whose normal is tilted by
     θ from the error axis (22° on the Nolan mesh's site), into the glideslope
     guard, and a lander with an exact worst case hovered there at Δ = 8 m.
+
+    ``side_information`` (default True; not in the paper): the robust controller is given
+    the lander's side information (:func:`landing_side_information`) — the Coriolis and
+    centrifugal constants from the spin rate and a gravity-gradient bound over the flight
+    region from the controller's body model, times ``gradient_safety`` (default 2) — and
+    certifies the flown path against the consistent set inflated by the model-error radius
+    (``formulations/model-error.md``). False: the certificate covers observation error on
+    an exactly control-affine model only (the truth leaves it).
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -146,6 +157,8 @@ class AsteroidConfig:
     aim_axis: str = "error"
     rtol: float = 1e-10
     formulation_options: dict[str, Any] = field(default_factory=dict)
+    side_information: bool = True
+    gradient_safety: float = 2.0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""
@@ -255,8 +268,60 @@ def asteroid_controller(
         obstacle = Union([scene.obstacle, ring])
     if config.approach_guard is not None and controller == "robust":
         obstacle = Union([obstacle, approach_guard(config, scene, float(delta or 0.0))])
+    side = (landing_side_information(config, scene)
+            if config.side_information and controller == "robust" else None)
     return scenario_controller(config, terms, obstacle, 3, controller, delta, formulation,
-                               solver)
+                               solver, side_information=side)
+
+
+#: Gravity-gradient bounds already sampled, by body model (mesh digest, GM, heights).
+_GRADIENT_BOUNDS: dict[tuple[str, float, tuple[float, ...]], float] = {}
+
+
+def gravity_gradient_bound(config: AsteroidConfig, scene: AsteroidScene,
+                           heights: Sequence[float] = (0.5, 2.0, 8.0, 32.0)) -> float:
+    """The largest gravity-gradient norm ``‖∇²U‖`` (1/s²) sampled over the flight region of the
+    controller's body model.
+
+    The body model is the controller's map (``scene.shape``, the mesh it computes ``t_go``
+    on) with the stated ``GM`` at constant density — built here as its own polyhedron
+    field, not read from the simulator's truth. The flight region is every point at least
+    ``heights[0]`` (the path margin) above the surface. The gradient's entries are harmonic
+    outside the body and vanish far away, so its norm (subharmonic) peaks on the region's
+    inner boundary: the samples are the face centroids lifted by each of ``heights`` along
+    their normals (:meth:`PolyhedronGravity.hessian`, exact at each sample). Sampled,
+    not proven between samples: the scenario multiplies it by ``gradient_safety``, and the
+    audit checks the result against the truth.
+    """
+    digest = hashlib.blake2b(scene.shape.vertices.tobytes() + scene.shape.faces.tobytes(),
+                             digest_size=16).hexdigest()
+    key = (digest, float(config.GM), tuple(float(h) for h in heights))
+    if key not in _GRADIENT_BOUNDS:
+        model = PolyhedronGravity(scene.shape, GM=config.GM)
+        centers = scene.shape.triangles.mean(axis=1)
+        normals = scene.shape.face_normals
+        pts = np.concatenate([centers + h * normals for h in heights])
+        hess = model.hessian(pts)
+        _GRADIENT_BOUNDS[key] = float(np.max(np.abs(np.linalg.eigvalsh(hess))))
+    return _GRADIENT_BOUNDS[key]
+
+
+def landing_side_information(config: AsteroidConfig, scene: AsteroidScene) -> SideInformation:
+    """The lander's side information, derived from the spin rate and the body model.
+
+    Blocks (position, velocity). ``ṙ = v``: drift ``[[0, 1], [L_r, L_v]]`` with
+    ``L_v = 2ω`` (the Coriolis term ``-2ω × v`` has Jacobian norm exactly ``2ω``) and
+    ``L_r = ω² + s·Γ`` (the centrifugal term's Jacobian ``diag(ω², ω², 0)`` plus the gravity
+    gradient bound ``Γ`` of :func:`gravity_gradient_bound` times the safety factor
+    ``s = gradient_safety``); the thrust enters with the constant gain ``[0; I]`` (gain 0).
+    """
+    safety = positive_float(config.gradient_safety, "gradient_safety")
+    gamma = gravity_gradient_bound(config, scene)
+    w = scene.omega
+    return SideInformation(
+        [[0.0, 1.0], [w * w + safety * gamma, 2.0 * w]], blocks=[[0, 1, 2], [3, 4, 5]],
+        source=(f"lander: omega = {w:.6g} rad/s (Coriolis 2 omega, centrifugal omega^2), "
+                f"gravity gradient {gamma:.4g} 1/s^2 sampled on the body model x {safety:g}"))
 
 
 def aim_axis(config: AsteroidConfig, scene: AsteroidScene) -> FloatArray:

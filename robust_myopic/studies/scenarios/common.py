@@ -17,6 +17,7 @@ from ...inputs import InputBox
 from ...obstacles import Obstacle
 from ...prediction import MechanicalPredictor
 from ...probing import ProbeDesign
+from ...side_information import SideInformation
 from ...sim.observation import ObservationModel, PerfectObservation, make_error_model
 from ...sim.record import delta_covers_error
 from ...uncertainty import Box
@@ -58,7 +59,7 @@ class ScenarioControl(Protocol):
 def scenario_controller(
     config: ScenarioControl, terms: Sequence[Term], obstacle: Obstacle, m: int,
     controller: str = "nominal", delta: float | None = None, formulation: str = "sampling",
-    solver: str | None = None,
+    solver: str | None = None, side_information: SideInformation | None = None,
 ) -> MyopicController:
     """The nominal or robust myopic controller of a mechanical scenario with ``m`` inputs.
 
@@ -83,6 +84,7 @@ def scenario_controller(
         uncertainty=controller_uncertainty(controller, delta, 2 * m, config.error_component),
         solver=solver,
         formulation_options=dict(config.formulation_options) or None,
+        side_information=side_information,
     )
 
 

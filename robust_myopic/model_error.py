@@ -1,0 +1,229 @@
+"""The model-error radius: how far the true path may lie from the learned model's prediction.
+
+The learned model ``v(u) = Σ_j λ_j(u) q_j`` is exact for a plant with constant ``f`` and
+``G``. For a plant ``ẋ = f(x) + G(x) u`` whose :class:`~robust_myopic.side_information.
+SideInformation` bounds how fast ``f`` and ``G`` change with the state, this module bounds,
+at every check time ``τ_k``, the distance between the true position and the prediction
+``c(u) + E(u) z`` built from the *true* probe states (the ``z`` of the consistent set):
+
+``‖x_P(t̄ + τ_k) - p_k(u, z)‖ <= ρ_k``  for every ``u`` of the decision set.
+
+Two parts, each an exact solution of a linear comparison system with non-negative
+(Metzler) matrices — the derivation, and what is exact and what is conservative, is
+``formulations/model-error.md``:
+
+1. **Learning error over the probe intervals** (:func:`learning_error_bound`). The true
+   quotient of interval ``j`` is ``F(x̄, w_j) + η_j`` with ``x̄`` the true latest state and
+   ``‖η_j,I‖ <= (1/ε) ∫_{I_j} Σ_J L_IJ(w_j) ‖x_J(s) - x̄_J‖ ds``; the state's excursion
+   over the past cycle is bounded backward from ``x̄`` by Grönwall's comparison, whose forcing
+   is the (unknown) true derivative at ``x̄`` — itself the observed quotient plus ``η_j``.
+   The fixed point ``g = q̄ + A g`` is solved exactly (``A >= 0``, spectral radius < 1).
+2. **Drift along the predicted path** (:func:`model_error_radius`). The state error
+   ``e = x - x̂`` of the prediction obeys ``‖ė_I‖ <= Σ_J M_IJ ‖e_J‖ + f_I(s)`` with
+   ``f = L μ + Σ_j |λ_j(w)| H_j`` (``μ`` the predicted motion, ``H_j`` part 1); the mechanical
+   predictor's kinematic rows (``ṙ = w``) carry no error of their own.
+
+The radius is convex in ``u``, so its maximum over the decision box is taken at the box's
+vertices (exact for the bound). It does not depend on ``z``: the consistent set is inflated
+by ``ρ_k`` (the obstacle by ``ρ_k`` in every formulation, ``Problem.check_radius``).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from ._validate import FloatArray
+from .errors import InvalidParameterError
+from .inputs import InputBox
+from .learning import LearnedModel
+from .prediction import MechanicalPredictor, Predictor, Schedule
+from .side_information import SideInformation
+
+__all__ = ["MAX_VERTEX_INPUTS", "LearningBound", "learning_error_bound", "model_error_radius"]
+
+#: Largest input dimension whose decision-box vertices are enumerated (2^m of them).
+MAX_VERTEX_INPUTS = 12
+
+#: Substeps of the comparison system per check-point interval (the forcing of the drift
+#: term is taken at each substep's end: an upper bound that tightens as the step shrinks).
+_SUBSTEPS = 64
+
+
+def _integrals(L: FloatArray, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``e^{L dt}``, ``∫_0^dt e^{Lθ} dθ`` and ``∫_0^dt ∫_0^τ e^{Lθ} dθ dτ`` (one expm)."""
+    B = L.shape[0]
+    aug = np.zeros((3 * B, 3 * B))
+    aug[:B, :B] = L
+    aug[:B, B:2 * B] = np.eye(B)
+    aug[B:2 * B, 2 * B:] = np.eye(B)
+    ex = expm(aug * dt)
+    return ex[:B, :B], ex[:B, B:2 * B], ex[:B, 2 * B:]
+
+
+@dataclass(frozen=True, eq=False)
+class LearningBound:
+    """Part 1: bounds over the probe cycle that produced the learned model.
+
+    Attributes
+    ----------
+    H : ndarray, shape (m + 1, B)
+        ``‖η_j,I‖ <= H[j, I]``: the learning error of interval ``j`` per block.
+    derivative : ndarray, shape (m + 1, B)
+        Bound of the true derivative ``‖F_I(x̄, w_j)‖`` at the latest state.
+    spectral_radius : float
+        Of the fixed-point map ``A`` (the bound holds when it is below 1; ``inf`` otherwise).
+    """
+
+    H: FloatArray
+    derivative: FloatArray
+    spectral_radius: float
+
+    @property
+    def finite(self) -> bool:
+        """True if the fixed point exists (the bound is finite)."""
+        return bool(np.isfinite(self.spectral_radius) and self.spectral_radius < 1.0)
+
+
+def learning_error_bound(model: LearnedModel, side: SideInformation,
+                         difference_bound: FloatArray) -> LearningBound:
+    """Bound the learning error of every probe interval (part 1 of the module docstring).
+
+    Parameters
+    ----------
+    model : LearnedModel
+    side : SideInformation
+    difference_bound : ndarray, shape (n,)
+        ``|d_(k+1),i - d_k,i|`` bound of the observation perturbations between samples
+        (:meth:`~robust_myopic.uncertainty.UncertaintySet.difference_bounds`; zero when
+        the observations are the truth).
+    """
+    side.check(model.n_states)
+    m1 = model.probe_inputs.shape[0]
+    B, eps = side.n_blocks, model.eps
+    qbar = side.block_norms(model.quotients.T) + side.block_norms(difference_bound) / eps
+    lip = [side.drift + side.gain * float(np.linalg.norm(w)) for w in model.probe_inputs]
+    # beta(start of interval j), backward from the latest state, as a linear map of g
+    A = np.zeros((m1 * B, m1 * B))
+    start = np.zeros((B, m1 * B))
+    for j in range(m1 - 1, -1, -1):
+        phi, psi, psi2 = _integrals(lip[j], eps)
+        sel = np.zeros((B, m1 * B))
+        sel[:, j * B:(j + 1) * B] = np.eye(B)
+        A[j * B:(j + 1) * B] = lip[j] @ (psi @ start + psi2 @ sel) / eps
+        start = phi @ start + psi @ sel
+    radius = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+    if not radius < 1.0:
+        inf = np.full((m1, B), np.inf)
+        return LearningBound(inf, inf, float("inf") if not np.isfinite(radius) else radius)
+    g = np.linalg.solve(np.eye(m1 * B) - A, qbar.reshape(-1))
+    H = (A @ g).reshape(m1, B)
+    return LearningBound(np.maximum(H, 0.0), np.asarray(g, dtype=float).reshape(m1, B), radius)
+
+
+def _vertices(box: InputBox) -> FloatArray:
+    m = box.dim
+    if m > MAX_VERTEX_INPUTS:
+        raise InvalidParameterError(
+            f"the model-error radius enumerates the 2^m vertices of the decision box; m = {m} "
+            f"exceeds {MAX_VERTEX_INPUTS}; give side_information=None or fewer inputs")
+    corners = np.array(list(itertools.product((0, 1), repeat=m)), dtype=float)
+    return box.lower + corners * (box.upper - box.lower)
+
+
+def _kinematics(predictor: Predictor, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``pos_of_vel`` (velocity index of each position component, -1 otherwise) and the
+    mask of components whose derivative is learned (every component but the mechanical
+    predictor's positions)."""
+    vel = np.full(n, -1)
+    if isinstance(predictor, MechanicalPredictor):
+        vel[list(predictor.position)] = list(predictor.velocity)
+    return vel, vel < 0
+
+
+def model_error_radius(
+    model: LearnedModel, predictor: Predictor, schedule: Schedule, times: FloatArray,
+    decision_set: InputBox, side: SideInformation, bound: LearningBound,
+    sample_bound: FloatArray, difference_bound: FloatArray, input_norm: float,
+) -> FloatArray:
+    """The radius ``ρ_k`` at each check time (part 2 of the module docstring).
+
+    Parameters
+    ----------
+    model : LearnedModel
+    predictor : Predictor
+    schedule : Schedule
+        Input offsets after the decision and their durations (the check spec's schedule).
+    times : ndarray, shape (P,)
+        Check times after the decision.
+    decision_set : InputBox
+        The base inputs the decision may take (the radius is its maximum over them).
+    side : SideInformation
+    bound : LearningBound
+        Part 1 (:func:`learning_error_bound`).
+    sample_bound, difference_bound : ndarray, shape (n,)
+        Per-component bounds of the observation perturbation of a sample and of two
+        consecutive samples.
+    input_norm : float
+        ``max ‖w‖`` over the input set (the gain's Lipschitz term).
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        ``ρ_k``; ``inf`` everywhere when part 1 has no finite bound.
+    """
+    tau = np.asarray(times, dtype=float).reshape(-1)
+    if tau.size == 0:
+        return np.zeros(0)
+    if not bound.finite:
+        return np.full(tau.size, np.inf)
+    n, eps = model.n_states, model.eps
+    block_of = side.block_of()
+    vel, learned = _kinematics(predictor, n)
+    lip = side.drift + side.gain * float(input_norm)
+    has_learned = np.array([bool(np.any(learned[list(b)])) for b in side.blocks])
+    M = lip * has_learned[:, None]
+    for i in np.flatnonzero(vel >= 0):  # ė_r = e_w: position block i meets velocity block
+        M[block_of[i], block_of[vel[i]]] = max(M[block_of[i], block_of[vel[i]]], 1.0)
+    U = _vertices(decision_set)  # (V, m)
+    W = U[:, None, :] + schedule.offsets[None]  # (V, J, m)
+    lam = np.abs(model.weights(W))  # (V, J, m+1)
+    # |ṽ_i(w)| over the consistent set, and the learning forcing per segment and block
+    vt = np.abs(model.derivative(W)) + (lam.sum(-1)[..., None] * difference_bound / eps)
+    learn = np.einsum("vjk,kb->vjb", lam, bound.H) * has_learned  # (V, J, B)
+    wbar = np.abs(model.latest) + sample_bound  # |true latest state| bound per component
+    grid = np.unique(np.concatenate([
+        [0.0], tau, np.cumsum(schedule.durations),
+        np.linspace(0.0, float(tau.max()), _SUBSTEPS * tau.size + 1)]))
+    grid = grid[grid <= tau.max() + 1e-12]
+    seg_of = np.minimum(np.searchsorted(np.cumsum(schedule.durations), grid[1:] - 1e-12,
+                                        side="right"), schedule.durations.size - 1)
+    h = predictor.segment_weights(schedule, grid)  # (G, J): ∫ for mechanical, len first-order
+    rel = grid[:, None] - schedule.starts[None, :]
+    length = np.clip(rel, 0.0, schedule.durations[None, :])  # (G, J)
+    motion = np.einsum("gj,vjn->vgn", length, vt)  # first-order motion of every component
+    if isinstance(predictor, MechanicalPredictor):
+        pos = np.flatnonzero(vel >= 0)
+        motion[:, :, pos] = (grid[None, :, None] * wbar[vel[pos]]
+                             + np.einsum("gj,vjn->vgn", h, vt[:, :, vel[pos]]))
+    mu = side.block_norms(motion)  # (V, G, B)
+    err = np.zeros((U.shape[0], side.n_blocks))
+    out = np.zeros((U.shape[0], tau.size))
+    pos_blocks = sorted({int(block_of[i]) for i in predictor.position})
+    cache: dict[float, tuple[FloatArray, FloatArray]] = {}
+    for g in range(grid.size):
+        if g > 0:
+            dt = float(grid[g] - grid[g - 1])
+            key = round(dt, 12)
+            if key not in cache:
+                phi, psi, _ = _integrals(M, dt)
+                cache[key] = (phi, psi)
+            phi, psi = cache[key]
+            force = mu[:, g] @ lip.T * has_learned + learn[:, seg_of[g - 1]]
+            err = err @ phi.T + force @ psi.T
+        for idx in np.flatnonzero(np.abs(tau - grid[g]) <= 1e-12):
+            out[:, idx] = np.sqrt(np.sum(err[:, pos_blocks] ** 2, axis=1))
+    return np.asarray(out.max(axis=0), dtype=float)
