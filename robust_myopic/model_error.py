@@ -48,9 +48,10 @@ __all__ = ["MAX_VERTEX_INPUTS", "LearningBound", "learning_error_bound", "model_
 #: Largest input dimension whose decision-box vertices are enumerated (2^m of them).
 MAX_VERTEX_INPUTS = 12
 
-#: Substeps of the comparison system per check-point interval (the forcing of the drift
-#: term is taken at each substep's end: an upper bound that tightens as the step shrinks).
-_SUBSTEPS = 64
+#: Uniform substeps of the comparison system over the horizon, besides the check times and
+#: the schedule's switching times (the drift forcing is taken at each substep's end: an
+#: upper bound that tightens as the steps shrink).
+_SUBSTEPS = 32
 
 
 def _integrals(L: FloatArray, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -197,7 +198,7 @@ def model_error_radius(
     wbar = np.abs(model.latest) + sample_bound  # |true latest state| bound per component
     grid = np.unique(np.concatenate([
         [0.0], tau, np.cumsum(schedule.durations),
-        np.linspace(0.0, float(tau.max()), _SUBSTEPS * tau.size + 1)]))
+        np.linspace(0.0, float(tau.max()), _SUBSTEPS + 1)]))
     grid = grid[grid <= tau.max() + 1e-12]
     seg_of = np.minimum(np.searchsorted(np.cumsum(schedule.durations), grid[1:] - 1e-12,
                                         side="right"), schedule.durations.size - 1)
@@ -209,21 +210,24 @@ def model_error_radius(
         pos = np.flatnonzero(vel >= 0)
         motion[:, :, pos] = (grid[None, :, None] * wbar[vel[pos]]
                              + np.einsum("gj,vjn->vgn", h, vt[:, :, vel[pos]]))
-    mu = side.block_norms(motion)  # (V, G, B)
+    mu = side.block_norms(motion)  # (V, G, B), non-decreasing in time
+    # forcing on each substep, its drift part taken at the substep's end (an upper bound)
+    force = (mu[:, 1:] @ lip.T) * has_learned + learn[:, seg_of]  # (V, G - 1, B)
+    if not np.any(force):
+        return np.zeros(tau.size)
+    pos_blocks = sorted({int(block_of[i]) for i in predictor.position})
+    at = {float(t): np.flatnonzero(np.abs(tau - t) <= 1e-12) for t in grid}
     err = np.zeros((U.shape[0], side.n_blocks))
     out = np.zeros((U.shape[0], tau.size))
-    pos_blocks = sorted({int(block_of[i]) for i in predictor.position})
     cache: dict[float, tuple[FloatArray, FloatArray]] = {}
-    for g in range(grid.size):
-        if g > 0:
-            dt = float(grid[g] - grid[g - 1])
-            key = round(dt, 12)
-            if key not in cache:
-                phi, psi, _ = _integrals(M, dt)
-                cache[key] = (phi, psi)
-            phi, psi = cache[key]
-            force = mu[:, g] @ lip.T * has_learned + learn[:, seg_of[g - 1]]
-            err = err @ phi.T + force @ psi.T
-        for idx in np.flatnonzero(np.abs(tau - grid[g]) <= 1e-12):
-            out[:, idx] = np.sqrt(np.sum(err[:, pos_blocks] ** 2, axis=1))
+    for g in range(1, grid.size):
+        dt = round(float(grid[g] - grid[g - 1]), 12)
+        if dt not in cache:
+            phi, psi, _ = _integrals(M, dt)
+            cache[dt] = (phi, psi)
+        phi, psi = cache[dt]
+        err = err @ phi.T + force[:, g - 1] @ psi.T
+        idx = at[float(grid[g])]
+        if idx.size:
+            out[:, idx] = np.sqrt(np.sum(err[:, pos_blocks] ** 2, axis=1))[:, None]
     return np.asarray(out.max(axis=0), dtype=float)

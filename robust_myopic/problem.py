@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import lsq_linear
 
 from ._validate import FloatArray, as_vector
+from .certificate import CertifiedSet
 from .errors import DimensionError
 from .goodness import CheckSpec, Goodness, LandingTerm
 from .inputs import InputBox
@@ -88,6 +89,27 @@ class Problem:
     landing_paths: dict[int, AffinePoints] = field(default_factory=dict)
     model_radius: FloatArray = field(default_factory=lambda: np.zeros(0))
     flown: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    check_schedules: tuple[Schedule, ...] = ()
+    check_spec: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def model_error_bounded(self) -> bool:
+        """True if side information bounded the model error of the check points."""
+        info = self.metadata.get("model_error")
+        return isinstance(info, dict) and bool(info.get("bounded"))
+
+    def certificate(self, u: ArrayLike) -> CertifiedSet:
+        """The certified set of every check point at input ``u`` (:class:`CertifiedSet`)."""
+        uu = as_vector(u, "u", self.n_inputs)
+        pts = self.check_points
+        return CertifiedSet(
+            u=uu, times=pts.times.copy(), labels=self.check_labels, flown=self.flown.copy(),
+            centers=pts.center(uu[None])[0], generators=pts.generators(uu[None])[0],
+            blocks=self.blocks, model_radius=self.model_radius.copy(),
+            model_error_bounded=self.model_error_bounded,
+            offsets=tuple(s.offsets for s in self.check_schedules),
+            durations=tuple(s.durations for s in self.check_schedules),
+            spec=self.check_spec.copy())
 
     @property
     def n_inputs(self) -> int:
@@ -235,6 +257,8 @@ class _Checks:
     model_radius: FloatArray
     flown: np.ndarray
     model_error: dict[str, object]
+    schedules: tuple[Schedule, ...] = ()
+    spec: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
 def _model_radii(
@@ -289,7 +313,9 @@ def _check_points(
         rho = np.concatenate(radii)
         radius = np.concatenate([s.radius for s in specs]) + rho
         labels = tuple(label for s in specs for label in [s.label] * s.times.size)
-        return _Checks(checks, radius, labels, rho, np.concatenate(masks), info)
+        spec = np.concatenate([np.full(s.times.size, i) for i, s in enumerate(specs)])
+        return _Checks(checks, radius, labels, rho, np.concatenate(masks), info,
+                       tuple(s.schedule for s in specs), spec)
     empty = np.zeros(0)
     n_d = model.n_states * (m + 2)
     checks = AffinePoints(
@@ -373,4 +399,6 @@ def build_problem(
         landing_paths=dict(zip(paths, kept[2:], strict=True)),
         model_radius=chk.model_radius,
         flown=chk.flown,
+        check_schedules=chk.schedules,
+        check_spec=chk.spec,
     )

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from .._validate import FloatArray, as_vector, positive_float
 from ..errors import DimensionError, InvalidParameterError
+from ..uncertainty import Bias, Box, UncertaintySet
 
 __all__ = [
     "Adversarial",
@@ -55,6 +56,12 @@ class ObservationModel(ABC):
 
     def reset(self) -> None:  # noqa: B027 - optional hook, a no-op for stateless models
         """Restart the model (random models re-seed)."""
+
+    def error_set(self) -> UncertaintySet:
+        """The perturbations ``d = -e`` of a cycle's samples this model can produce: a
+        :class:`~robust_myopic.uncertainty.Box` of its bound (independent per sample;
+        a :class:`~robust_myopic.uncertainty.Bias` for a constant offset)."""
+        return Box(self.bound)
 
     @abstractmethod
     def _error(self, t: float, x_true: FloatArray) -> FloatArray:
@@ -102,6 +109,10 @@ class ConstantBias(ObservationModel):
     """A constant offset ``e`` at every sample (bound ``|e|``)."""
 
     name = "constant"
+
+    def error_set(self) -> UncertaintySet:
+        """One offset shared by every sample: a :class:`~robust_myopic.uncertainty.Bias`."""
+        return Bias(self.bound)
 
     def __init__(self, offset: ArrayLike) -> None:
         self.offset = as_vector(offset, "offset")

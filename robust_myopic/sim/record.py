@@ -14,9 +14,11 @@ Summary fields (the ``runs`` rows of ``summary.json``; a public contract):
 ``error_model``               observation-error model name
 ``error``                     size ``e`` of the observation error (m) or null
 ``delta``                     bound Δ given to the robust controller (m) or null
-``delta_covers_error``        robust run with Δ >= e (the paper's guarantee
-                              applies); false when Δ < e; null for nominal
-                              runs or an unknown e
+``delta_covers_error``        robust run whose realised observation errors lie
+                              in the controller's uncertainty set in every cycle
+                              (computed from the set and the recorded errors, the
+                              condition of the paper's guarantee); false when a
+                              cycle's errors leave it; null for nominal runs
 ``collided``                  true path entered the obstacle (bool)
 ``first_collision_time_s``    time of first entry (s) or null
 ``min_clearance``             min signed distance of the true path to B (m)
@@ -46,14 +48,20 @@ import numpy as np
 
 from .._io import atomic_write_json, atomic_write_npz, json_ready
 from .._validate import FloatArray
+from ..certificate import CertifiedSet
 from ..decision import Decision
 
 __all__ = ["CycleRecord", "RunRecord", "delta_covers_error", "load_run"]
 
 
 def delta_covers_error(controller: str, error: float | None, delta: float | None) -> bool | None:
-    """Whether a robust run's bound covers the true error bound (Δ >= e), the condition of the
-    paper's guarantee; None for a nominal run or an unknown bound."""
+    """Whether the *labels* of a robust run say its bound covers the error (Δ >= e); None for
+    a nominal run or an unknown bound.
+
+    A statement about the labels only, used before a run to warn; a run's summary field
+    ``delta_covers_error`` is computed from the set and the realised errors instead
+    (:attr:`RunRecord.delta_covers_error`).
+    """
     if controller != "robust" or error is None or delta is None:
         return None
     return bool(delta >= error)
@@ -76,6 +84,12 @@ class CycleRecord:
     iterations: int
     exhaustive: dict[str, bool] = field(default_factory=dict)
     details: dict[str, Any] = field(default_factory=dict)
+    #: The certified sets of the decision's check points at the applied input (None when no
+    #: problem was built this cycle or it has no check point).
+    certificate: CertifiedSet | None = None
+    #: Whether the cycle's realised observation errors lie in the controller's uncertainty
+    #: set (``{0}`` for a nominal controller); None when unknown.
+    errors_in_set: bool | None = None
 
     @classmethod
     def from_decision(
@@ -109,8 +123,72 @@ class CycleRecord:
                 "iterations": self.iterations,
                 "exhaustive": self.exhaustive,
                 "details": self.details,
+                "errors_in_set": self.errors_in_set,
+                "certificate": None if self.certificate is None else self.certificate.summary(),
             }
         )
+
+
+#: Check-point labels by their NPZ code.
+_LABELS = ("path", "point", "tube")
+
+
+def _certificate_arrays(cycles: list[CycleRecord]) -> dict[str, np.ndarray]:
+    """The per-cycle certified sets as flat NPZ arrays (``cert_*``; generators zero-padded to
+    the largest K, which adds nothing to a set)."""
+    certs = [(i, c.certificate) for i, c in enumerate(cycles) if c.certificate is not None]
+    if not certs:
+        return {}
+    K = max(c.generators.shape[-1] for _, c in certs)
+    dim = certs[0][1].centers.shape[-1]
+    gens = [np.concatenate([c.generators, np.zeros((c.n_points, dim, K - c.generators.shape[-1]))],
+                           axis=-1) for _, c in certs]
+    specs = [(i, j, off, dur) for i, c in certs
+             for j, (off, dur) in enumerate(zip(c.offsets, c.durations, strict=True))]
+    return {
+        "cert_cycle": np.array([i for i, c in certs for _ in range(c.n_points)], dtype=int),
+        "cert_u": np.array([c.u for _, c in certs]),
+        "cert_times": np.concatenate([c.times for _, c in certs]),
+        "cert_flown": np.concatenate([c.flown for _, c in certs]),
+        "cert_centers": np.concatenate([c.centers for _, c in certs]),
+        "cert_generators": np.concatenate(gens),
+        "cert_radius": np.concatenate([c.model_radius for _, c in certs]),
+        "cert_spec": np.concatenate([c.spec for _, c in certs]),
+        "cert_label": np.array([_LABELS.index(lab) for _, c in certs for lab in c.labels],
+                               dtype=int),
+        "cert_schedule_cycle": np.array([s[0] for s in specs], dtype=int),
+        "cert_schedule_spec": np.array([s[1] for s in specs], dtype=int),
+        "cert_schedule_rows": np.array([s[2].shape[0] for s in specs], dtype=int),
+        "cert_schedule_offsets": np.concatenate([s[2] for s in specs]),
+        "cert_schedule_durations": np.concatenate([s[3] for s in specs]),
+    }
+
+
+def _certificates(arrays: Any, cycles: list[dict[str, Any]]) -> list[CertifiedSet | None]:
+    """Rebuild the per-cycle certified sets from :func:`_certificate_arrays`."""
+    out: list[CertifiedSet | None] = [None] * len(cycles)
+    if "cert_cycle" not in arrays:
+        return out
+    which = arrays["cert_cycle"]
+    rows = np.concatenate([[0], np.cumsum(arrays["cert_schedule_rows"])])
+    sched_cycle = arrays["cert_schedule_cycle"]
+    for n, i in enumerate(np.unique(which)):
+        sel = which == i
+        meta = cycles[int(i)]["certificate"]
+        K = int(sum(meta["blocks"]))
+        own = np.flatnonzero(sched_cycle == i)
+        labels = tuple(_LABELS[int(k)] for k in arrays["cert_label"][sel])
+        out[int(i)] = CertifiedSet(
+            u=arrays["cert_u"][n], times=arrays["cert_times"][sel], labels=labels,
+            flown=arrays["cert_flown"][sel], centers=arrays["cert_centers"][sel],
+            generators=arrays["cert_generators"][sel][..., :K], blocks=tuple(meta["blocks"]),
+            model_radius=arrays["cert_radius"][sel],
+            model_error_bounded=bool(meta["model_error_bounded"]),
+            offsets=tuple(arrays["cert_schedule_offsets"][rows[k]:rows[k + 1]] for k in own),
+            durations=tuple(arrays["cert_schedule_durations"][rows[k]:rows[k + 1]]
+                            for k in own),
+            spec=arrays["cert_spec"][sel])
+    return out
 
 
 @dataclass
@@ -175,6 +253,9 @@ class RunRecord:
     wall_time_s: float
     parameters: dict[str, Any] = field(default_factory=dict)
     landing: bool = False
+    #: The audit's summary fields (``audit_*``, ``truth_inside``), set by the studies side
+    #: (:func:`robust_myopic.studies.audit.audit_run`) and added to :meth:`summary`.
+    audit: dict[str, Any] | None = None
 
     @property
     def positions(self) -> FloatArray:
@@ -188,8 +269,13 @@ class RunRecord:
 
     @property
     def delta_covers_error(self) -> bool | None:
-        """Whether a robust run's bound covers the true error (Δ >= e); None if not applicable."""
-        return delta_covers_error(self.controller, self.error, self.delta)
+        """Whether every cycle's realised observation errors lie in the robust controller's
+        uncertainty set (computed per cycle by the simulator from the set and the errors);
+        None for a nominal run or when no cycle recorded it."""
+        if self.controller != "robust":
+            return None
+        known = [c.errors_in_set for c in self.cycles if c.errors_in_set is not None]
+        return bool(all(known)) if known else None
 
     def decision_times(self) -> FloatArray:
         """Wall time of each decision (s)."""
@@ -222,6 +308,7 @@ class RunRecord:
                 "solve_time_p95_s": float(np.percentile(wall, 95)) if wall.size else None,
                 "wall_time_s": float(self.wall_time_s),
                 "status": self.status,
+                **(self.audit or {}),
             }
         )
 
@@ -251,6 +338,7 @@ class RunRecord:
                 "observations": self.observations,
                 "obs_errors": self.obs_errors,
                 "decision_u": np.array([c.u for c in self.cycles]).reshape(len(self.cycles), -1),
+                **_certificate_arrays(self.cycles),
             },
         )
         return js, npz
@@ -270,8 +358,9 @@ def load_run(directory: str | Path, stem: str) -> RunRecord:
             status=c["status"], fallback=c["fallback"], wall_time_s=c["wall_time_s"],
             solve_time_s=c["solve_time_s"], compile_time_s=c["compile_time_s"],
             iterations=c["iterations"], exhaustive=c["exhaustive"], details=c["details"],
+            certificate=cert, errors_in_set=c.get("errors_in_set"),
         )
-        for c in meta["cycles"]
+        for c, cert in zip(meta["cycles"], _certificates(arrays, meta["cycles"]), strict=True)
     ]
     return RunRecord(
         scenario=s["scenario"], controller=s["controller"], formulation=s["formulation"],
@@ -284,4 +373,6 @@ def load_run(directory: str | Path, stem: str) -> RunRecord:
         final_distance=s["final_distance"], landing_error=s["landing_error"],
         status=s["status"], wall_time_s=s["wall_time_s"], parameters=meta["parameters"],
         landing=s.get("landed") is not None,
+        audit={k: v for k, v in s.items() if k.startswith("audit_") or k == "truth_inside"}
+        or None,
     )

@@ -15,6 +15,7 @@ with ``status="simulator_nan"``.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,14 +26,15 @@ from numpy.typing import ArrayLike
 from .._validate import FloatArray, as_vector, positive_int
 from ..controller import MyopicController
 from ..decision import Decision
-from ..errors import DimensionError, NonFiniteError, RobustMyopicError
+from ..errors import DimensionError, GuaranteeWarning, NonFiniteError, RobustMyopicError
 from ..geometry import Surface
 from ..obstacles import Obstacle
+from ..uncertainty import covers
 from .observation import ObservationModel, PerfectObservation
 from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
 
-__all__ = ["CycleEvent", "Surface", "path_clearance", "run_closed_loop"]
+__all__ = ["CycleEvent", "Surface", "errors_in_set", "path_clearance", "run_closed_loop"]
 
 
 def path_clearance(obstacle: Obstacle | None, positions: FloatArray) -> tuple[float, int | None]:
@@ -161,6 +163,30 @@ def _decide(controller: MyopicController, observed: FloatArray) -> Decision:
                                       "decision_error", str(exc))
 
 
+def errors_in_set(controller: MyopicController, errors: FloatArray) -> bool:
+    """Whether a cycle's realised observation errors ``e`` (``(m + 2, n)``, ``y = x + e``)
+    lie in the controller's uncertainty set (the perturbations ``d = -e``; ``{0}`` for a
+    nominal controller)."""
+    if controller.uncertainty is None:
+        return bool(np.all(errors == 0))
+    return controller.uncertainty.contains(-errors, tol=1e-9)
+
+
+def _warn_uncovered(controller: MyopicController, model: ObservationModel, n: int) -> None:
+    """Warn when the error model's stated bound is not inside the controller's set."""
+    if controller.uncertainty is None or not np.any(model.bound):
+        return
+    samples = controller.n_inputs + 2
+    covered = covers(controller.uncertainty, model.error_set(), n, samples)
+    if covered is False:
+        warnings.warn(
+            f"the {model.name} observation-error model (bound {model.bound.tolist()}) is not "
+            f"covered by the controller's uncertainty set {controller.uncertainty.to_dict()}: "
+            "the certificate does not cover the errors this run may realise; give a set that "
+            "contains the error model (e.g. Box with radii >= the bound; a Bias covers only "
+            "a constant offset)", GuaranteeWarning, stacklevel=3)
+
+
 def run_closed_loop(
     plant: Plant,
     controller: MyopicController,
@@ -214,6 +240,17 @@ def run_closed_loop(
     Returns
     -------
     RunRecord
+        Each cycle records the certified set of its decision at the applied input
+        (``certificate``) and whether its realised observation errors lie in the
+        controller's set (``errors_in_set``); :func:`robust_myopic.studies.audit.audit_run`
+        checks the truth against the certified sets.
+
+    Warns
+    -----
+    GuaranteeWarning
+        When the observation-error model's stated bound is not inside the robust
+        controller's uncertainty set (e.g. ``Box(0.3)`` against 0.6 m noise, or a
+        ``Bias`` against independent noise).
     """
     start = time.perf_counter()
     n_cycles = positive_int(cycles, "cycles")
@@ -225,6 +262,7 @@ def run_closed_loop(
     pos = [int(i) for i in position_index]
     goal = as_vector(target, "target", len(pos))
     model = observation if observation is not None else PerfectObservation(plant.n_states)
+    _warn_uncovered(controller, model, plant.n_states)
     model.reset()
     setup = _Setup(plant, model, positive_int(fine_steps, "fine_steps"), pos, obstacle, surface,
                    stop_on_collision)
@@ -251,10 +289,17 @@ def _loop(
                                                          trace)
         if status != "completed":
             break
+        before = controller.last_problem
         decision = _decide(controller, np.array(cycle_obs))
         if on_cycle is not None:
             on_cycle(CycleEvent(index, t, controller, decision, x.copy()))
-        records.append(CycleRecord.from_decision(decision, t, inputs, controller.base))
+        record = CycleRecord.from_decision(decision, t, inputs, controller.base)
+        problem = controller.last_problem
+        if problem is not None and problem is not before and problem.check_points.n_points:
+            record.certificate = problem.certificate(controller.base)
+        record.errors_in_set = errors_in_set(controller,
+                                             np.array(trace.obs_e[-len(cycle_obs):]))
+        records.append(record)
     return records, status, touchdown, trace
 
 

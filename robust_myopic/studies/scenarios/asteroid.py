@@ -46,6 +46,7 @@ from ...sim.plant.lander import AsteroidLander, spin_rate
 from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
 from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
+from ..audit import audit_run
 from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "aim_axis", "approach_guard", "asteroid_controller",
@@ -428,8 +429,14 @@ def run_asteroid(
     solver: str | None = None,
     seed: int = 0,
     on_cycle: Callable[[CycleEvent], None] | None = None,
+    audit: bool = True,
 ) -> RunRecord:
-    """Run one landing; ``error`` is the observation error on z (m)."""
+    """Run one landing; ``error`` is the observation error on z (m).
+
+    With ``audit`` (default True) the truth is audited against every certified set,
+    continuation included (:func:`~robust_myopic.studies.audit.audit_run` with the plant):
+    the record's summary gains the ``audit_*`` fields.
+    """
     cfg = config or AsteroidConfig()
     scn = scene or build_scene(cfg)
     ctrl = asteroid_controller(cfg, scn, controller, delta, formulation, solver)
@@ -437,7 +444,7 @@ def run_asteroid(
     warn_guarantee(controller, float(error), delta)
     model = scenario_observation(error, error_model, 6, cfg.error_component,
                                  scn.obstacle.center, [0, 1, 2], seed)
-    return run_closed_loop(
+    record = run_closed_loop(
         plant, ctrl, np.concatenate([scn.r0, cfg.v0]), cfg.cycles,
         position_index=[0, 1, 2], target=scn.target, obstacle=scn.obstacle,
         observation=model, fine_steps=cfg.fine_steps, stop_on_collision=True,
@@ -451,3 +458,6 @@ def run_asteroid(
                            "obstacle_center_used": scn.obstacle.center.tolist()},
         },
     )
+    if audit:
+        record.audit = audit_run(record, plant).summary()
+    return record

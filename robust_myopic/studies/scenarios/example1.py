@@ -34,12 +34,22 @@ from typing import Any
 from ...controller import MyopicController
 from ...goodness import ObstacleRepulsion, TargetDistance, Term
 from ...obstacles import HalfBall
+from ...side_information import SideInformation
 from ...sim.plant.systems import DoubleIntegrator
 from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
+from ..audit import audit_run
 from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
 
-__all__ = ["Example1Config", "example1_controller", "perturbed_example1", "run_example1"]
+__all__ = ["DOUBLE_INTEGRATOR", "Example1Config", "example1_controller", "perturbed_example1",
+           "run_example1"]
+
+#: Example 1's side information: ``ṙ = v``, ``v̇ = u`` — the drift ``(v, 0)`` changes with
+#: the velocity only in the position rows (Lipschitz 1, the kinematics the mechanical
+#: predictor models exactly) and the gain ``[0; I]`` is constant. Derived, not tuned: the
+#: model-error radius is exactly zero.
+DOUBLE_INTEGRATOR = SideInformation([[0.0, 1.0], [0.0, 0.0]], blocks=[[0, 1], [2, 3]],
+                                    source="double integrator: f = (v, 0), G = [0; I]")
 
 
 @dataclass(frozen=True)
@@ -106,11 +116,16 @@ def example1_controller(
         Bound Δ of the observation error on ``x2`` (robust only; required).
     formulation, solver : str
         Formulation name and numerical solver.
+
+    The robust controller states the double integrator's side information
+    (:data:`DOUBLE_INTEGRATOR`): its model error is exactly zero, so the certified set is
+    the consistent set itself (``ρ = 0``) and the certificate covers the plant.
     """
     terms: list[Term] = [TargetDistance(config.target),
                          ObstacleRepulsion(config.obstacle_center, config.tau)]
+    side = DOUBLE_INTEGRATOR if controller == "robust" else None
     return scenario_controller(config, terms, config.obstacle(), 2, controller, delta,
-                               formulation, solver)
+                               formulation, solver, side_information=side)
 
 
 def run_example1(
@@ -124,6 +139,7 @@ def run_example1(
     solver: str | None = None,
     seed: int = 0,
     on_cycle: Callable[[CycleEvent], None] | None = None,
+    audit: bool = True,
 ) -> RunRecord:
     """Run Example 1 once.
 
@@ -143,6 +159,9 @@ def run_example1(
         Seed of random error models.
     on_cycle : callable, optional
         Called with a :class:`~robust_myopic.sim.simulate.CycleEvent` after every decision.
+    audit : bool, optional
+        Audit the truth against every certified set (:func:`~robust_myopic.studies.audit.
+        audit_run`, default True): the record's summary gains the ``audit_*`` fields.
     """
     cfg = config or Example1Config()
     ctrl = example1_controller(cfg, controller, delta, formulation, solver)
@@ -150,8 +169,9 @@ def run_example1(
     warn_guarantee(controller, float(error), delta)
     model = scenario_observation(error, error_model, 4, cfg.error_component,
                                  cfg.obstacle_center, [0, 1], seed)
-    return run_closed_loop(
-        DoubleIntegrator(2),
+    plant = DoubleIntegrator(2)
+    record = run_closed_loop(
+        plant,
         ctrl,
         cfg.x0,
         cfg.cycles,
@@ -171,3 +191,6 @@ def run_example1(
             "parameters": cfg.to_dict(),
         },
     )
+    if audit:
+        record.audit = audit_run(record, plant).summary()
+    return record
