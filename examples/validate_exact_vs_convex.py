@@ -8,10 +8,11 @@ distribution of the optimality gap (cutting-set's gap is near zero: it joins the
 perturbation and certifies the exact worst case; among the per-term bounds ellipsoid-sdp's median
 gap is the smallest); for
 the few random landing problems, the per-trajectory touchdown columns (`robust-myopic validate`
-adds every cycle of robust landings).
+adds every cycle of robust landings); the same on the model-error family, random problems whose
+flown path is inflated by the model-error radius of random side information.
 
-Smoke size: ROBUST_MYOPIC_EXAMPLE_SMOKE=1 makes N default to 3, with 2 Example 1 cycles and one
-random landing problem.
+Smoke size: ROBUST_MYOPIC_EXAMPLE_SMOKE=1 makes N default to 3, with 2 Example 1 cycles, one
+random landing problem and 2 model-error problems.
 """
 
 from __future__ import annotations
@@ -28,4 +29,5 @@ if __name__ == "__main__":
     out = Path(sys.argv[2]) if len(sys.argv) > 2 else Path("results")
     # a short Example 1 run keeps the example quick; `robust-myopic validate` does the full set
     validate_job(out, instances=n, example1_errors=(1.5,), example1_cycles=2 if smoke else 10,
-                 landing_errors=(), landing_instances=1 if smoke else 5)
+                 landing_errors=(), landing_instances=1 if smoke else 5,
+                 model_error_instances=2 if smoke else 10)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from .certificate import CertifiedSet
 from .controller import MyopicController
 from .decision import Decision
 from .errors import (
@@ -43,6 +44,7 @@ from .prediction import (
 )
 from .probing import ProbeDesign
 from .problem import Problem, build_problem
+from .side_information import SideInformation
 from .solvers import available_formulations, make_formulation, make_solver
 from .uncertainty import Bias, Box, Ellipsoid, UncertaintySet
 
@@ -96,6 +98,7 @@ __all__ = [
     "Ball",
     "Bias",
     "Box",
+    "CertifiedSet",
     "CodegenError",
     "ConstantBias",
     "ConvexObstacle",
@@ -126,6 +129,7 @@ __all__ = [
     "RobustMyopicError",
     "RunRecord",
     "Schedule",
+    "SideInformation",
     "SolverError",
     "TargetDistance",
     "UncertaintySet",

@@ -109,6 +109,9 @@ def _scenario_commands(sub: Any) -> None:
                      "(default) the observation error's axis, the landing error measured in "
                      "the oblique frame of it and the site's plane; 'normal' the site's "
                      "normal and the Euclidean error (the aim before)")
+    ast.add_argument("--no-side-information", dest="side_information", action="store_false",
+                     help="the robust lander without its side information: the certificate "
+                     "covers observation error on an exactly control-affine model only")
 
 
 def _study_commands(sub: Any) -> None:
@@ -158,6 +161,9 @@ def _study_commands(sub: Any) -> None:
                       help="cycles per run (default: the scenario's)")
     camp.add_argument("--sampling-options", type=json.loads, default=None, metavar="JSON",
                       help='options of the exact sampling solver, e.g. \'{"grid_budget": 400}\'')
+    camp.add_argument("--no-side-information", dest="side_information", action="store_false",
+                      help="run the robust lander without its side information (the "
+                           "certificate then covers observation error only)")
     camp.add_argument("--theorem1-runs", type=int, default=0,
                       help="Example 1 runs of the Theorem 1 check (default 0)")
 
@@ -176,6 +182,9 @@ def _study_commands(sub: Any) -> None:
                      "cycle is validated (default 2 4)")
     val.add_argument("--landing-instances", type=int, default=20,
                      help="seeded random landing instances (default 20)")
+    val.add_argument("--model-error-instances", type=int, default=50,
+                     help="seeded random instances with side information, the check points "
+                          "inflated by the model-error radius (default 50)")
     val.add_argument("--solver", default=None, help="numerical solver (default CLARABEL)")
     val.add_argument("--codegen-dir", type=Path, default=None, metavar="DIR",
                      help="with --solver CODEGEN: the export directory of the validated "
@@ -210,6 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 approach_ring=args.approach_ring,
                 approach_guard="off" if args.no_approach_guard else args.approach_guard,
                 aim_depth=args.aim_depth, aim_axis=args.aim_axis,
+                side_information=args.side_information,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,
@@ -222,6 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 scheduler=args.scheduler,
                 workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
                 sampling_options=args.sampling_options,
+                side_information=args.side_information,
             )
         elif args.command == "validate":
             jobs.validate_job(
@@ -230,6 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 example1_errors=args.example1_errors, example1_cycles=args.example1_cycles,
                 landing_errors=args.landing_errors, landing_instances=args.landing_instances,
                 solver=args.solver, codegen_dir=args.codegen_dir,
+                model_error_instances=args.model_error_instances,
             )
         elif args.command == "export":
             jobs.export_job(args.out, scenario=args.scenario, formulation=args.formulation,

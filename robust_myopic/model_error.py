@@ -145,6 +145,35 @@ def _kinematics(predictor: Predictor, n: int) -> tuple[np.ndarray, np.ndarray]:
     return vel, vel < 0
 
 
+def _grid(schedule: Schedule, tau: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """The comparison system's grid (check times, switching times, uniform steps) and the
+    schedule segment of every step."""
+    ends = np.cumsum(schedule.durations)
+    grid = np.unique(np.concatenate([[0.0], tau, ends,
+                                     np.linspace(0.0, float(tau.max()), _SUBSTEPS + 1)]))
+    grid = grid[grid <= tau.max() + 1e-12]
+    seg_of = np.minimum(np.searchsorted(ends, grid[1:] - 1e-12, side="right"),
+                        schedule.durations.size - 1)
+    return grid, seg_of
+
+
+def _motion(model: LearnedModel, predictor: Predictor, schedule: Schedule, grid: FloatArray,
+            vt: FloatArray, wbar: FloatArray) -> FloatArray:
+    """Per-component bound of the predicted motion ``|x̂_i(s) - x̄_i|`` at every grid time,
+    shape ``(V, G, n)``: first-order ``Σ_l len_l(s) |ṽ_i|``; the mechanical predictor's
+    positions ``s |w̄| + Σ_l κ_l(s) |ã|`` (``vt`` the bound of ``|ṽ|`` per vertex and segment,
+    ``wbar`` of the latest state)."""
+    rel = grid[:, None] - schedule.starts[None, :]
+    length = np.clip(rel, 0.0, schedule.durations[None, :])  # (G, J)
+    motion = np.einsum("gj,vjn->vgn", length, vt)
+    if isinstance(predictor, MechanicalPredictor):
+        pos, vel = list(predictor.position), list(predictor.velocity)
+        kappa = predictor.segment_weights(schedule, grid)
+        motion[:, :, pos] = (grid[None, :, None] * wbar[vel]
+                             + np.einsum("gj,vjn->vgn", kappa, vt[:, :, vel]))
+    return np.asarray(motion, dtype=float)
+
+
 def model_error_radius(
     model: LearnedModel, predictor: Predictor, schedule: Schedule, times: FloatArray,
     decision_set: InputBox, side: SideInformation, bound: LearningBound,
@@ -195,21 +224,8 @@ def model_error_radius(
     # |ṽ_i(w)| over the consistent set, and the learning forcing per segment and block
     vt = np.abs(model.derivative(W)) + (lam.sum(-1)[..., None] * difference_bound / eps)
     learn = np.einsum("vjk,kb->vjb", lam, bound.H) * has_learned  # (V, J, B)
-    wbar = np.abs(model.latest) + sample_bound  # |true latest state| bound per component
-    grid = np.unique(np.concatenate([
-        [0.0], tau, np.cumsum(schedule.durations),
-        np.linspace(0.0, float(tau.max()), _SUBSTEPS + 1)]))
-    grid = grid[grid <= tau.max() + 1e-12]
-    seg_of = np.minimum(np.searchsorted(np.cumsum(schedule.durations), grid[1:] - 1e-12,
-                                        side="right"), schedule.durations.size - 1)
-    h = predictor.segment_weights(schedule, grid)  # (G, J): ∫ for mechanical, len first-order
-    rel = grid[:, None] - schedule.starts[None, :]
-    length = np.clip(rel, 0.0, schedule.durations[None, :])  # (G, J)
-    motion = np.einsum("gj,vjn->vgn", length, vt)  # first-order motion of every component
-    if isinstance(predictor, MechanicalPredictor):
-        pos = np.flatnonzero(vel >= 0)
-        motion[:, :, pos] = (grid[None, :, None] * wbar[vel[pos]]
-                             + np.einsum("gj,vjn->vgn", h, vt[:, :, vel[pos]]))
+    grid, seg_of = _grid(schedule, tau)
+    motion = _motion(model, predictor, schedule, grid, vt, np.abs(model.latest) + sample_bound)
     mu = side.block_norms(motion)  # (V, G, B), non-decreasing in time
     # forcing on each substep, its drift part taken at the substep's end (an upper bound)
     force = (mu[:, 1:] @ lip.T) * has_learned + learn[:, seg_of]  # (V, G - 1, B)

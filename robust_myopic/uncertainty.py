@@ -36,7 +36,6 @@ __all__ = [
     "Generator",
     "UncertaintySet",
     "block_slices",
-    "covers",
     "support",
     "support_frobenius",
     "worst_direction",
@@ -182,7 +181,8 @@ class Box(UncertaintySet):
     def __init__(self, radii: ArrayLike) -> None:
         self.radii = _radii(radii, "radii")
 
-    def _full(self, n_states: int, n_samples: int) -> FloatArray:
+    def full_radii(self, n_states: int, n_samples: int) -> FloatArray:
+        """The radii of every sample, shape ``(n_samples, n_states)``."""
         r = self.radii
         if r.shape[-1] != n_states:
             raise DimensionError(
@@ -198,7 +198,7 @@ class Box(UncertaintySet):
 
     def generator(self, n_states: int, n_samples: int) -> Generator:
         """Columns ``r_k,i e_(k,i)`` for every non-zero radius."""
-        flat = self._full(n_states, n_samples).reshape(-1)
+        flat = self.full_radii(n_states, n_samples).reshape(-1)
         idx = np.flatnonzero(flat > 0)
         T = np.zeros((flat.size, idx.size))
         T[idx, np.arange(idx.size)] = flat[idx]
@@ -214,7 +214,7 @@ class Box(UncertaintySet):
         return r if r.ndim == 1 else r.max(axis=0)
 
     def _contains(self, d: FloatArray, tol: float) -> bool:
-        return bool(np.all(np.abs(d) <= self._full(d.shape[1], d.shape[0]) + tol))
+        return bool(np.all(np.abs(d) <= self.full_radii(d.shape[1], d.shape[0]) + tol))
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
@@ -311,7 +311,8 @@ class Ellipsoid(UncertaintySet):
         diag[idx] = delta
         return cls(np.diag(diag))
 
-    def _blocks(self, n_states: int, n_samples: int) -> FloatArray:
+    def shape_blocks(self, n_states: int, n_samples: int) -> FloatArray:
+        """The shape matrix of every sample, shape ``(n_samples, n, n)``."""
         if self.shape.shape[1] != n_states:
             raise DimensionError(
                 f"Ellipsoid shape is {self.shape.shape[1]}-D but the state has {n_states}"
@@ -327,7 +328,7 @@ class Ellipsoid(UncertaintySet):
 
     def generator(self, n_states: int, n_samples: int) -> Generator:
         """Block ``k`` is ``U_r Σ_r`` (range of ``P_k``), so ``K`` counts only uncertain axes."""
-        mats = self._blocks(n_states, n_samples)
+        mats = self.shape_blocks(n_states, n_samples)
         cols: list[FloatArray] = []
         blocks: list[int] = []
         for k, P in enumerate(mats):
@@ -353,7 +354,7 @@ class Ellipsoid(UncertaintySet):
         return np.sqrt(np.einsum("kij,kij->ki", mats, mats)).max(axis=0)
 
     def _contains(self, d: FloatArray, tol: float) -> bool:
-        mats = self._blocks(d.shape[1], d.shape[0])
+        mats = self.shape_blocks(d.shape[1], d.shape[0])
         for P, dk in zip(mats, d, strict=True):
             z, *_ = np.linalg.lstsq(P, dk, rcond=None)
             if np.linalg.norm(P @ z - dk) > tol * max(1.0, float(np.linalg.norm(dk))) or (
@@ -366,44 +367,3 @@ class Ellipsoid(UncertaintySet):
         """JSON-ready description."""
         return {"type": "ellipsoid", "shape": self.shape.tolist(), "per_sample": self._per_sample}
 
-
-#: Most vertices :func:`covers` enumerates to test a zonotope against an ellipsoid.
-_MAX_COVER_VERTICES = 1 << 16
-
-
-def covers(outer: UncertaintySet, inner: UncertaintySet, n_states: int,
-           n_samples: int) -> bool | None:
-    """Whether every perturbation of ``inner`` lies in ``outer`` (None: not decided).
-
-    Exact for an ``inner`` :class:`Box` or :class:`Bias` (a zonotope): against a
-    :class:`Box` by the support function on every coordinate; against a :class:`Bias` by
-    requiring every sample to share the offset; against an :class:`Ellipsoid` by its
-    vertices, sample by sample (None beyond 2^16 of them). Other pairs return None.
-    """
-    gen = inner.generator(n_states, n_samples)
-    T = gen.T
-    if not gen.is_box:
-        return None
-    if isinstance(outer, Box):
-        reach = np.abs(T).sum(axis=1).reshape(n_samples, n_states)
-        return bool(np.all(reach <= outer._full(n_states, n_samples) + 1e-12))
-    if isinstance(outer, Bias):
-        rows = T.reshape(n_samples, n_states, -1)
-        same = bool(np.allclose(rows, rows[0][None], atol=1e-12))
-        reach = np.abs(rows[0]).sum(axis=1)
-        return same and bool(np.all(reach <= outer.sample_bounds(n_states) + 1e-12))
-    if isinstance(outer, Ellipsoid):
-        mats = outer._blocks(n_states, n_samples)
-        rows = T.reshape(n_samples, n_states, -1)
-        for P, Tk in zip(mats, rows, strict=True):
-            cols = Tk[:, np.any(Tk != 0, axis=0)]
-            if 2 ** cols.shape[1] > _MAX_COVER_VERTICES:
-                return None
-            signs = np.array(list(itertools.product((-1.0, 1.0), repeat=cols.shape[1])))
-            verts = signs.reshape(-1, cols.shape[1]) @ cols.T
-            z, *_ = np.linalg.lstsq(P, verts.T, rcond=None)
-            if (np.abs(P @ z - verts.T).max(initial=0.0) > 1e-9
-                    or np.linalg.norm(z, axis=0).max(initial=0.0) > 1 + 1e-9):
-                return False
-        return True
-    return None

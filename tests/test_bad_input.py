@@ -276,6 +276,7 @@ CLI_CASES = [
     (["asteroid", "--shape", "/nonexistent/bennu.obj"], "shape file"),
     (["validate", "--instances", "-3"], "instances"),
     (["validate", "--landing-instances", "-1"], "landing_instances"),
+    (["validate", "--model-error-instances", "-1"], "model_error_instances"),
     (["validate", "--landing-errors", "-1"], "landing_errors"),
     (["validate", "--formulations", "sampling"], "formulations"),
     (["bench", "--formulations", "lp"], "formulation"),

@@ -91,6 +91,7 @@ def asteroid_job(
     approach_guard: Sequence[float] | str | None = None,
     aim_depth: float | None = None,
     aim_axis: str | None = None,
+    side_information: bool | None = None,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
     echo: bool = True,
@@ -117,6 +118,8 @@ def asteroid_job(
         cfg = replace(cfg, aim_depth=positive_float(aim_depth, "aim_depth", allow_zero=True))
     if aim_axis is not None:
         cfg = replace(cfg, aim_axis=aim_axis)
+    if side_information is not None:
+        cfg = replace(cfg, side_information=bool(side_information))
     scene = build_scene(cfg)
     scenario_aim_axis(cfg, scene)  # a bad aim axis fails before the first run
     out = Path(out)

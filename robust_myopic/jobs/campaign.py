@@ -25,7 +25,8 @@ __all__ = ["TABLE_COLUMNS", "campaign_job"]
 
 TABLE_COLUMNS = ("scenario", "error_model", "controller", "formulation", "runs", "collisions",
                  "collision_rate", "landed_runs", "not_landed_runs", "fallback_cycles",
-                 "infeasible_cycles", "wall_time_s")
+                 "infeasible_cycles", "audit_runs_outside", "audit_cycles_outside",
+                 "wall_time_s")
 
 
 
@@ -43,6 +44,7 @@ def campaign_job(
     cycles: int | None = None,
     theorem1_runs: int = 0,
     sampling_options: dict[str, Any] | None = None,
+    side_information: bool = True,
     echo: bool = True,
 ) -> dict[str, Any]:
     """Run or resume a campaign and write ``out/campaign.json`` and ``out/campaign.md``."""
@@ -62,7 +64,8 @@ def campaign_job(
             make_executor(executor, workers, scheduler) as pool:
         results = run_campaign(scenario, n, seed=seed, formulations=formulations,
                                executor=pool, out=out, cycles=cycles, progress=bar.update,
-                               sampling_options=sampling_options)
+                               sampling_options=sampling_options,
+                               side_information=side_information)
     wall = time.perf_counter() - started
     rows = aggregate(results)
     n_workers = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
@@ -77,11 +80,12 @@ def campaign_job(
     parameters = {"scenario": scenario, "runs": n, "seed": seed,
                   "formulations": list(formulations), "executor": executor,
                   "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs,
-                  "sampling_options": sampling_options or {}}
+                  "sampling_options": sampling_options or {},
+                  "side_information": bool(side_information)}
     lost = sum(g["runs_without_guarantee"] for g in rows)
     if lost:
-        body["warnings"] = [f"{lost} robust runs had delta < e: the paper's guarantee does not "
-                            "apply to them"]
+        body["warnings"] = [f"{lost} robust runs had observation errors outside their "
+                            "uncertainty set: the paper's guarantee does not apply to them"]
         if echo:
             print(f"warning: {body['warnings'][0]}", file=sys.stderr)
     write_summary(out, "campaign.json", "campaign", parameters, body)

@@ -24,12 +24,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validate import FloatArray, as_vector, positive_int
+from ..containment import covers
 from ..controller import MyopicController
 from ..decision import Decision
 from ..errors import DimensionError, GuaranteeWarning, NonFiniteError, RobustMyopicError
 from ..geometry import Surface
 from ..obstacles import Obstacle
-from ..uncertainty import covers
 from .observation import ObservationModel, PerfectObservation
 from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
@@ -248,9 +248,7 @@ def run_closed_loop(
     Warns
     -----
     GuaranteeWarning
-        When the observation-error model's stated bound is not inside the robust
-        controller's uncertainty set (e.g. ``Box(0.3)`` against 0.6 m noise, or a
-        ``Bias`` against independent noise).
+        When the error model's bound is not inside the robust controller's set.
     """
     start = time.perf_counter()
     n_cycles = positive_int(cycles, "cycles")

@@ -17,7 +17,7 @@ import os
 import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -100,11 +100,14 @@ def draw(scenario: str, index: int, campaign_seed: int) -> RunSpec:
 def execute(
     scenario: str, index: int, campaign_seed: int, formulations: Sequence[str],
     cycles: int | None = None, sampling_options: dict[str, Any] | None = None,
+    side_information: bool = True,
 ) -> dict[str, Any]:
     """Simulate one draw for every formulation, nominal and robust (top-level: picklable).
 
     ``sampling_options`` configure the exact sampling solver (e.g. a coarser grid
     for large campaigns: its hard-constraint test is exact at any grid size).
+    ``side_information=False`` runs the robust lander without its side information
+    (the certificate then covers observation error on an exactly control-affine model).
     """
     spec = draw(scenario, index, campaign_seed)
     start = time.perf_counter()
@@ -114,7 +117,8 @@ def execute(
             delta = spec.delta if controller == "robust" else None
             options = sampling_options if formulation == "sampling" else None
             try:
-                record = _simulate(spec, controller, delta, formulation, cycles, options)
+                record = _simulate(spec, controller, delta, formulation, cycles, options,
+                                   side_information)
                 row = record.summary()
             except RobustMyopicError as exc:
                 row = {"scenario": scenario, "controller": controller, "formulation": formulation,
@@ -126,12 +130,15 @@ def execute(
 
 
 def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: str,
-              cycles: int | None, options: dict[str, Any] | None) -> Any:
+              cycles: int | None, options: dict[str, Any] | None,
+              side_information: bool = True) -> Any:
     """One run of the draw: its scenario, perturbed as drawn, with one controller."""
-    from .scenarios import perturbed_config, run_scenario
+    from .scenarios import AsteroidConfig, perturbed_config, run_scenario
 
     cfg = perturbed_config(spec.scenario, spec.start_offset, spec.obstacle_offset,
                            spec.obstacle_radius, cycles=cycles, formulation_options=options)
+    if not side_information and isinstance(cfg, AsteroidConfig):
+        cfg = replace(cfg, side_information=False)
     return run_scenario(spec.scenario, cfg, controller=controller, error=spec.error,
                         delta=delta, error_model=spec.error_model, formulation=formulation,
                         seed=spec.seed)
@@ -178,7 +185,7 @@ def throughput(results: Sequence[dict[str, Any]], executed: int, wall_s: float,
 def run_campaign(
     scenario: str, runs: int, *, seed: int = 0, formulations: Sequence[str] = ("box-socp",),
     executor: Executor, out: Path, cycles: int | None = None, progress: Any = None,
-    sampling_options: dict[str, Any] | None = None,
+    sampling_options: dict[str, Any] | None = None, side_information: bool = True,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a campaign; returns the ``runs`` results in index order."""
     folder = Path(out) / "runs"
@@ -194,7 +201,7 @@ def run_campaign(
     while True:
         for index in queue:
             pending[executor.submit(execute, scenario, index, seed, tuple(formulations),
-                                    cycles, sampling_options)] = index
+                                    cycles, sampling_options, side_information)] = index
             if len(pending) >= window:
                 break
         if not pending:
@@ -217,6 +224,33 @@ def quantiles(values: list[float]) -> dict[str, float | None]:
     arr = np.asarray(values, dtype=float)
     return {"p50": float(np.median(arr)), "p90": float(np.percentile(arr, 90)),
             "max": float(arr.max())}
+
+
+def _audit_group(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The audit counts of a group (cycles and runs whose truth left the certified set)."""
+    audited = [r for r in rows if r.get("truth_inside") is not None]
+    excursions = [r["audit_excursion_max_m"] for r in audited
+                  if r.get("audit_excursion_max_m") is not None]
+    cont = [r["audit_continuation_excursion_max_m"] for r in audited
+            if r.get("audit_continuation_excursion_max_m") is not None]
+    used = [r["audit_radius_used_max"] for r in audited
+            if r.get("audit_radius_used_max") is not None]
+    cycles = int(sum(r.get("audit_cycles", 0) for r in audited))
+    outside = int(sum(r.get("audit_cycles_outside", 0) for r in audited))
+    return {
+        "audit_runs": len(audited),
+        "audit_runs_outside": sum(r["truth_inside"] is False for r in audited),
+        "audit_cycles": cycles,
+        "audit_cycles_outside": outside,
+        "audit_inside_fraction": (1.0 - outside / cycles) if cycles else None,
+        "audit_excursion_max_m": max(excursions) if excursions else None,
+        "audit_radius_used_max": max(used) if used else None,
+        "audit_errors_outside_cycles": int(sum(r.get("audit_errors_outside_cycles", 0)
+                                               for r in audited)),
+        "audit_continuation_outside": int(sum(r.get("audit_continuation_outside", 0)
+                                              for r in audited)),
+        "audit_continuation_excursion_max_m": max(cont) if cont else None,
+    }
 
 
 def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -248,6 +282,7 @@ def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "wall_time_s": float(sum(r.get("wall_time_s", 0.0) for r in ok)),
             "statuses": {s: sum(r.get("status") == s for r in rows)
                          for s in sorted({str(r.get("status")) for r in rows})},
+            **_audit_group(ok),
         })
     return out
 

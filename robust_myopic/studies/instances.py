@@ -20,6 +20,7 @@ from ..obstacles import Ball, HalfBall, Obstacle, Union
 from ..prediction import FirstOrderPredictor, MechanicalPredictor
 from ..probing import ProbeDesign
 from ..problem import Problem, build_problem
+from ..side_information import SideInformation
 from ..uncertainty import Bias, Box, Ellipsoid, UncertaintySet
 
 __all__ = ["InstanceSpec", "random_problem"]
@@ -46,6 +47,10 @@ class InstanceSpec:
         With a box set: perturb the velocities of this many samples (sets K).
     obstacles : int
         Number of ball obstacles (a union when > 1).
+    side_information : bool
+        Give the problem random side information (blocks position, velocity; Lipschitz
+        constants of the acceleration up to 0.05 in the position and 0.1 in the velocity):
+        the flown path's check points are inflated by the model-error radius.
     """
 
     m: int = 2
@@ -55,6 +60,7 @@ class InstanceSpec:
     n_states: int | None = None
     velocity_samples: int | None = None
     obstacles: int = 1
+    side_information: bool = False
 
 
 def _uncertainty(rng: np.random.Generator, kind: str, n: int, m: int,
@@ -166,5 +172,10 @@ def random_problem(seed: int, spec: InstanceSpec | None = None) -> Problem:
         uncertainty = Box(radii)
     else:
         uncertainty = _uncertainty(rng, kind, n, m, velocity)
+    side = None
+    if spec.side_information:
+        side = SideInformation([[0.0, 1.0], [float(rng.uniform(0.0, 0.05)),
+                                             float(rng.uniform(0.0, 0.1))]],
+                               blocks=[list(range(m)), list(range(m, n))], source="random")
     return build_problem(model, predictor, goodness, probes, U, uncertainty,
-                         reference_u=base)
+                         reference_u=base, side_information=side)

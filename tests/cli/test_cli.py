@@ -111,17 +111,21 @@ TOUCHDOWN_FIELDS = {
 
 def test_validate_cli_on_a_tiny_configuration(tmp_path):
     args = ["validate", "--out", str(tmp_path), "--instances", "4", "--example1-errors", "1.5",
-            "--example1-cycles", "3", "--landing-errors", "--landing-instances", "2"]
+            "--example1-cycles", "3", "--landing-errors", "--landing-instances", "2",
+            "--model-error-instances", "3"]
     assert main(args) == 0
     report = json.loads((tmp_path / "validation.json").read_text())
-    assert report["command"] == "validate" and report["problems"] == 9
+    assert report["command"] == "validate" and report["problems"] == 12
     assert sorted(report["formulations"]) == sorted(CONIC)
     for name in CONIC:
         figures = report["formulations"][name]
         assert VALIDATION_FIELDS <= set(figures)
-        assert figures["instances"] == 9
+        assert figures["instances"] == 12
         assert figures["conservative_fraction"] == 1.0
         assert figures["unsafe_count"] == 0
+        inflated = report["by_source"]["model-error"][name]  # against the inflated set
+        assert inflated["instances"] == 3 and inflated["unsafe_count"] == 0
+        assert inflated["optimal_count"] == 0 or inflated["conservative_fraction"] == 1.0
         landing = report["by_source"]["landing"][name]
         assert landing["instances"] == 2 and landing["touchdown_instances"] == 2
         assert TOUCHDOWN_FIELDS <= set(landing)

@@ -104,7 +104,7 @@ def check_validate(stdout: str, out: Path) -> None:
     rows = table_rows(stdout)
     assert [r["formulation"] for r in rows] == list(formulations_tagged("conic"))
     for r in rows:
-        assert int(r["instances"]) == 3 + 2 + 1  # 3 random, 2 Example 1 cycles, 1 landing
+        assert int(r["instances"]) == 3 + 2 + 1 + 2  # random, Example 1, landing, model error
         assert float(r["conservative_fraction"]) == 1.0
         assert int(r["unsafe_count"]) == 0
     for name in ("validation.json", "validation.md", "validation.png"):

@@ -196,9 +196,11 @@ def _example1_problems(cycles: int | None = None, controller: str = "robust"):
 
 def _landing_problems():
     """Every cycle of a robust landing under the adversarial error (e = 2 m, Δ = 4 m): 59
-    decisions, 3 of them infeasible with the elastic fallback (cycles 51-53)."""
+    decisions, 3 of them infeasible with the elastic fallback (cycles 51-53). Without side
+    information: the landing the tolerance measurements were made on (with it the flown path
+    is inflated by the model-error radius and the cycles differ)."""
     kept = []
-    cfg = AsteroidConfig()
+    cfg = AsteroidConfig(side_information=False)
     run_asteroid(cfg, scene=build_scene(cfg), controller="robust", error=2.0, delta=4.0,
                  error_model="adversarial", formulation="box-socp",
                  on_cycle=lambda ev: kept.append(ev.controller.last_problem))
@@ -451,7 +453,7 @@ def test_validate_runs_with_the_generated_solver(example1_export, tmp_path):
     body = validate_job(tmp_path, instances=0, formulations=["box-socp"],
                         example1_errors=[1.5], example1_cycles=3, landing_errors=[],
                         landing_instances=0, solver="CODEGEN", codegen_dir=example1_export,
-                        echo=False)
+                        model_error_instances=0, echo=False)
     figures = body["formulations"]["box-socp"]
     assert figures["instances"] == 3 and figures["unsafe_count"] == 0
     assert figures["conservative_fraction"] == 1.0

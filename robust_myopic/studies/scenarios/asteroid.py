@@ -25,11 +25,8 @@ constant-input path's first crossing of that plane.
 
 from __future__ import annotations
 
-import hashlib
-import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -39,208 +36,26 @@ from ...controller import MyopicController
 from ...errors import InvalidParameterError
 from ...goodness import LandingTerm, ObstacleRepulsion, Term
 from ...goodness.landing import outward_axis
-from ...obstacles import Ball, Obstacle, Union, glideslope_guard, ring_of_balls
+from ...obstacles import Obstacle, Union, glideslope_guard, ring_of_balls
 from ...side_information import SideInformation
-from ...sim.plant.gravity import PolyhedronGravity
-from ...sim.plant.lander import AsteroidLander, spin_rate
-from ...sim.plant.shape import ShapeModel, ellipsoid_mesh, load_obj
+from ...sim.plant.lander import AsteroidLander
 from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
 from ..audit import audit_run
-from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
+from .asteroid_scene import (
+    PAPER_OBSTACLE,
+    PAPER_R0,
+    PAPER_TARGET,
+    AsteroidConfig,
+    AsteroidScene,
+    build_scene,
+)
+from .common import quiet_if, scenario_controller, scenario_observation, warn_guarantee
+from .lander_side import body_gradient_bound, lander_side_information
 
 __all__ = ["AsteroidConfig", "AsteroidScene", "aim_axis", "approach_guard", "asteroid_controller",
            "build_scene", "gravity_gradient_bound", "landing_side_information",
            "perturbed_asteroid", "run_asteroid"]
-
-PAPER_R0 = (200.0, -100.0, 330.0)
-PAPER_TARGET = (-26.0, 0.0, 243.0)
-PAPER_OBSTACLE = (14.0, -23.0, 250.0)
-
-
-@dataclass(frozen=True)
-class AsteroidConfig:
-    """Parameters of the landing scenario.
-
-    Choices the paper leaves open (and why):
-
-    * ``u_max = 0.02`` m/s² per axis — about 250 times Bennu's surface gravity
-      (8e-5 m/s²), enough to land from 90 m in a few minutes of 8 s cycles;
-    * ``probe_size = 0.002`` m/s² (10 % of the bound): probe effects stay
-      small next to the learned signal over 2 s;
-    * ``t_max = 300`` s: the longest predicted flight accepted for ``t_go``;
-    * ``v0 = 0`` in the rotating frame (co-rotating hover at ``r0``);
-    * path check: the flown 8 s cycle plus a 24 s continuation, 4 samples per
-      probe, 0.5 m margin. The paper's point check at ``t' = 16`` s is kept;
-      the continuation is the viability check: with 0.02 m/s² a 15 m
-      deflection takes ~40 s, and 16 s of foresight let the lander reach
-      states from which no input avoids the obstacle;
-    * ``t_go`` from the map (the predicted path's first crossing of the mesh)
-      with the landing-time rule of :meth:`LandingTerm.resolve_time`
-      (earliest reachable time within half the input bound).
-
-    ``approach_ring = (distance, radius, count)`` (default None, off; not in the
-    paper) adds to the *controller's* obstacle a ring of ``count`` balls of
-    ``radius`` centred ``distance`` from the site in its local plane
-    (:func:`~robust_myopic.obstacles.ring_of_balls`): no consistent trajectory
-    may cross it, so the final approach comes down steeply through the corridor
-    about the site's normal and a vertical observation error moves the
-    touchdown little (``formulations/landing.md``). The simulator's obstacle is
-    unchanged: the ring is an approach constraint, not terrain. Superseded by
-    ``approach_guard`` (a ring is a wall a low lander cannot climb).
-
-    ``approach_guard = (apex_radius, slope, height)`` (default ``(2, 1, 4)``; not
-    in the paper; None turns it off) adds to the *robust* controller's obstacle the glideslope guard
-    of :func:`approach_guard` — a funnel about the site, sized by the controller's
-    Δ: no consistent trajectory may meet the ground around the site outside the
-    apex circle, so the robust lander lands within about ``apex_radius`` of the
-    site whatever its observation error (``formulations/landing.md``). The
-    nominal controller keeps the paper's goodness and obstacle (Δ = 0: its
-    touchdown is not uncertain). The simulator's obstacle is unchanged.
-
-    ``aim_depth`` (default 1; 0 is the paper's aim, not in the paper): the
-    *robust* controller's landing term aims ``aim_depth · Δ`` below the site
-    along the aim axis. A consistent trajectory may run up to Δ above the observed
-    one; aimed at the site itself, a lander whose observations put it on the
-    surface (an error that flips sign near the site, the adversarial model)
-    hovers up to Δ above the ground. Aiming below drives every consistent
-    trajectory into the surface. The reported landing error is still measured
-    from the site.
-
-    ``aim_axis`` (default ``"error"``; not in the paper): the *robust*
-    controller's aim axis and landing-error frame (:func:`aim_axis`). ``"error"``:
-    the axis of the observation error (``error_component``), and the landing error
-    measured in the oblique frame of that axis and the site's plane
-    (``LandingTerm(axis=...)``): the consistent trajectories differ by a shift
-    along the axis, which moves none of their crossings of the plane along it, so
-    the worst case is the certain crossing plus the uncertain distance along the
-    axis. With the Euclidean error (``"normal"``, the aim before) the worst case is
-    the highest consistent position, best directly above the aim — which puts the
-    lowest one ``2 Δ sin θ`` off the site's axis on a site whose normal is tilted by
-    θ from the error axis (22° on the Nolan mesh's site), into the glideslope
-    guard, and a lander with an exact worst case hovered there at Δ = 8 m.
-
-    ``side_information`` (default True; not in the paper): the robust controller is given
-    the lander's side information (:func:`landing_side_information`) — the Coriolis and
-    centrifugal constants from the spin rate and a gravity-gradient bound over the flight
-    region from the controller's body model, times ``gradient_safety`` (default 2) — and
-    certifies the flown path against the consistent set inflated by the model-error radius
-    (``formulations/model-error.md``). False: the certificate covers observation error on
-    an exactly control-affine model only (the truth leaves it).
-    """
-
-    r0: tuple[float, float, float] = PAPER_R0
-    v0: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    target: tuple[float, float, float] | None = None
-    obstacle_center: tuple[float, float, float] | None = None
-    obstacle_radius: float = 15.0
-    GM: float = 4.892
-    spin_period_h: float = 4.296057
-    eps: float = 2.0
-    u_max: float = 0.02
-    probe_size: float = 0.002
-    t_max: float = 300.0
-    tau: float = 15000.0
-    path_samples: int = 4
-    continuation: float = 24.0
-    margin: float = 0.5
-    cycles: int = 120
-    fine_steps: int = 8
-    error_component: int = 2
-    shape_path: str | None = None
-    shape_units: str = "km"
-    ellipsoid_subdivisions: int = 3
-    site_tolerance: float = 0.5
-    t_go: str = "map"
-    approach_ring: tuple[float, float, int] | None = None
-    approach_guard: tuple[float, float, float] | None = (2.0, 1.0, 4.0)
-    aim_depth: float = 1.0
-    aim_axis: str = "error"
-    rtol: float = 1e-10
-    formulation_options: dict[str, Any] = field(default_factory=dict)
-    side_information: bool = True
-    gradient_safety: float = 2.0
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready parameters."""
-        return config_dict(self)
-
-    @property
-    def horizon(self) -> float:
-        """``t' = 2 (m + 1) ε`` (the paper's collision-prediction time)."""
-        return 2 * 4 * self.eps
-
-
-@dataclass(frozen=True, eq=False)
-class AsteroidScene:
-    """The body, its gravity and the placed start, landing site and obstacle."""
-
-    r0: np.ndarray
-    shape: ShapeModel
-    gravity: PolyhedronGravity
-    omega: float
-    target: np.ndarray
-    site_normal: np.ndarray
-    obstacle: Ball
-    body: str
-
-
-def build_scene(config: AsteroidConfig | None = None) -> AsteroidScene:
-    """Load or generate the body and place the scenario on it (with checks).
-
-    Raises
-    ------
-    MeshError, InvalidParameterError
-        Malformed mesh / unknown units; non-positive GM or spin period; the
-        landing site farther than ``site_tolerance`` from the surface (the
-        message gives the distance); the initial position inside the body.
-    """
-    cfg = config or AsteroidConfig()
-    omega = spin_rate(cfg.spin_period_h)
-    positive_float(cfg.GM, "GM")
-    r0 = np.asarray(cfg.r0, dtype=float)
-    if cfg.shape_path is None:
-        shape = ellipsoid_mesh(subdivisions=cfg.ellipsoid_subdivisions, name="bennu-ellipsoid")
-        target = cfg.target or tuple(shape.ray_surface_point(PAPER_TARGET))
-        # the paper's geometry relative to its landing site, carried to this body's site
-        shift = np.asarray(target) - np.asarray(PAPER_TARGET)
-        if cfg.r0 == PAPER_R0:
-            r0 = r0 + shift
-        if cfg.obstacle_center is None:
-            center = np.asarray(PAPER_OBSTACLE) + shift
-        else:
-            center = np.asarray(cfg.obstacle_center, dtype=float)
-        body = "default ellipsoid (Bennu-sized)"
-    else:
-        shape = load_obj(Path(cfg.shape_path), cfg.shape_units)
-        target = cfg.target or PAPER_TARGET
-        center = np.asarray(cfg.obstacle_center or PAPER_OBSTACLE, dtype=float)
-        body = shape.name
-    target_arr = np.asarray(target, dtype=float)
-    off = float(shape.surface_distance(target_arr[None])[0])
-    if off > cfg.site_tolerance:
-        raise InvalidParameterError(
-            f"landing site {target_arr.tolist()} is {off:.3f} m from the surface (tolerance "
-            f"{cfg.site_tolerance} m); give a site on the body or raise site_tolerance"
-        )
-    if shape.contains(r0[None])[0]:
-        raise InvalidParameterError(f"initial position r0 = {r0.tolist()} is inside the body")
-    gap = float(shape.surface_distance(center[None])[0])
-    if gap > cfg.obstacle_radius:
-        warnings.warn(
-            f"the obstacle (centre {center.tolist()}, radius {cfg.obstacle_radius} m) does not "
-            f"touch the surface: its centre is {gap:.1f} m from it", stacklevel=2,
-        )
-    return AsteroidScene(
-        r0=r0,
-        shape=shape,
-        gravity=PolyhedronGravity(shape, GM=cfg.GM),
-        omega=omega,
-        target=target_arr,
-        site_normal=shape.local_normal(target_arr),
-        obstacle=Ball(center, cfg.obstacle_radius),
-        body=body,
-    )
 
 
 def asteroid_controller(
@@ -275,54 +90,19 @@ def asteroid_controller(
                                solver, side_information=side)
 
 
-#: Gravity-gradient bounds already sampled, by body model (mesh digest, GM, heights).
-_GRADIENT_BOUNDS: dict[tuple[str, float, tuple[float, ...]], float] = {}
-
-
-def gravity_gradient_bound(config: AsteroidConfig, scene: AsteroidScene,
-                           heights: Sequence[float] = (0.5, 2.0, 8.0, 32.0)) -> float:
-    """The largest gravity-gradient norm ``‖∇²U‖`` (1/s²) sampled over the flight region of the
-    controller's body model.
-
-    The body model is the controller's map (``scene.shape``, the mesh it computes ``t_go``
-    on) with the stated ``GM`` at constant density — built here as its own polyhedron
-    field, not read from the simulator's truth. The flight region is every point at least
-    ``heights[0]`` (the path margin) above the surface. The gradient's entries are harmonic
-    outside the body and vanish far away, so its norm (subharmonic) peaks on the region's
-    inner boundary: the samples are the face centroids lifted by each of ``heights`` along
-    their normals (:meth:`PolyhedronGravity.hessian`, exact at each sample). Sampled,
-    not proven between samples: the scenario multiplies it by ``gradient_safety``, and the
-    audit checks the result against the truth.
-    """
-    digest = hashlib.blake2b(scene.shape.vertices.tobytes() + scene.shape.faces.tobytes(),
-                             digest_size=16).hexdigest()
-    key = (digest, float(config.GM), tuple(float(h) for h in heights))
-    if key not in _GRADIENT_BOUNDS:
-        model = PolyhedronGravity(scene.shape, GM=config.GM)
-        centers = scene.shape.triangles.mean(axis=1)
-        normals = scene.shape.face_normals
-        pts = np.concatenate([centers + h * normals for h in heights])
-        hess = model.hessian(pts)
-        _GRADIENT_BOUNDS[key] = float(np.max(np.abs(np.linalg.eigvalsh(hess))))
-    return _GRADIENT_BOUNDS[key]
+def gravity_gradient_bound(config: AsteroidConfig, scene: AsteroidScene) -> float:
+    """The largest gravity gradient ``‖∇²U‖`` (1/s²) of the controller's body model over the
+    flight region (:func:`~robust_myopic.studies.scenarios.lander_side.body_gradient_bound`
+    on the map ``scene.shape`` with ``config.GM``)."""
+    return body_gradient_bound(scene.shape, config.GM)
 
 
 def landing_side_information(config: AsteroidConfig, scene: AsteroidScene) -> SideInformation:
-    """The lander's side information, derived from the spin rate and the body model.
-
-    Blocks (position, velocity). ``ṙ = v``: drift ``[[0, 1], [L_r, L_v]]`` with
-    ``L_v = 2ω`` (the Coriolis term ``-2ω × v`` has Jacobian norm exactly ``2ω``) and
-    ``L_r = ω² + s·Γ`` (the centrifugal term's Jacobian ``diag(ω², ω², 0)`` plus the gravity
-    gradient bound ``Γ`` of :func:`gravity_gradient_bound` times the safety factor
-    ``s = gradient_safety``); the thrust enters with the constant gain ``[0; I]`` (gain 0).
-    """
+    """The lander's side information (:func:`~robust_myopic.studies.scenarios.lander_side.
+    lander_side_information`): the spin rate and the body model's gravity-gradient bound
+    times ``config.gradient_safety``."""
     safety = positive_float(config.gradient_safety, "gradient_safety")
-    gamma = gravity_gradient_bound(config, scene)
-    w = scene.omega
-    return SideInformation(
-        [[0.0, 1.0], [w * w + safety * gamma, 2.0 * w]], blocks=[[0, 1, 2], [3, 4, 5]],
-        source=(f"lander: omega = {w:.6g} rad/s (Coriolis 2 omega, centrifugal omega^2), "
-                f"gravity gradient {gamma:.4g} 1/s^2 sampled on the body model x {safety:g}"))
+    return lander_side_information(scene.omega, gravity_gradient_bound(config, scene), safety)
 
 
 def aim_axis(config: AsteroidConfig, scene: AsteroidScene) -> FloatArray:
@@ -441,23 +221,24 @@ def run_asteroid(
     scn = scene or build_scene(cfg)
     ctrl = asteroid_controller(cfg, scn, controller, delta, formulation, solver)
     plant = AsteroidLander(scn.gravity, scn.omega, rtol=cfg.rtol, atol=1e-9)
-    warn_guarantee(controller, float(error), delta)
+    warned = warn_guarantee(controller, float(error), delta)
     model = scenario_observation(error, error_model, 6, cfg.error_component,
                                  scn.obstacle.center, [0, 1, 2], seed)
-    record = run_closed_loop(
-        plant, ctrl, np.concatenate([scn.r0, cfg.v0]), cfg.cycles,
-        position_index=[0, 1, 2], target=scn.target, obstacle=scn.obstacle,
-        observation=model, fine_steps=cfg.fine_steps, stop_on_collision=True,
-        surface=scn.shape, on_cycle=on_cycle,
-        labels={
-            "scenario": "asteroid", "controller": controller, "formulation": formulation,
-            "error_model": model.name, "error": float(error),
-            "delta": None if delta is None else float(delta),
-            "parameters": {**cfg.to_dict(), "body": scn.body, "r0_used": scn.r0.tolist(),
-                           "target_used": scn.target.tolist(),
-                           "obstacle_center_used": scn.obstacle.center.tolist()},
-        },
-    )
+    with quiet_if(warned):  # the label warning above says it; the simulator's would repeat it
+        record = run_closed_loop(
+            plant, ctrl, np.concatenate([scn.r0, cfg.v0]), cfg.cycles,
+            position_index=[0, 1, 2], target=scn.target, obstacle=scn.obstacle,
+            observation=model, fine_steps=cfg.fine_steps, stop_on_collision=True,
+            surface=scn.shape, on_cycle=on_cycle,
+            labels={
+                "scenario": "asteroid", "controller": controller, "formulation": formulation,
+                "error_model": model.name, "error": float(error),
+                "delta": None if delta is None else float(delta),
+                "parameters": {**cfg.to_dict(), "body": scn.body, "r0_used": scn.r0.tolist(),
+                               "target_used": scn.target.tolist(),
+                               "obstacle_center_used": scn.obstacle.center.tolist()},
+            },
+        )
     if audit:
         record.audit = audit_run(record, plant).summary()
     return record

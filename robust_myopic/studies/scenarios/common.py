@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict
 from typing import Any, Protocol
 
@@ -27,6 +28,7 @@ __all__ = [
     "config_dict",
     "controller_uncertainty",
     "guarantee_note",
+    "quiet_if",
     "scenario_controller",
     "scenario_observation",
     "warn_guarantee",
@@ -171,8 +173,21 @@ def guarantee_note(controller: str, error: float | None, delta: float | None) ->
     )
 
 
-def warn_guarantee(controller: str, error: float | None, delta: float | None) -> None:
-    """Issue a :class:`~robust_myopic.errors.GuaranteeWarning` when ``delta < error``."""
+def warn_guarantee(controller: str, error: float | None, delta: float | None) -> bool:
+    """Issue a :class:`~robust_myopic.errors.GuaranteeWarning` when ``delta < error``; returns
+    whether it did (the simulator's set-based warning then says the same: a scenario
+    silences it with :func:`quiet_if`)."""
     note = guarantee_note(controller, error, delta)
     if note is not None:
         warnings.warn(note, GuaranteeWarning, stacklevel=3)
+    return note is not None
+
+
+@contextlib.contextmanager
+def quiet_if(warned: bool) -> Iterator[None]:
+    """Silence :class:`~robust_myopic.errors.GuaranteeWarning` inside the block if ``warned``
+    (the scenario has already said it, in the labels' words)."""
+    with warnings.catch_warnings():
+        if warned:
+            warnings.simplefilter("ignore", GuaranteeWarning)
+        yield

@@ -39,7 +39,13 @@ from ...sim.plant.systems import DoubleIntegrator
 from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
 from ..audit import audit_run
-from .common import config_dict, scenario_controller, scenario_observation, warn_guarantee
+from .common import (
+    config_dict,
+    quiet_if,
+    scenario_controller,
+    scenario_observation,
+    warn_guarantee,
+)
 
 __all__ = ["DOUBLE_INTEGRATOR", "Example1Config", "example1_controller", "perturbed_example1",
            "run_example1"]
@@ -166,31 +172,20 @@ def run_example1(
     cfg = config or Example1Config()
     ctrl = example1_controller(cfg, controller, delta, formulation, solver)
     obstacle = cfg.obstacle()
-    warn_guarantee(controller, float(error), delta)
+    warned = warn_guarantee(controller, float(error), delta)
     model = scenario_observation(error, error_model, 4, cfg.error_component,
                                  cfg.obstacle_center, [0, 1], seed)
     plant = DoubleIntegrator(2)
-    record = run_closed_loop(
-        plant,
-        ctrl,
-        cfg.x0,
-        cfg.cycles,
-        position_index=[0, 1],
-        target=cfg.target,
-        obstacle=obstacle,
-        observation=model,
-        fine_steps=cfg.fine_steps,
-        on_cycle=on_cycle,
-        labels={
-            "scenario": "example1",
-            "controller": controller,
-            "formulation": formulation,
-            "error_model": model.name,
-            "error": float(error),
-            "delta": None if delta is None else float(delta),
-            "parameters": cfg.to_dict(),
-        },
-    )
+    with quiet_if(warned):  # the label warning above says it; the simulator's would repeat it
+        record = run_closed_loop(
+            plant, ctrl, cfg.x0, cfg.cycles, position_index=[0, 1], target=cfg.target,
+            obstacle=obstacle, observation=model, fine_steps=cfg.fine_steps, on_cycle=on_cycle,
+            labels={
+                "scenario": "example1", "controller": controller, "formulation": formulation,
+                "error_model": model.name, "error": float(error),
+                "delta": None if delta is None else float(delta), "parameters": cfg.to_dict(),
+            },
+        )
     if audit:
         record.audit = audit_run(record, plant).summary()
     return record
