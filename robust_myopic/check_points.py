@@ -39,11 +39,23 @@ def _model_radii(
     decision_set: InputBox, input_set: InputBox, uncertainty: UncertaintySet | None,
     side: SideInformation,
 ) -> tuple[list[FloatArray], dict[str, object]]:
-    """The model-error radius of every check point the side information covers."""
+    """The model-error radius of every check point the side information covers.
+
+    When the side information admits no finite bound over this cycle (the fixed point of the
+    learning error has spectral radius >= 1), the radius is 0 and the cycle is recorded as
+    ``"bounded": False`` with the reason: never an infinite or NaN obstacle inflation.
+    """
     n = model.n_states
     sample = np.zeros(n) if uncertainty is None else uncertainty.sample_bounds(n)
     diff = np.zeros(n) if uncertainty is None else uncertainty.difference_bounds(n)
     bound = learning_error_bound(model, side, diff)
+    if not bound.finite:
+        return [np.zeros(s.times.size) for s in specs], {
+            "bounded": False, "covers": side.covers, "max_radius": 0.0,
+            "spectral_radius": bound.spectral_radius,
+            "reason": (f"model error not bounded: the learning-error fixed point has spectral "
+                       f"radius {bound.spectral_radius:.3g} >= 1 over this cycle (Lipschitz "
+                       "constants too large for its length)")}
     norm = float(np.linalg.norm(np.maximum(np.abs(input_set.lower), np.abs(input_set.upper))))
     radii = []
     for spec, mask in zip(specs, flown, strict=True):

@@ -165,3 +165,20 @@ def test_side_information_must_match_the_state(rng):
     model = learn(rng.normal(size=(3, 2)), probes.inputs(np.zeros(1)), 0.1, probes)
     with pytest.raises(DimensionError, match="blocks"):
         learning_error_bound(model, side, np.zeros(2))
+
+
+def test_no_finite_bound_is_recorded_not_inflated(rng):
+    """Constants so large that the learning-error fixed point diverges: radius 0, recorded
+    as not bounded (never an infinite inflation)."""
+    side = SideInformation([[0.0, 1.0], [1e3, 1e3]], blocks=[[0], [1]])
+    probes = ProbeDesign.simplex(1, 0.1)
+    X = collect(pendulum()[0], np.array([0.3, 0.0]), probes.inputs(np.zeros(1)), 0.1)
+    model = learn(X, probes.inputs(np.zeros(1)), 0.1, probes)
+    assert not learning_error_bound(model, side, np.zeros(2)).finite
+    goodness = Goodness([TargetDistance([2.0])], horizon=1.0, obstacle=Ball([5.0], 0.5))
+    problem = build_problem(model, MechanicalPredictor([0], [1]), goodness, probes,
+                            InputBox.symmetric(1.0, 1), side_information=side)
+    assert problem.metadata["model_error"]["bounded"] is False
+    assert "spectral radius" in problem.metadata["model_error"]["reason"]
+    assert np.all(problem.model_radius == 0) and np.all(np.isfinite(problem.check_radius))
+    assert not problem.certificate(np.zeros(1)).model_error_bounded
