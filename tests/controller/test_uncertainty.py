@@ -91,3 +91,17 @@ def test_bias_gives_exactly_the_same_learned_derivative(rng):
     biased_pts = pts.with_generator(gen.T)
     np.testing.assert_allclose(biased_pts.E1, 0.0, atol=1e-12)
     np.testing.assert_allclose(biased_pts.E0[0], np.eye(3), atol=1e-12)
+
+
+def test_covers_decides_containment_exactly():
+    from robust_myopic.containment import covers
+
+    n, k = 2, 4
+    assert covers(Box([0.3, 0.0]), Box([0.3, 0.0]), n, k) is True
+    assert covers(Box([0.3, 0.0]), Box([0.6, 0.0]), n, k) is False  # Box(0.3) vs 0.6 m noise
+    assert covers(Bias([0.5, 0.5]), Box([0.1, 0.0]), n, k) is False  # iid noise is no bias
+    assert covers(Bias([0.5, 0.5]), Bias([0.1, 0.5]), n, k) is True
+    assert covers(Box([0.5, 0.5]), Bias([0.5, 0.2]), n, k) is True
+    # a box inside a disc iff its corners are: radius 1 holds the box of half-side 0.7
+    assert covers(Ellipsoid(np.eye(2)), Box([0.7, 0.7]), n, k) is True
+    assert covers(Ellipsoid(np.eye(2)), Box([0.75, 0.7]), n, k) is False
