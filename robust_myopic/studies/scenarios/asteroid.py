@@ -102,7 +102,8 @@ def landing_side_information(config: AsteroidConfig, scene: AsteroidScene) -> Si
     lander_side_information`): the spin rate and the body model's gravity-gradient bound
     times ``config.gradient_safety``."""
     safety = positive_float(config.gradient_safety, "gradient_safety")
-    return lander_side_information(scene.omega, gravity_gradient_bound(config, scene), safety)
+    return lander_side_information(scene.omega, gravity_gradient_bound(config, scene), safety,
+                                   covers=config.side_covers)
 
 
 def aim_axis(config: AsteroidConfig, scene: AsteroidScene) -> FloatArray:

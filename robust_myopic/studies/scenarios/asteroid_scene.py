@@ -94,7 +94,9 @@ class AsteroidConfig:
     region from the controller's body model, times ``gradient_safety`` (default 2) — and
     certifies the flown path against the consistent set inflated by the model-error radius
     (``formulations/model-error.md``). False: the certificate covers observation error on
-    an exactly control-affine model only (the truth leaves it).
+    an exactly control-affine model only (the truth leaves it). ``side_covers`` (default
+    ``"flown"``; ``"all"`` also inflates the look-ahead point and the continuation) is the
+    side information's ``covers``.
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -128,6 +130,7 @@ class AsteroidConfig:
     formulation_options: dict[str, Any] = field(default_factory=dict)
     side_information: bool = True
     gradient_safety: float = 2.0
+    side_covers: str = "flown"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""

@@ -14,7 +14,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ...side_information import SideInformation
+from ...errors import InvalidParameterError
+from ...side_information import COVERS, SideInformation
 from ...sim.plant.gravity import PolyhedronGravity
 from ...sim.plant.shape import ShapeModel
 
@@ -50,10 +51,14 @@ def body_gradient_bound(shape: ShapeModel, GM: float,
     return _GRADIENT_BOUNDS[key]
 
 
-def lander_side_information(omega: float, gradient: float, safety: float) -> SideInformation:
-    """Blocks (position, velocity), drift ``[[0, 1], [ω² + safety·gradient, 2ω]]``, gain 0."""
+def lander_side_information(omega: float, gradient: float, safety: float,
+                            covers: str = "flown") -> SideInformation:
+    """Blocks (position, velocity), drift ``[[0, 1], [ω² + safety·gradient, 2ω]]``, gain 0;
+    ``covers`` as :class:`~robust_myopic.side_information.SideInformation`'s."""
+    if covers not in COVERS:
+        raise InvalidParameterError(f"side_covers must be one of {list(COVERS)}, got {covers!r}")
     return SideInformation(
         [[0.0, 1.0], [omega * omega + safety * gradient, 2.0 * omega]],
-        blocks=[[0, 1, 2], [3, 4, 5]],
+        blocks=[[0, 1, 2], [3, 4, 5]], covers="all" if covers == "all" else "flown",
         source=(f"lander: omega = {omega:.6g} rad/s (Coriolis 2 omega, centrifugal omega^2), "
                 f"gravity gradient {gradient:.4g} 1/s^2 sampled on the body model x {safety:g}"))
