@@ -164,6 +164,11 @@ def _study_commands(sub: Any) -> None:
     camp.add_argument("--no-side-information", dest="side_information", action="store_false",
                       help="run the robust lander without its side information (the "
                            "certificate then covers observation error only)")
+    camp.add_argument("--memory", action="store_true",
+                      help="carry the robust controller's consistent set across cycles")
+    camp.add_argument("--controllers", type=lambda s: s.split(","), default=["nominal", "robust"],
+                      metavar="LIST", help="controllers to run, comma separated (default "
+                      "nominal,robust)")
     camp.add_argument("--theorem1-runs", type=int, default=0,
                       help="Example 1 runs of the Theorem 1 check (default 0)")
 
@@ -232,7 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 scheduler=args.scheduler,
                 workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
                 sampling_options=args.sampling_options,
-                side_information=args.side_information,
+                side_information=args.side_information, memory=args.memory,
+                controllers=args.controllers,
             )
         elif args.command == "validate":
             jobs.validate_job(

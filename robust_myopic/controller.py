@@ -28,12 +28,13 @@ from .errors import DimensionError, InvalidParameterError
 from .goodness import Goodness
 from .inputs import InputBox
 from .learning import LearnedModel, learn
+from .memory import ConsistentSet, Prior, intersect, propagate
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem, term_times_at
 from .side_information import SideInformation
 from .solvers import Formulation, make_formulation
-from .uncertainty import UncertaintySet
+from .uncertainty import Box, UncertaintySet
 
 __all__ = ["MyopicController"]
 
@@ -79,6 +80,14 @@ class MyopicController:
         with the time resolved at the previous pass's decision, and solved again
         only if that time differs from the one the decision was solved with
         (default 2). Ignored otherwise.
+    memory : bool, optional
+        Carry the consistent set across cycles (:mod:`robust_myopic.memory`): each cycle's
+        observation ``Box`` is intersected with the previous set pushed through the learned
+        model and widened by the model-error bound of ``side_information`` (without side
+        information the plant is assumed exactly control-affine). Needs a ``Box``
+        uncertainty set. Default False (the paper's memoryless set); when the
+        observations of a cycle are not given to :meth:`update`, call
+        :meth:`reset_memory`.
 
     Examples
     --------
@@ -108,24 +117,10 @@ class MyopicController:
         initial_u: ArrayLike | None = None,
         side_information: SideInformation | None = None,
         horizon_passes: int = 2,
+        memory: bool = False,
     ) -> None:
-        if not isinstance(goodness, Goodness):
-            raise InvalidParameterError(f"goodness must be a Goodness, got {type(goodness)}")
-        if not isinstance(input_set, InputBox):
-            raise InvalidParameterError(f"input_set must be an InputBox, got {type(input_set)}")
-        if not isinstance(probes, ProbeDesign):
-            raise InvalidParameterError(f"probes must be a ProbeDesign, got {type(probes)}")
-        if not isinstance(predictor, Predictor):
-            raise InvalidParameterError(f"predictor must be a Predictor, got {type(predictor)}")
-        if uncertainty is not None and not isinstance(uncertainty, UncertaintySet):
-            raise InvalidParameterError(
-                f"uncertainty must be an UncertaintySet (Box, Ellipsoid, Bias) or None, "
-                f"got {type(uncertainty).__name__}"
-            )
-        if side_information is not None and not isinstance(side_information, SideInformation):
-            raise InvalidParameterError(
-                f"side_information must be a SideInformation or None, got "
-                f"{type(side_information).__name__}")
+        _check_types(goodness, input_set, probes, predictor, uncertainty, side_information,
+                     memory)
         if probes.n_inputs != input_set.dim:
             raise DimensionError(
                 f"probes have {probes.n_inputs} inputs but input_set has {input_set.dim}"
@@ -164,6 +159,20 @@ class MyopicController:
         self.last_model: LearnedModel | None = None
         self.last_problem: Problem | None = None
         self.last_decision: Decision | None = None
+        self.memory = memory
+        #: The consistent set of the last cycle built (None before the first).
+        self.last_set: ConsistentSet | None = None
+        self._prior: Prior | None = None
+        #: Why the last cycle's set could not be carried forward (None: it was, or no memory).
+        self.memory_error: str | None = None
+
+    def reset_memory(self) -> None:
+        """Forget the consistent set carried from the previous cycle (the next cycle starts
+        from its observations alone). Call it when a cycle's observations were not given to
+        :meth:`update` (the carried set would describe other samples). Clears
+        :attr:`last_set` too."""
+        self._prior = None
+        self.last_set = None
 
     @property
     def solver(self) -> Formulation:
@@ -197,14 +206,31 @@ class MyopicController:
         ``reference`` (default: the current base input) is the linearisation
         point of conic formulations and resolves input-dependent term times.
         """
-        model = learn(observations, self.probe_inputs(), self.eps, self.probes)
+        inputs = self.probe_inputs()
+        model = learn(observations, inputs, self.eps, self.probes)
+        self.last_set = None
+        if self.memory and isinstance(self.uncertainty, Box):
+            obs = model.observations
+            radii = self.uncertainty.full_radii(obs.shape[1], obs.shape[0])
+            self.last_set = intersect(obs, radii, self._prior)
+            if self.last_set.status == "intersected":
+                model = learn(self.last_set.centers, inputs, self.eps, self.probes)
         self.last_model = model
         return self._problem(model, self.base if reference is None else reference)
+
+    @property
+    def cycle_uncertainty(self) -> UncertaintySet | None:
+        """The set of the last cycle's problem: the consistent set with memory (about its
+        centres), else :attr:`uncertainty`."""
+        if self.last_set is not None:
+            return self.last_set.uncertainty
+        return self.uncertainty
 
     def _problem(self, model: LearnedModel, reference: ArrayLike) -> Problem:
         problem = build_problem(
             model, self.predictor, self.goodness, self.probes, self.input_set,
-            self.uncertainty, reference_u=reference, side_information=self.side_information,
+            self.cycle_uncertainty, reference_u=reference,
+            side_information=self.side_information,
         )
         self.last_problem = problem
         return problem
@@ -240,7 +266,10 @@ class MyopicController:
             On NaN/inf or wrongly shaped observations.
         """
         start = time.perf_counter()
-        problem = self.build(observations)
+        try:
+            problem = self.build(observations)
+        finally:
+            self._prior = None  # consumed: a failure leaves no stale memory
         decision = self._solve(problem)
         if self.goodness.has_landing and self.last_model is not None:
             for _ in range(self.horizon_passes - 1):
@@ -260,4 +289,42 @@ class MyopicController:
             u = self.base.copy()
         self.base = self.decision_set.clip(u)
         self.last_decision = decision
+        self.memory_error = None
+        if self.last_set is not None and self.last_model is not None:
+            try:
+                self._prior = propagate(self.last_model, self.predictor, self.probes,
+                                        self.base, self.last_set, self.side_information,
+                                        self.input_set)
+            except Exception as exc:  # recorded; the next cycle starts memoryless
+                self.memory_error = f"{type(exc).__name__}: {exc}"
         return decision
+
+
+def _check_types(goodness: Goodness, input_set: InputBox, probes: ProbeDesign,
+                 predictor: Predictor, uncertainty: UncertaintySet | None,
+                 side_information: SideInformation | None, memory: bool) -> None:
+    """The controller's arguments have the right types (the error names the fix)."""
+    if not isinstance(goodness, Goodness):
+        raise InvalidParameterError(f"goodness must be a Goodness, got {type(goodness)}")
+    if not isinstance(input_set, InputBox):
+        raise InvalidParameterError(f"input_set must be an InputBox, got {type(input_set)}")
+    if not isinstance(probes, ProbeDesign):
+        raise InvalidParameterError(f"probes must be a ProbeDesign, got {type(probes)}")
+    if not isinstance(predictor, Predictor):
+        raise InvalidParameterError(f"predictor must be a Predictor, got {type(predictor)}")
+    if uncertainty is not None and not isinstance(uncertainty, UncertaintySet):
+        raise InvalidParameterError(
+            f"uncertainty must be an UncertaintySet (Box, Ellipsoid, Bias) or None, "
+            f"got {type(uncertainty).__name__}"
+        )
+    if side_information is not None and not isinstance(side_information, SideInformation):
+        raise InvalidParameterError(
+            f"side_information must be a SideInformation or None, got "
+            f"{type(side_information).__name__}")
+    if not isinstance(memory, bool):
+        raise InvalidParameterError(f"memory must be True or False, got {memory!r}")
+    if memory and not isinstance(uncertainty, Box):
+        raise InvalidParameterError(
+            f"memory=True needs a Box uncertainty set (per-sample intervals to intersect), "
+            f"got {type(uncertainty).__name__}; give uncertainty=Box(radii) or "
+            "memory=False")

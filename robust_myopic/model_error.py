@@ -43,7 +43,13 @@ from .learning import LearnedModel
 from .prediction import MechanicalPredictor, Predictor, Schedule
 from .side_information import SideInformation
 
-__all__ = ["MAX_VERTEX_INPUTS", "LearningBound", "learning_error_bound", "model_error_radius"]
+__all__ = [
+    "MAX_VERTEX_INPUTS",
+    "LearningBound",
+    "learning_error_bound",
+    "model_error_blocks",
+    "model_error_radius",
+]
 
 #: Largest input dimension whose decision-box vertices are enumerated (2^m of them).
 MAX_VERTEX_INPUTS = 12
@@ -210,6 +216,48 @@ def model_error_radius(
         return np.zeros(0)
     if not bound.finite:
         return np.full(tau.size, np.inf)
+    err = _block_errors(model, predictor, schedule, tau, _vertices(decision_set), side, bound,
+                        sample_bound, difference_bound, input_norm)
+    pos_blocks = sorted({int(side.block_of()[i]) for i in predictor.position})
+    return np.asarray(np.sqrt(np.sum(err[..., pos_blocks] ** 2, axis=-1)).max(axis=0),
+                      dtype=float)
+
+
+def model_error_blocks(
+    model: LearnedModel, predictor: Predictor, schedule: Schedule, times: FloatArray,
+    u: FloatArray, side: SideInformation, bound: LearningBound, sample_bound: FloatArray,
+    difference_bound: FloatArray, input_norm: float,
+) -> FloatArray:
+    """Per-block bound of the whole state's prediction error at one input ``u``.
+
+    The same comparison system as :func:`model_error_radius`, at the single input ``u``
+    (after the decision: the consistent set's memory, :mod:`robust_myopic.memory`) and for
+    every block, not only the position's: ``‖x_I(t̄ + τ_k) - x̂_I(τ_k)‖ <= out[k, I]`` with
+    ``x̂`` the learned model's prediction of the whole state (the mechanical predictor's
+    positions kinematic, every other component first-order).
+
+    Returns
+    -------
+    ndarray, shape (P, B)
+        ``inf`` everywhere when part 1 has no finite bound.
+    """
+    tau = np.asarray(times, dtype=float).reshape(-1)
+    if not bound.finite:
+        return np.full((tau.size, side.n_blocks), np.inf)
+    if tau.size == 0:
+        return np.zeros((0, side.n_blocks))
+    uu = np.asarray(u, dtype=float).reshape(1, -1)
+    return _block_errors(model, predictor, schedule, tau, uu, side, bound, sample_bound,
+                         difference_bound, input_norm)[0]
+
+
+def _block_errors(
+    model: LearnedModel, predictor: Predictor, schedule: Schedule, tau: FloatArray,
+    U: FloatArray, side: SideInformation, bound: LearningBound, sample_bound: FloatArray,
+    difference_bound: FloatArray, input_norm: float,
+) -> FloatArray:
+    """The comparison system's solution per input ``U[v]``, check time and block,
+    shape ``(V, P, B)``."""
     n, eps = model.n_states, model.eps
     block_of = side.block_of()
     vel, learned = _kinematics(predictor, n)
@@ -218,7 +266,6 @@ def model_error_radius(
     M = lip * has_learned[:, None]
     for i in np.flatnonzero(vel >= 0):  # ė_r = e_w: position block i meets velocity block
         M[block_of[i], block_of[vel[i]]] = max(M[block_of[i], block_of[vel[i]]], 1.0)
-    U = _vertices(decision_set)  # (V, m)
     W = U[:, None, :] + schedule.offsets[None]  # (V, J, m)
     lam = np.abs(model.weights(W))  # (V, J, m+1)
     # |ṽ_i(w)| over the consistent set, and the learning forcing per segment and block
@@ -229,12 +276,11 @@ def model_error_radius(
     mu = side.block_norms(motion)  # (V, G, B), non-decreasing in time
     # forcing on each substep, its drift part taken at the substep's end (an upper bound)
     force = (mu[:, 1:] @ lip.T) * has_learned + learn[:, seg_of]  # (V, G - 1, B)
+    out = np.zeros((U.shape[0], tau.size, side.n_blocks))
     if not np.any(force):
-        return np.zeros(tau.size)
-    pos_blocks = sorted({int(block_of[i]) for i in predictor.position})
+        return out
     at = {float(t): np.flatnonzero(np.abs(tau - t) <= 1e-12) for t in grid}
     err = np.zeros((U.shape[0], side.n_blocks))
-    out = np.zeros((U.shape[0], tau.size))
     cache: dict[float, tuple[FloatArray, FloatArray]] = {}
     for g in range(1, grid.size):
         dt = round(float(grid[g] - grid[g - 1]), 12)
@@ -245,5 +291,5 @@ def model_error_radius(
         err = err @ phi.T + force[:, g - 1] @ psi.T
         idx = at[float(grid[g])]
         if idx.size:
-            out[:, idx] = np.sqrt(np.sum(err[:, pos_blocks] ** 2, axis=1))[:, None]
-    return np.asarray(out.max(axis=0), dtype=float)
+            out[:, idx] = err[:, None, :]
+    return out

@@ -45,6 +45,8 @@ def campaign_job(
     theorem1_runs: int = 0,
     sampling_options: dict[str, Any] | None = None,
     side_information: bool = True,
+    memory: bool = False,
+    controllers: Sequence[str] = ("nominal", "robust"),
     echo: bool = True,
 ) -> dict[str, Any]:
     """Run or resume a campaign and write ``out/campaign.json`` and ``out/campaign.md``."""
@@ -53,6 +55,12 @@ def campaign_job(
             f"unknown scenario {scenario!r}; valid scenarios are {list(SCENARIOS)}"
         )
     n = positive_int(runs, "runs")
+    chosen = tuple(controllers)
+    if not chosen or any(c not in ("nominal", "robust") for c in chosen) or (
+            len(set(chosen)) != len(chosen)):
+        raise InvalidParameterError(
+            f"controllers must be distinct names among ['nominal', 'robust'], got "
+            f"{list(chosen)}; e.g. --controllers robust")
     for f in formulations:
         check_formulation(f)
     if sampling_options:
@@ -65,7 +73,8 @@ def campaign_job(
         results = run_campaign(scenario, n, seed=seed, formulations=formulations,
                                executor=pool, out=out, cycles=cycles, progress=bar.update,
                                sampling_options=sampling_options,
-                               side_information=side_information)
+                               side_information=side_information, memory=memory,
+                               controllers=chosen)
     wall = time.perf_counter() - started
     rows = aggregate(results)
     n_workers = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
@@ -81,7 +90,8 @@ def campaign_job(
                   "formulations": list(formulations), "executor": executor,
                   "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs,
                   "sampling_options": sampling_options or {},
-                  "side_information": bool(side_information)}
+                  "side_information": bool(side_information), "memory": bool(memory),
+                  "controllers": list(chosen)}
     lost = sum(g["runs_without_guarantee"] for g in rows)
     if lost:
         body["warnings"] = [f"{lost} robust runs had observation errors outside their "

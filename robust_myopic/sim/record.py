@@ -90,6 +90,9 @@ class CycleRecord:
     #: Whether the cycle's realised observation errors lie in the controller's uncertainty
     #: set (``{0}`` for a nominal controller); None when unknown.
     errors_in_set: bool | None = None
+    #: With memory (``MyopicController(memory=True)``): the consistent set's status and widths
+    #: before and after the intersection (:meth:`robust_myopic.memory.ConsistentSet.summary`).
+    consistent_set: dict[str, Any] | None = None
 
     @classmethod
     def from_decision(
@@ -124,6 +127,7 @@ class CycleRecord:
                 "exhaustive": self.exhaustive,
                 "details": self.details,
                 "errors_in_set": self.errors_in_set,
+                "consistent_set": self.consistent_set,
                 "certificate": None if self.certificate is None else self.certificate.summary(),
             }
         )
@@ -359,6 +363,7 @@ def load_run(directory: str | Path, stem: str) -> RunRecord:
             solve_time_s=c["solve_time_s"], compile_time_s=c["compile_time_s"],
             iterations=c["iterations"], exhaustive=c["exhaustive"], details=c["details"],
             certificate=cert, errors_in_set=c.get("errors_in_set"),
+            consistent_set=c.get("consistent_set"),
         )
         for c, cert in zip(meta["cycles"], _certificates(arrays, meta["cycles"]), strict=True)
     ]

@@ -154,6 +154,7 @@ def _decide(controller: MyopicController, observed: FloatArray) -> Decision:
     """The controller's decision, or a recorded fallback (never an exception)."""
     if not np.all(np.isfinite(observed)):
         # a sensor fault: keep the previous input for the next cycle (documented fallback)
+        controller.reset_memory()  # this cycle's samples never reach the carried set
         return Decision.keep_previous(controller.base, controller.formulation,
                                       "observation_nan", "non-finite observation in this cycle")
     try:
@@ -166,7 +167,11 @@ def _decide(controller: MyopicController, observed: FloatArray) -> Decision:
 def errors_in_set(controller: MyopicController, errors: FloatArray) -> bool:
     """Whether a cycle's realised observation errors ``e`` (``(m + 2, n)``, ``y = x + e``)
     lie in the controller's uncertainty set (the perturbations ``d = -e``; ``{0}`` for a
-    nominal controller)."""
+    nominal controller). With memory, whether the true states ``y - e`` lie in the cycle's
+    consistent set (:attr:`MyopicController.last_set`)."""
+    cset = controller.last_set
+    if cset is not None and cset.observations.shape == np.shape(errors):
+        return cset.contains(cset.observations - errors)
     if controller.uncertainty is None:
         return bool(np.all(errors == 0))
     return controller.uncertainty.contains(-errors, tol=1e-9)
@@ -295,6 +300,9 @@ def _loop(
         problem = controller.last_problem
         if problem is not None and problem is not before and problem.check_points.n_points:
             record.certificate = problem.certificate(controller.base)
+        if problem is not before and controller.last_set is not None:
+            record.consistent_set = {**controller.last_set.summary(),
+                                     "carry_error": controller.memory_error}
         record.errors_in_set = errors_in_set(controller,
                                              np.array(trace.obs_e[-len(cycle_obs):]))
         records.append(record)

@@ -100,25 +100,28 @@ def draw(scenario: str, index: int, campaign_seed: int) -> RunSpec:
 def execute(
     scenario: str, index: int, campaign_seed: int, formulations: Sequence[str],
     cycles: int | None = None, sampling_options: dict[str, Any] | None = None,
-    side_information: bool = True,
+    side_information: bool = True, memory: bool = False,
+    controllers: Sequence[str] = ("nominal", "robust"),
 ) -> dict[str, Any]:
-    """Simulate one draw for every formulation, nominal and robust (top-level: picklable).
+    """Simulate one draw for every formulation and controller (top-level: picklable).
 
     ``sampling_options`` configure the exact sampling solver (e.g. a coarser grid
     for large campaigns: its hard-constraint test is exact at any grid size).
     ``side_information=False`` runs the robust lander without its side information
-    (the certificate then covers observation error on an exactly control-affine model).
+    (the certificate then covers observation error on an exactly control-affine model);
+    ``memory=True`` carries the robust controller's consistent set across cycles
+    (:mod:`robust_myopic.memory`); ``controllers`` (default both) which controllers run.
     """
     spec = draw(scenario, index, campaign_seed)
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     for formulation in formulations:
-        for controller in ("nominal", "robust"):
+        for controller in controllers:
             delta = spec.delta if controller == "robust" else None
             options = sampling_options if formulation == "sampling" else None
             try:
                 record = _simulate(spec, controller, delta, formulation, cycles, options,
-                                   side_information)
+                                   side_information, memory)
                 row = record.summary()
             except RobustMyopicError as exc:
                 row = {"scenario": scenario, "controller": controller, "formulation": formulation,
@@ -131,7 +134,7 @@ def execute(
 
 def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: str,
               cycles: int | None, options: dict[str, Any] | None,
-              side_information: bool = True) -> Any:
+              side_information: bool = True, memory: bool = False) -> Any:
     """One run of the draw: its scenario, perturbed as drawn, with one controller."""
     from .scenarios import AsteroidConfig, perturbed_config, run_scenario
 
@@ -139,6 +142,8 @@ def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: 
                            spec.obstacle_radius, cycles=cycles, formulation_options=options)
     if not side_information and isinstance(cfg, AsteroidConfig):
         cfg = replace(cfg, side_information=False)
+    if memory:
+        cfg = replace(cfg, memory=True)
     return run_scenario(spec.scenario, cfg, controller=controller, error=spec.error,
                         delta=delta, error_model=spec.error_model, formulation=formulation,
                         seed=spec.seed)
@@ -186,8 +191,10 @@ def run_campaign(
     scenario: str, runs: int, *, seed: int = 0, formulations: Sequence[str] = ("box-socp",),
     executor: Executor, out: Path, cycles: int | None = None, progress: Any = None,
     sampling_options: dict[str, Any] | None = None, side_information: bool = True,
+    memory: bool = False, controllers: Sequence[str] = ("nominal", "robust"),
 ) -> list[dict[str, Any]]:
-    """Run (or resume) a campaign; returns the ``runs`` results in index order."""
+    """Run (or resume) a campaign; returns the ``runs`` results in index order (a resumed
+    draw keeps the rows it was written with)."""
     folder = Path(out) / "runs"
     done = _finished(folder, scenario)
     todo = [i for i in range(runs) if i not in done]
@@ -201,7 +208,8 @@ def run_campaign(
     while True:
         for index in queue:
             pending[executor.submit(execute, scenario, index, seed, tuple(formulations),
-                                    cycles, sampling_options, side_information)] = index
+                                    cycles, sampling_options, side_information, memory,
+                                    tuple(controllers))] = index
             if len(pending) >= window:
                 break
         if not pending:

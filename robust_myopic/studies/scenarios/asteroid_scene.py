@@ -96,7 +96,9 @@ class AsteroidConfig:
     (``formulations/model-error.md``). False: the certificate covers observation error on
     an exactly control-affine model only (the truth leaves it). ``side_covers`` (default
     ``"flown"``; ``"all"`` also inflates the look-ahead point and the continuation) is the
-    side information's ``covers``.
+    side information's ``covers``. ``memory`` (default False): the robust controller carries
+    its consistent set across cycles (:mod:`robust_myopic.memory`), widened by the same
+    side information.
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -131,6 +133,7 @@ class AsteroidConfig:
     side_information: bool = True
     gradient_safety: float = 2.0
     side_covers: str = "flown"
+    memory: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""

@@ -56,6 +56,8 @@ class ScenarioControl(Protocol):
     def error_component(self) -> int: ...
     @property
     def formulation_options(self) -> dict[str, Any]: ...
+    @property
+    def memory(self) -> bool: ...
 
 
 def scenario_controller(
@@ -69,7 +71,8 @@ def scenario_controller(
     ``terms``, the obstacle as a hard constraint checked at the predicted point
     and along the flown path (with the configuration's sampling, continuation and
     margin); inputs are a symmetric box of ``u_max``; probes a simplex of
-    ``probe_size``; robust: a box of radius Δ on state ``error_component``.
+    ``probe_size``; robust: a box of radius Δ on state ``error_component``, carried across
+    cycles when the configuration's ``memory`` is set (:mod:`robust_myopic.memory`).
     """
     goodness = Goodness(
         list(terms), horizon=config.horizon, obstacle=obstacle, constraint="point",
@@ -87,6 +90,7 @@ def scenario_controller(
         solver=solver,
         formulation_options=dict(config.formulation_options) or None,
         side_information=side_information,
+        memory=bool(config.memory) and controller == "robust",
     )
 
 

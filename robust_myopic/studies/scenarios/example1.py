@@ -78,6 +78,7 @@ class Example1Config:
     fine_steps: int = 16
     error_component: int = 1
     formulation_options: dict[str, Any] = field(default_factory=dict)
+    memory: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""
