@@ -77,6 +77,9 @@ def _scenario_commands(sub: Any) -> None:
     ex1.add_argument("--codegen-dir", type=Path, nargs="+", default=None, metavar="DIR",
                      help="with --solver CODEGEN: export directories (robust-myopic export), "
                      "one per controller (nominal, robust) run")
+    ex1.add_argument("--memory", action="store_true",
+                     help="the robust controller carries its consistent set across cycles "
+                     "(adds example1_memory.png)")
     ast = _command(sub, "asteroid", help="the paper's Bennu landing (polyhedral gravity)")
     ast.add_argument("--errors", type=float, nargs="*", default=[1.0, 2.0, 3.0, 4.0],
                      metavar="E", help="observation errors e on z (m); default 1 2 3 4")
@@ -112,6 +115,9 @@ def _scenario_commands(sub: Any) -> None:
     ast.add_argument("--no-side-information", dest="side_information", action="store_false",
                      help="the robust lander without its side information: the certificate "
                      "covers observation error on an exactly control-affine model only")
+    ast.add_argument("--memory", action="store_true",
+                     help="the robust lander carries its consistent set across cycles (adds "
+                     "asteroid_<formulation>_memory.png)")
 
 
 def _study_commands(sub: Any) -> None:
@@ -215,6 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio,
                 error_model=args.error_model, formulation=args.formulation,
                 solver=args.solver, seed=args.seed, codegen_dirs=args.codegen_dir,
+                memory=args.memory,
             )
         elif args.command == "asteroid":
             jobs.asteroid_job(
@@ -224,7 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 approach_ring=args.approach_ring,
                 approach_guard="off" if args.no_approach_guard else args.approach_guard,
                 aim_depth=args.aim_depth, aim_axis=args.aim_axis,
-                side_information=args.side_information,
+                side_information=args.side_information, memory=args.memory,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,

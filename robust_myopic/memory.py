@@ -117,12 +117,14 @@ class ConsistentSet:
 
     def summary(self) -> dict[str, Any]:
         """Per-cycle record fields: widths (m) of the latest sample per component before and
-        after the intersection, and their means over the cycle's samples."""
+        after the intersection, its centre after, and the mean widths over the cycle's
+        samples."""
         return {
             "status": self.status,
             "model_error_bounded": self.model_error_bounded,
             "width_before": (2.0 * self.observed_radii[-1]).tolist(),
             "width_after": (2.0 * self.radii[-1]).tolist(),
+            "center": self.centers[-1].tolist(),
             "mean_width_before": float(2.0 * self.observed_radii.mean()),
             "mean_width_after": float(2.0 * self.radii.mean()),
         }

@@ -22,6 +22,7 @@ __all__ = [
     "plot_comparison",
     "plot_growth",
     "plot_landing",
+    "plot_memory",
     "plot_plane",
     "plot_validation",
     "save_figure",
@@ -228,4 +229,35 @@ def plot_codegen(section: dict[str, Any], path: str | Path) -> Path:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_memory(records: Sequence[RunRecord], component: int, path: str | Path,
+                title: str = "") -> Path:
+    """The consistent set of state ``component`` over time, relative to the truth: the
+    observation box (grey) and the set after the intersection (blue) of every cycle's latest
+    sample; the truth is inside when the band contains 0. One panel per run with memory."""
+    runs = [r for r in records if any(c.consistent_set for c in r.cycles)]
+    fig, axes = plt.subplots(len(runs) or 1, 1, figsize=(9, 2.4 * max(len(runs), 1)),
+                             squeeze=False)
+    for ax, rec in zip(axes[:, 0], runs, strict=False):
+        rows = [(c.t, c.consistent_set) for c in rec.cycles if c.consistent_set]
+        t = np.array([r[0] for r in rows])
+        truth = np.array([np.interp(tt, rec.times, rec.states[:, component]) for tt in t])
+        observed = np.array([np.interp(tt, rec.obs_times, rec.observations[:, component])
+                             for tt in t])
+        before = np.array([s["width_before"][component] for _, s in rows]) / 2
+        center = np.array([s["center"][component] for _, s in rows]) - truth
+        after = np.array([s["width_after"][component] for _, s in rows]) / 2
+        ax.fill_between(t, observed - truth - before, observed - truth + before, color="0.85",
+                        step="mid", label="observation box")
+        ax.fill_between(t, center - after, center + after, color="tab:blue", alpha=0.6,
+                        step="mid", label="consistent set (memory)")
+        ax.axhline(0.0, color="k", lw=0.8, label="truth")
+        ax.set_ylabel(f"state {component} - truth")
+        ax.set_title(f"{rec.scenario} {rec.error_model} e = {rec.error}", fontsize=9)
+    axes[-1, 0].set_xlabel("t (s)")
+    axes[0, 0].legend(fontsize=7, loc="upper right")
+    if title:
+        fig.suptitle(title)
     return save_figure(fig, path)

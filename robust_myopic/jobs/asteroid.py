@@ -14,7 +14,7 @@ from tqdm import tqdm
 from .._validate import positive_float
 from ..errors import InvalidParameterError
 from ..obstacles import ring_of_balls
-from ..plotting import plot_landing
+from ..plotting import plot_landing, plot_memory
 from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
 from ..solvers import check_formulation
@@ -92,6 +92,7 @@ def asteroid_job(
     aim_depth: float | None = None,
     aim_axis: str | None = None,
     side_information: bool | None = None,
+    memory: bool = False,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
     echo: bool = True,
@@ -100,7 +101,8 @@ def asteroid_job(
 
     Writes ``out/summary.json`` (runs with ``landing_error`` and ``wall_time_s``),
     per-run records in ``out/runs/`` and, per formulation, the three figures
-    ``asteroid_<formulation>_{perfect,nominal,robust}.png``.
+    ``asteroid_<formulation>_{perfect,nominal,robust}.png``; with ``memory`` (the robust
+    lander carries its consistent set across cycles) also ``asteroid_<formulation>_memory.png``.
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
@@ -120,6 +122,8 @@ def asteroid_job(
         cfg = replace(cfg, aim_axis=aim_axis)
     if side_information is not None:
         cfg = replace(cfg, side_information=bool(side_information))
+    if memory:
+        cfg = replace(cfg, memory=True)
     scene = build_scene(cfg)
     scenario_aim_axis(cfg, scene)  # a bad aim axis fails before the first run
     out = Path(out)
@@ -137,6 +141,13 @@ def asteroid_job(
             runs.append(rec)
             bar.update()
     figures = _landing_figures(runs, formulations, scene, out)
+    for f in formulations if memory else ():
+        robust = [r for r in runs if r.formulation == f and r.controller == "robust"]
+        if robust:
+            figures.append(plot_memory(robust, cfg.error_component,
+                                       out / f"asteroid_{f}_memory.png",
+                                       f"{scene.body}: the consistent set with memory ({f})"
+                                       ).name)
     rows = [r.summary() for r in runs]
     for row in rows:  # a landing that never happened is a failure to report, not a success
         if row["landed"] is False and not row["collided"]:

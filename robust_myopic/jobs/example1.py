@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .._validate import positive_float
-from ..plotting import plot_comparison, plot_plane
+from ..plotting import plot_comparison, plot_memory, plot_plane
 from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
 from ..solvers import check_formulation
@@ -36,6 +37,7 @@ def example1_job(
     command: str = "example1",
     echo: bool = True,
     codegen_dirs: Sequence[Path] | None = None,
+    memory: bool = False,
 ) -> dict[str, Any]:
     """Run Example 1 with perfect observations and, for each error ``e``, nominal vs robust.
 
@@ -45,13 +47,16 @@ def example1_job(
     runs, but the robust runs lose the paper's guarantee: each is said on
     standard error and listed in the summary's ``warnings``. With
     ``solver="CODEGEN"``, ``codegen_dirs`` are export directories; each run uses the
-    one exported for its controller (nominal or robust).
+    one exported for its controller (nominal or robust). ``memory=True`` carries the robust
+    controller's consistent set across cycles and adds ``out/example1_memory.png``.
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
     check_error_model(error_model)
     check_formulation(formulation)
     cfg = config or Example1Config()
+    if memory:
+        cfg = replace(cfg, memory=True)
     configs = codegen_configs(cfg, solver, codegen_dirs, "example1", formulation,
                               ["nominal", "robust"] if errs else ["nominal"])
     out = Path(out)
@@ -77,6 +82,9 @@ def example1_job(
                           "Example 1, perfect observations")]
     if errs:
         figures.append(plot_comparison(nominal, robust, out / "example1_s2.png"))
+    if memory and robust:
+        figures.append(plot_memory(robust, cfg.error_component, out / "example1_memory.png",
+                                   "Example 1: the consistent set with memory"))
     rows = [r.summary() for r in runs]
     parameters = {
         **cfg.to_dict(), "errors": errs, "delta_ratio": ratio, "error_model": error_model,

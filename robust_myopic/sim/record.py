@@ -312,9 +312,25 @@ class RunRecord:
                 "solve_time_p95_s": float(np.percentile(wall, 95)) if wall.size else None,
                 "wall_time_s": float(self.wall_time_s),
                 "status": self.status,
+                **self._memory_summary(),
                 **(self.audit or {}),
             }
         )
+
+    def _memory_summary(self) -> dict[str, Any]:
+        """``memory_cycles`` (cycles whose set was intersected with a carried one),
+        ``memory_empty_cycles`` (intersections found empty) and ``memory_width_ratio_mean``
+        (mean over cycles of the latest sample's total width after / before); None without
+        memory."""
+        sets = [c.consistent_set for c in self.cycles if c.consistent_set]
+        if not sets:
+            return {"memory_cycles": None, "memory_empty_cycles": None,
+                    "memory_width_ratio_mean": None}
+        ratios = [sum(s["width_after"]) / sum(s["width_before"]) for s in sets
+                  if s["status"] == "intersected" and sum(s["width_before"]) > 0]
+        return {"memory_cycles": sum(s["status"] == "intersected" for s in sets),
+                "memory_empty_cycles": sum(s["status"] == "empty" for s in sets),
+                "memory_width_ratio_mean": float(np.mean(ratios)) if ratios else None}
 
     def to_dict(self) -> dict[str, Any]:
         """Everything but the arrays (those go to the NPZ)."""

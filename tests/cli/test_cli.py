@@ -244,3 +244,24 @@ def test_bench_on_a_tiny_configuration_writes_every_field(tmp_path):
             assert {"sizes", "wall_median_s", "exponent", "exp_rate"} <= set(fit)
     assert report["machine"]["cores"] == os.cpu_count()
     assert (tmp_path / "bench_growth.png").exists() and (tmp_path / "bench.md").exists()
+
+
+def test_example1_memory_is_no_worse_on_width_and_distance(tmp_path):
+    """Issue 30: Example 1 under uniform noise, memory on beside off — the set is narrower,
+    the final distance no larger, every run safe and its truth inside the certified sets."""
+    base = ["example1", "--errors", "1", "3", "--error-model", "uniform",
+            "--formulation", "box-socp"]
+    assert main([*base, "--out", str(tmp_path / "off")]) == 0
+    assert main([*base, "--memory", "--out", str(tmp_path / "on")]) == 0
+    rows = {}
+    for name in ("off", "on"):
+        summary = json.loads((tmp_path / name / "summary.json").read_text())
+        rows[name] = [r for r in summary["runs"] if r["controller"] == "robust"]
+    assert (tmp_path / "on" / "example1_memory.png").stat().st_size > 1000
+    for off, on in zip(rows["off"], rows["on"], strict=True):
+        assert off["memory_cycles"] is None and on["memory_cycles"] == on["cycles"] - 1
+        assert on["memory_empty_cycles"] == 0 and on["memory_width_ratio_mean"] < 0.75
+        assert on["final_distance"] <= off["final_distance"]
+        for r in (off, on):
+            assert not r["collided"] and r["audit_inside_fraction"] == 1.0
+            assert r["delta_covers_error"] is True
