@@ -17,7 +17,7 @@ from ..errors import InvalidParameterError
 from ..solvers import check_formulation
 from ..solvers.exact.sampling import SamplingSolver
 from ..studies.campaign import SCENARIOS, aggregate, finished_runs, run_campaign, throughput
-from ..studies.executors import make_executor
+from ..studies.executors import make_executor, thread_share
 from ..studies.theory import theorem1_check
 from .common import format_table, write_summary
 
@@ -91,7 +91,9 @@ def campaign_job(
                   "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs,
                   "sampling_options": sampling_options or {},
                   "side_information": bool(side_information), "memory": bool(memory),
-                  "controllers": list(chosen)}
+                  "controllers": list(chosen),
+                  "blas_threads_per_worker": (None if executor == "serial" else
+                                              thread_share(n_workers))}
     lost = sum(g["runs_without_guarantee"] for g in rows)
     if lost:
         body["warnings"] = [f"{lost} robust runs had observation errors outside their "

@@ -18,7 +18,11 @@ from typing import Any
 
 from ..errors import InvalidParameterError
 
-__all__ = ["PARENT_CHECK_INTERVAL", "SerialExecutor", "make_executor"]
+__all__ = ["BLAS_THREAD_VARIABLES", "PARENT_CHECK_INTERVAL", "SerialExecutor", "make_executor",
+           "thread_share", "worker_threads"]
+
+#: Environment variables that set the BLAS / OpenMP thread pools of a worker process.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class SerialExecutor(Executor):
@@ -75,6 +79,35 @@ def _end_pool(pool: ProcessPoolExecutor) -> None:
             process.kill()
 
 
+def thread_share(workers: int) -> int:
+    """BLAS threads per worker when ``workers`` processes share the machine's cores."""
+    return max(1, (os.cpu_count() or 1) // max(1, int(workers)))
+
+
+@contextmanager
+def worker_threads(workers: int) -> Iterator[int]:
+    """Give each of ``workers`` worker processes its share of the cores for BLAS threads.
+
+    A decision's matrices are small (tens of rows): BLAS threads cannot speed them up, and
+    ``workers`` processes each running ``cpu_count`` threads oversubscribe the machine (on 2
+    busy cores a 6 × 6 ``expm`` took 8.7 ms with OpenBLAS's default threads, 0.19 ms with
+    one). The variables are set for the processes started inside the block (a worker reads
+    them when it imports numpy) and restored after it; one the user set is kept. Yields the
+    threads per worker.
+    """
+    share = thread_share(workers)
+    saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARIABLES}
+    for key, value in saved.items():
+        if value is None:
+            os.environ[key] = str(share)
+    try:
+        yield share
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+
+
 @contextmanager
 def make_executor(kind: str, workers: int | None = None,
                   scheduler: str | None = None) -> Iterator[Executor]:
@@ -94,43 +127,54 @@ def make_executor(kind: str, workers: int | None = None,
     elif kind == "process":
         import multiprocessing
 
-        pool = ProcessPoolExecutor(max_workers=n,
-                                   mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init,
-                                   initargs=(os.getpid(), PARENT_CHECK_INTERVAL))
-        try:
-            yield pool
-        except BaseException:
-            _end_pool(pool)
-            raise
-        pool.shutdown(wait=True)
+        with worker_threads(n):
+            yield from _process_pool(n, multiprocessing.get_context("spawn"))
     elif kind == "dask":
-        try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError as exc:
-            raise InvalidParameterError(
-                "executor 'dask' needs the optional extra: pip install -e '.[dask]'"
-            ) from exc
-        if scheduler:
-            try:
-                client = Client(scheduler, timeout=5)
-            except (OSError, TimeoutError) as exc:
-                raise InvalidParameterError(
-                    f"cannot reach the Dask scheduler {scheduler!r} ({exc}); check the address "
-                    "or drop --scheduler to start a LocalCluster"
-                ) from exc
-            cluster = None
-        else:
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-        try:
-            yield client.get_executor()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        with worker_threads(n):
+            yield from _dask(n, scheduler)
     else:
         raise InvalidParameterError(
             f"unknown executor {kind!r}; valid executors are ['dask', 'process', 'serial']"
         )
+
+
+def _process_pool(n: int, context: Any) -> Iterator[Executor]:
+    """A spawn-context process pool of ``n`` workers (ended at once if the body raises)."""
+    pool = ProcessPoolExecutor(max_workers=n,
+                               mp_context=context, initializer=_worker_init,
+                               initargs=(os.getpid(), PARENT_CHECK_INTERVAL))
+    try:
+        yield pool
+    except BaseException:
+        _end_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _dask(n: int, scheduler: str | None) -> Iterator[Executor]:
+    """A Dask executor: on ``scheduler``, or on a local cluster of ``n`` workers."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as exc:
+        raise InvalidParameterError(
+            "executor 'dask' needs the optional extra: pip install -e '.[dask]'"
+        ) from exc
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=5)
+        except (OSError, TimeoutError) as exc:
+            raise InvalidParameterError(
+                f"cannot reach the Dask scheduler {scheduler!r} ({exc}); check the address "
+                "or drop --scheduler to start a LocalCluster"
+            ) from exc
+        cluster = None
+    else:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -261,3 +261,19 @@ def test_ctrl_c_ends_the_pool_and_keeps_the_finished_runs(tmp_path):
     while time.time() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not [w for w in workers if _alive(w)]
+
+
+def test_process_workers_get_their_share_of_blas_threads(monkeypatch):
+    """Each of n workers reads cpu_count // n BLAS threads at start-up (never oversubscribed);
+    a value the user set is kept, and the campaign process's environment is restored."""
+    from robust_myopic.studies.executors import BLAS_THREAD_VARIABLES, thread_share
+
+    for key in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "7")
+    with make_executor("process", 2) as pool:
+        seen = {k: pool.submit(os.getenv, k).result() for k in BLAS_THREAD_VARIABLES}
+    assert seen["OPENBLAS_NUM_THREADS"] == seen["OMP_NUM_THREADS"] == str(thread_share(2))
+    assert thread_share(2) == max(1, (os.cpu_count() or 1) // 2)
+    assert seen["MKL_NUM_THREADS"] == "7"
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["MKL_NUM_THREADS"] == "7"
