@@ -258,7 +258,17 @@ def _audit_group(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "audit_continuation_outside": int(sum(r.get("audit_continuation_outside", 0)
                                               for r in audited)),
         "audit_continuation_excursion_max_m": max(cont) if cont else None,
+        **_memory_group(rows),
     }
+
+
+def _memory_group(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Memory counts of a group (null when no run had memory)."""
+    carried = [r for r in rows if r.get("memory_cycles") is not None]
+    if not carried:
+        return {"memory_cycles": None, "memory_empty_cycles": None}
+    return {"memory_cycles": int(sum(r["memory_cycles"] for r in carried)),
+            "memory_empty_cycles": int(sum(r["memory_empty_cycles"] for r in carried))}
 
 
 def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
