@@ -11,7 +11,7 @@ from ._validate import FloatArray
 from .goodness import CheckSpec, Goodness
 from .inputs import InputBox
 from .learning import LearnedModel
-from .model_error import learning_error_bound, model_error_radius
+from .model_error import LearningBound, learning_error_bound, model_error_radius
 from .prediction import AffinePoints, Predictor, Schedule, predict_points
 from .probing import ProbeDesign
 from .side_information import SideInformation
@@ -37,7 +37,7 @@ class CheckPoints:
 def _model_radii(
     model: LearnedModel, predictor: Predictor, specs: list[CheckSpec], flown: list[np.ndarray],
     decision_set: InputBox, input_set: InputBox, uncertainty: UncertaintySet | None,
-    side: SideInformation,
+    side: SideInformation, learning_bound: LearningBound | None = None,
 ) -> tuple[list[FloatArray], dict[str, object]]:
     """The model-error radius of every check point the side information covers.
 
@@ -48,7 +48,8 @@ def _model_radii(
     n = model.n_states
     sample = np.zeros(n) if uncertainty is None else uncertainty.sample_bounds(n)
     diff = np.zeros(n) if uncertainty is None else uncertainty.difference_bounds(n)
-    bound = learning_error_bound(model, side, diff)
+    bound = (learning_bound if learning_bound is not None
+             else learning_error_bound(model, side, diff))
     if not bound.finite:
         return [np.zeros(s.times.size) for s in specs], {
             "bounded": False, "covers": side.covers, "max_radius": 0.0,
@@ -78,9 +79,11 @@ def _model_radii(
 def check_points(
     model: LearnedModel, predictor: Predictor, goodness: Goodness, probes: ProbeDesign,
     decision_set: InputBox, input_set: InputBox, uncertainty: UncertaintySet | None,
-    side: SideInformation | None,
+    side: SideInformation | None, learning_bound: LearningBound | None = None,
 ) -> CheckPoints:
-    """The hard-constraint check points, their inflation radii and labels."""
+    """The hard-constraint check points, their inflation radii and labels (``learning_bound``:
+    part 1 of the model-error radius when known already, e.g. zero for an identified model
+    set, :mod:`robust_myopic.model_memory`)."""
     m = model.n_inputs
     specs = goodness.check_specs(predictor, probes, model.eps)
     flown_until = probes.n_probes * model.eps + 1e-9
@@ -94,7 +97,7 @@ def check_points(
             radii = [np.zeros(s.times.size) for s in specs]
         else:
             radii, info = _model_radii(model, predictor, specs, masks, decision_set, input_set,
-                                       uncertainty, side)
+                                       uncertainty, side, learning_bound)
         rho = np.concatenate(radii)
         radius = np.concatenate([s.radius for s in specs]) + rho
         labels = tuple(label for s in specs for label in [s.label] * s.times.size)

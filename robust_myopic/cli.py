@@ -80,6 +80,9 @@ def _scenario_commands(sub: Any) -> None:
     ex1.add_argument("--memory", action="store_true",
                      help="the robust controller carries its consistent set across cycles "
                      "(adds example1_memory.png)")
+    ex1.add_argument("--model-window", type=int, default=1, metavar="W",
+                     help="the robust controller identifies its model from the last W cycles "
+                     "(default 1: one cycle, the paper)")
     ast = _command(sub, "asteroid", help="the paper's Bennu landing (polyhedral gravity)")
     ast.add_argument("--errors", type=float, nargs="*", default=[1.0, 2.0, 3.0, 4.0],
                      metavar="E", help="observation errors e on z (m); default 1 2 3 4")
@@ -118,6 +121,9 @@ def _scenario_commands(sub: Any) -> None:
     ast.add_argument("--memory", action="store_true",
                      help="the robust lander carries its consistent set across cycles (adds "
                      "asteroid_<formulation>_memory.png)")
+    ast.add_argument("--model-window", type=int, default=1, metavar="W",
+                     help="the robust controller identifies its model from the last W cycles "
+                     "(default 1: one cycle, the paper)")
 
 
 def _study_commands(sub: Any) -> None:
@@ -152,31 +158,7 @@ def _study_commands(sub: Any) -> None:
                         "results on every machine of the architecture) or native (the build "
                         "machine's vector instructions)")
 
-    camp = _command(sub, "campaign", help="Monte Carlo safety campaign (resumable)",
-                    out_help="output folder (default ./results); rerun to resume")
-    camp.add_argument("--scenario", choices=["example1", "asteroid"], required=True)
-    camp.add_argument("--runs", type=int, required=True, help="number of campaign runs")
-    camp.add_argument("--seed", type=int, default=0, help="campaign seed")
-    _formulation_option(camp, ["box-socp"])
-    camp.add_argument("--executor", choices=["serial", "process", "dask"], default="process",
-                      help="where runs execute (default a local process pool)")
-    camp.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                      help="Dask scheduler address (default: a LocalCluster)")
-    camp.add_argument("--workers", type=int, default=None, help="worker processes")
-    camp.add_argument("--cycles", type=int, default=None,
-                      help="cycles per run (default: the scenario's)")
-    camp.add_argument("--sampling-options", type=json.loads, default=None, metavar="JSON",
-                      help='options of the exact sampling solver, e.g. \'{"grid_budget": 400}\'')
-    camp.add_argument("--no-side-information", dest="side_information", action="store_false",
-                      help="run the robust lander without its side information (the "
-                           "certificate then covers observation error only)")
-    camp.add_argument("--memory", action="store_true",
-                      help="carry the robust controller's consistent set across cycles")
-    camp.add_argument("--controllers", type=lambda s: s.split(","), default=["nominal", "robust"],
-                      metavar="LIST", help="controllers to run, comma separated (default "
-                      "nominal,robust)")
-    camp.add_argument("--theorem1-runs", type=int, default=0,
-                      help="Example 1 runs of the Theorem 1 check (default 0)")
+    _campaign_command(sub)
 
     val = _command(sub, "validate", help="validate conic formulations against the exact solver")
     val.add_argument("--instances", type=int, default=200,
@@ -202,6 +184,38 @@ def _study_commands(sub: Any) -> None:
                      "formulation (every validated problem must have its structure)")
 
 
+def _campaign_command(sub: Any) -> None:
+    """``campaign``."""
+    camp = _command(sub, "campaign", help="Monte Carlo safety campaign (resumable)",
+                    out_help="output folder (default ./results); rerun to resume")
+    camp.add_argument("--scenario", choices=["example1", "asteroid"], required=True)
+    camp.add_argument("--runs", type=int, required=True, help="number of campaign runs")
+    camp.add_argument("--seed", type=int, default=0, help="campaign seed")
+    _formulation_option(camp, ["box-socp"])
+    camp.add_argument("--executor", choices=["serial", "process", "dask"], default="process",
+                      help="where runs execute (default a local process pool)")
+    camp.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="Dask scheduler address (default: a LocalCluster)")
+    camp.add_argument("--workers", type=int, default=None, help="worker processes")
+    camp.add_argument("--cycles", type=int, default=None,
+                      help="cycles per run (default: the scenario's)")
+    camp.add_argument("--sampling-options", type=json.loads, default=None, metavar="JSON",
+                      help='options of the exact sampling solver, e.g. \'{"grid_budget": 400}\'')
+    camp.add_argument("--no-side-information", dest="side_information", action="store_false",
+                      help="run the robust lander without its side information (the "
+                           "certificate then covers observation error only)")
+    camp.add_argument("--memory", action="store_true",
+                      help="carry the robust controller's consistent set across cycles")
+    camp.add_argument("--model-window", type=int, default=1, metavar="W",
+                      help="the robust controller identifies its model from the last W cycles "
+                     "(default 1: one cycle, the paper)")
+    camp.add_argument("--controllers", type=lambda s: s.split(","), default=["nominal", "robust"],
+                      metavar="LIST", help="controllers to run, comma separated (default "
+                      "nominal,robust)")
+    camp.add_argument("--theorem1-runs", type=int, default=0,
+                      help="Example 1 runs of the Theorem 1 check (default 0)")
+
+
 def _names(chosen: list[str] | None) -> list[str] | None:
     """The formulations of ``--formulation`` (``all``: every registered one)."""
     return available_formulations() if chosen == ["all"] else chosen
@@ -221,7 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.out, errors=args.errors, delta_ratio=args.delta_ratio,
                 error_model=args.error_model, formulation=args.formulation,
                 solver=args.solver, seed=args.seed, codegen_dirs=args.codegen_dir,
-                memory=args.memory,
+                memory=args.memory, model_window=args.model_window,
             )
         elif args.command == "asteroid":
             jobs.asteroid_job(
@@ -232,6 +246,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 approach_guard="off" if args.no_approach_guard else args.approach_guard,
                 aim_depth=args.aim_depth, aim_axis=args.aim_axis,
                 side_information=args.side_information, memory=args.memory,
+                model_window=args.model_window,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,
@@ -245,7 +260,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
                 sampling_options=args.sampling_options,
                 side_information=args.side_information, memory=args.memory,
-                controllers=args.controllers,
+                model_window=args.model_window, controllers=args.controllers,
             )
         elif args.command == "validate":
             jobs.validate_job(

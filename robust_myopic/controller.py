@@ -23,12 +23,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validate import FloatArray, as_vector, positive_float, positive_int
+from .cycle_memory import CycleMemory, CycleSets
 from .decision import Decision
 from .errors import DimensionError, InvalidParameterError
 from .goodness import Goodness
 from .inputs import InputBox
 from .learning import LearnedModel, learn
-from .memory import ConsistentSet, Prior, intersect, propagate
+from .memory import ConsistentSet
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem, term_times_at
@@ -88,6 +89,13 @@ class MyopicController:
         uncertainty set. Default False (the paper's memoryless set); when the
         observations of a cycle are not given to :meth:`update`, call
         :meth:`reset_memory`.
+    model_window : int, optional
+        Identify the local model from the last ``model_window`` cycles
+        (:mod:`robust_myopic.model_memory`): the set of models consistent with every sample of
+        the window, so noise that differs between samples narrows the model instead of
+        inflating it; sound with the side information's learning-error bound (without it,
+        constant ``f`` and ``G`` over the window are assumed). Needs a ``Box``. Default 1:
+        one-cycle learning (the paper).
 
     Examples
     --------
@@ -118,9 +126,16 @@ class MyopicController:
         side_information: SideInformation | None = None,
         horizon_passes: int = 2,
         memory: bool = False,
+        model_window: int = 1,
     ) -> None:
         _check_types(goodness, input_set, probes, predictor, uncertainty, side_information,
                      memory)
+        window = positive_int(model_window, "model_window")
+        if window > 1 and not isinstance(uncertainty, Box):
+            raise InvalidParameterError(
+                f"model_window > 1 needs a Box uncertainty set (the window's sample intervals), "
+                f"got {type(uncertainty).__name__}; give uncertainty=Box(radii) or "
+                "model_window=1")
         if probes.n_inputs != input_set.dim:
             raise DimensionError(
                 f"probes have {probes.n_inputs} inputs but input_set has {input_set.dim}"
@@ -160,9 +175,12 @@ class MyopicController:
         self.last_problem: Problem | None = None
         self.last_decision: Decision | None = None
         self.memory = memory
-        #: The consistent set of the last cycle built (None before the first).
-        self.last_set: ConsistentSet | None = None
-        self._prior: Prior | None = None
+        self.model_window = window
+        #: The sets of the last cycle built (None before the first, or without memory).
+        self.last_sets: CycleSets | None = None
+        self._memory = (CycleMemory(uncertainty, memory, window, predictor, probes, input_set,
+                                    side_information)
+                        if isinstance(uncertainty, Box) and (memory or window > 1) else None)
         #: Why the last cycle's set could not be carried forward (None: it was, or no memory).
         self.memory_error: str | None = None
 
@@ -170,9 +188,15 @@ class MyopicController:
         """Forget the consistent set carried from the previous cycle (the next cycle starts
         from its observations alone). Call it when a cycle's observations were not given to
         :meth:`update` (the carried set would describe other samples). Clears
-        :attr:`last_set` too."""
-        self._prior = None
-        self.last_set = None
+        :attr:`last_sets` too."""
+        if self._memory is not None:
+            self._memory.reset()
+        self.last_sets = None
+
+    @property
+    def last_set(self) -> ConsistentSet | None:
+        """The consistent set of the last cycle built (None without memory)."""
+        return None if self.last_sets is None else self.last_sets.consistent
 
     @property
     def solver(self) -> Formulation:
@@ -208,22 +232,20 @@ class MyopicController:
         """
         inputs = self.probe_inputs()
         model = learn(observations, inputs, self.eps, self.probes)
-        self.last_set = None
-        if self.memory and isinstance(self.uncertainty, Box):
-            obs = model.observations
-            radii = self.uncertainty.full_radii(obs.shape[1], obs.shape[0])
-            self.last_set = intersect(obs, radii, self._prior)
-            if self.last_set.status == "intersected":
-                model = learn(self.last_set.centers, inputs, self.eps, self.probes)
+        self.last_sets = None
+        if self._memory is not None:
+            self.last_sets = self._memory.sets(model.observations, inputs, self.eps)
+            if self.last_sets.observations is not model.observations:
+                model = learn(self.last_sets.observations, inputs, self.eps, self.probes)
         self.last_model = model
         return self._problem(model, self.base if reference is None else reference)
 
     @property
     def cycle_uncertainty(self) -> UncertaintySet | None:
-        """The set of the last cycle's problem: the consistent set with memory (about its
-        centres), else :attr:`uncertainty`."""
-        if self.last_set is not None:
-            return self.last_set.uncertainty
+        """The set of the last cycle's problem: with memory the consistent set (about its
+        centres) or the identified model set, else :attr:`uncertainty`."""
+        if self.last_sets is not None:
+            return self.last_sets.uncertainty
         return self.uncertainty
 
     def _problem(self, model: LearnedModel, reference: ArrayLike) -> Problem:
@@ -231,6 +253,7 @@ class MyopicController:
             model, self.predictor, self.goodness, self.probes, self.input_set,
             self.cycle_uncertainty, reference_u=reference,
             side_information=self.side_information,
+            learning_bound=None if self.last_sets is None else self.last_sets.learning_bound,
         )
         self.last_problem = problem
         return problem
@@ -268,8 +291,10 @@ class MyopicController:
         start = time.perf_counter()
         try:
             problem = self.build(observations)
-        finally:
-            self._prior = None  # consumed: a failure leaves no stale memory
+        except Exception:
+            if self._memory is not None:  # a failure leaves no stale memory
+                self._memory.reset()
+            raise
         decision = self._solve(problem)
         if self.goodness.has_landing and self.last_model is not None:
             for _ in range(self.horizon_passes - 1):
@@ -290,12 +315,12 @@ class MyopicController:
         self.base = self.decision_set.clip(u)
         self.last_decision = decision
         self.memory_error = None
-        if self.last_set is not None and self.last_model is not None:
+        if self._memory is not None and self.last_sets is not None and (
+                self.last_model is not None):
             try:
-                self._prior = propagate(self.last_model, self.predictor, self.probes,
-                                        self.base, self.last_set, self.side_information,
-                                        self.input_set)
+                self._memory.commit(self.last_sets, self.last_model, self.base)
             except Exception as exc:  # recorded; the next cycle starts memoryless
+                self._memory.reset()
                 self.memory_error = f"{type(exc).__name__}: {exc}"
         return decision
 

@@ -36,7 +36,7 @@ import numpy as np
 from ._validate import FloatArray
 from .inputs import InputBox
 from .learning import LearnedModel
-from .model_error import learning_error_bound, model_error_blocks
+from .model_error import LearningBound, learning_error_bound, model_error_blocks
 from .prediction import (
     FirstOrderPredictor,
     MechanicalPredictor,
@@ -46,7 +46,7 @@ from .prediction import (
 )
 from .probing import ProbeDesign
 from .side_information import SideInformation
-from .uncertainty import Box, block_slices, support
+from .uncertainty import Box, UncertaintySet, block_slices, support
 
 __all__ = ["ConsistentSet", "Prior", "intersect", "predict_states", "propagate"]
 
@@ -188,22 +188,26 @@ def predict_states(
 def propagate(
     model: LearnedModel, predictor: Predictor, probes: ProbeDesign, u: FloatArray,
     cset: ConsistentSet, side: SideInformation | None, input_set: InputBox,
+    uncertainty: UncertaintySet | None = None, bound: LearningBound | None = None,
 ) -> Prior:
-    """The prior of the next cycle: this cycle's set ``cset`` (the one ``model`` was learned
-    with) pushed through ``model`` over the probe sequence at the applied input ``u``, widened
-    by the model-error bound of ``side`` (zero without side information)."""
+    """The prior of the next cycle: this cycle's set pushed through ``model`` over the probe
+    sequence at the applied input ``u``, widened by the model-error bound of ``side`` (zero
+    without side information). The set is ``uncertainty`` about ``model``'s observations
+    (default: ``cset``'s box; a :class:`~robust_myopic.model_memory.RateBox` with model memory,
+    whose ``bound`` is then zero); sample 0 of the next cycle is ``cset``'s latest sample."""
     n, eps = model.n_states, model.eps
     m1 = probes.n_probes
     schedule = Schedule(np.asarray(probes.offsets, dtype=float), np.full(m1, eps))
     times = np.asarray(eps * np.arange(m1 + 1), dtype=float)
-    gen = cset.uncertainty.generator(n, m1 + 1)
+    box = uncertainty if uncertainty is not None else cset.uncertainty
+    gen = box.generator(n, m1 + 1)
     center, half = predict_states(model, predictor, schedule, times, u, gen.T, gen.blocks)
     widen = np.zeros((times.size, n))
     bounded = False
     if side is not None:
-        box = cset.uncertainty
         diff = box.difference_bounds(n)
-        bound = learning_error_bound(model, side, diff)
+        if bound is None:
+            bound = learning_error_bound(model, side, diff)
         norm = float(np.linalg.norm(np.maximum(np.abs(input_set.lower),
                                                np.abs(input_set.upper))))
         blocks = model_error_blocks(model, predictor, schedule, times, u, side, bound,

@@ -46,6 +46,7 @@ from .side_information import SideInformation
 __all__ = [
     "MAX_VERTEX_INPUTS",
     "LearningBound",
+    "interval_error_bound",
     "learning_error_bound",
     "model_error_blocks",
     "model_error_radius",
@@ -109,10 +110,21 @@ def learning_error_bound(model: LearnedModel, side: SideInformation,
         the observations are the truth).
     """
     side.check(model.n_states)
-    m1 = model.probe_inputs.shape[0]
-    B, eps = side.n_blocks, model.eps
-    qbar = side.block_norms(model.quotients.T) + side.block_norms(difference_bound) / eps
-    lip = [side.drift + side.gain * float(np.linalg.norm(w)) for w in model.probe_inputs]
+    return interval_error_bound(model.probe_inputs, model.quotients, model.eps, side,
+                                difference_bound)
+
+
+def interval_error_bound(inputs: FloatArray, quotients: FloatArray, eps: float,
+                         side: SideInformation, difference_bound: FloatArray) -> LearningBound:
+    """Part 1 for any sequence of intervals ending at the latest state: ``inputs[j]`` held on
+    interval ``j`` (``(N, m)``, oldest first), ``quotients[:, j]`` its observed quotient
+    (``(n, N)``). :func:`learning_error_bound` is the one-cycle case; a window of cycles
+    (:mod:`robust_myopic.model_memory`) is the long one: ``H[j]`` bounds
+    ``‖Q_j - F(x̄, w_j)‖`` per block, ``Q_j`` the true quotient of interval ``j``."""
+    m1 = int(np.shape(inputs)[0])
+    B = side.n_blocks
+    qbar = side.block_norms(np.asarray(quotients).T) + side.block_norms(difference_bound) / eps
+    lip = [side.drift + side.gain * float(np.linalg.norm(w)) for w in inputs]
     # beta(start of interval j), backward from the latest state, as a linear map of g
     A = np.zeros((m1 * B, m1 * B))
     start = np.zeros((B, m1 * B))

@@ -26,6 +26,7 @@ from .errors import DimensionError
 from .goodness import Goodness, LandingTerm
 from .inputs import InputBox
 from .learning import LearnedModel
+from .model_error import LearningBound
 from .prediction import AffinePoints, Predictor, Schedule, predict_points
 from .probing import ProbeDesign
 from .side_information import SideInformation
@@ -256,6 +257,7 @@ def build_problem(
     uncertainty: UncertaintySet | None = None,
     reference_u: ArrayLike | None = None,
     side_information: SideInformation | None = None,
+    learning_bound: LearningBound | None = None,
 ) -> Problem:
     """Assemble the :class:`Problem` of one decision.
 
@@ -279,6 +281,9 @@ def build_problem(
         Bounds of the plant's departure from the learned model: the check points it covers
         are inflated by the model-error radius (None: the certificate covers observation
         error on an exactly control-affine model only, ``metadata["model_error"]`` says so).
+    learning_bound : LearningBound, optional
+        Part 1 of the model-error radius when it is known already (zero for a model set
+        identified over a window, :mod:`robust_myopic.model_memory`); default: computed.
     """
     if predictor.dim != goodness.dim:
         raise DimensionError(
@@ -292,7 +297,7 @@ def build_problem(
     ref = decision_set.clip(ref)
     terms, times = _term_points(model, predictor, goodness, decision_set, ref)
     chk = check_points(model, predictor, goodness, probes, decision_set, input_set,
-                       uncertainty, side_information)
+                       uncertainty, side_information, learning_bound)
     checks = chk.points
     n_samples = m + 2
     if uncertainty is None:

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .._validate import positive_float
+from .._validate import positive_float, positive_int
 from ..errors import InvalidParameterError
 from ..obstacles import ring_of_balls
 from ..plotting import plot_landing, plot_memory
@@ -78,6 +78,31 @@ def _landing_figures(runs: Sequence[RunRecord], formulations: Sequence[str],
     return figures
 
 
+def _configured(cfg: AsteroidConfig, shape: str | None, shape_units: str,
+                approach_ring: Sequence[float] | None,
+                approach_guard: Sequence[float] | str | None, aim_depth: float | None,
+                aim_axis: str | None, side_information: bool | None, memory: bool,
+                model_window: int) -> AsteroidConfig:
+    """The configuration with the job's options applied (each checked)."""
+    if shape is not None:
+        cfg = replace(cfg, shape_path=str(shape), shape_units=shape_units)
+    if approach_ring is not None:
+        cfg = replace(cfg, approach_ring=_checked_ring(approach_ring))
+    if approach_guard is not None:
+        cfg = replace(cfg, approach_guard=_checked_guard(approach_guard))
+    if aim_depth is not None:
+        cfg = replace(cfg, aim_depth=positive_float(aim_depth, "aim_depth", allow_zero=True))
+    if aim_axis is not None:
+        cfg = replace(cfg, aim_axis=aim_axis)
+    if side_information is not None:
+        cfg = replace(cfg, side_information=bool(side_information))
+    if memory:
+        cfg = replace(cfg, memory=True)
+    if model_window != 1:
+        cfg = replace(cfg, model_window=positive_int(model_window, "model_window"))
+    return cfg
+
+
 def asteroid_job(
     out: Path,
     *,
@@ -93,6 +118,7 @@ def asteroid_job(
     aim_axis: str | None = None,
     side_information: bool | None = None,
     memory: bool = False,
+    model_window: int = 1,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
     echo: bool = True,
@@ -109,21 +135,9 @@ def asteroid_job(
     check_error_model(error_model)
     for f in formulations:
         check_formulation(f)
-    cfg = config or AsteroidConfig()
-    if shape is not None:
-        cfg = replace(cfg, shape_path=str(shape), shape_units=shape_units)
-    if approach_ring is not None:
-        cfg = replace(cfg, approach_ring=_checked_ring(approach_ring))
-    if approach_guard is not None:
-        cfg = replace(cfg, approach_guard=_checked_guard(approach_guard))
-    if aim_depth is not None:
-        cfg = replace(cfg, aim_depth=positive_float(aim_depth, "aim_depth", allow_zero=True))
-    if aim_axis is not None:
-        cfg = replace(cfg, aim_axis=aim_axis)
-    if side_information is not None:
-        cfg = replace(cfg, side_information=bool(side_information))
-    if memory:
-        cfg = replace(cfg, memory=True)
+    cfg = _configured(config or AsteroidConfig(), shape, shape_units, approach_ring,
+                      approach_guard, aim_depth, aim_axis, side_information, memory,
+                      model_window)
     scene = build_scene(cfg)
     scenario_aim_axis(cfg, scene)  # a bad aim axis fails before the first run
     out = Path(out)

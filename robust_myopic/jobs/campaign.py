@@ -31,6 +31,27 @@ TABLE_COLUMNS = ("scenario", "error_model", "controller", "formulation", "runs",
 
 
 
+def _warn_lost(rows: list[dict[str, Any]], body: dict[str, Any], echo: bool) -> None:
+    """Say when robust runs had observation errors outside their set."""
+    lost = sum(g["runs_without_guarantee"] for g in rows)
+    if lost:
+        body["warnings"] = [f"{lost} robust runs had observation errors outside their "
+                            "uncertainty set: the paper's guarantee does not apply to them"]
+        if echo:
+            print(f"warning: {body['warnings'][0]}", file=sys.stderr)
+
+
+def _checked_controllers(controllers: Sequence[str]) -> tuple[str, ...]:
+    """The controllers to run, checked (the error names the fix)."""
+    chosen = tuple(controllers)
+    if not chosen or any(c not in ("nominal", "robust") for c in chosen) or (
+            len(set(chosen)) != len(chosen)):
+        raise InvalidParameterError(
+            f"controllers must be distinct names among ['nominal', 'robust'], got "
+            f"{list(chosen)}; e.g. --controllers robust")
+    return chosen
+
+
 def campaign_job(
     out: Path,
     *,
@@ -46,6 +67,7 @@ def campaign_job(
     sampling_options: dict[str, Any] | None = None,
     side_information: bool = True,
     memory: bool = False,
+    model_window: int = 1,
     controllers: Sequence[str] = ("nominal", "robust"),
     echo: bool = True,
 ) -> dict[str, Any]:
@@ -55,12 +77,8 @@ def campaign_job(
             f"unknown scenario {scenario!r}; valid scenarios are {list(SCENARIOS)}"
         )
     n = positive_int(runs, "runs")
-    chosen = tuple(controllers)
-    if not chosen or any(c not in ("nominal", "robust") for c in chosen) or (
-            len(set(chosen)) != len(chosen)):
-        raise InvalidParameterError(
-            f"controllers must be distinct names among ['nominal', 'robust'], got "
-            f"{list(chosen)}; e.g. --controllers robust")
+    window = positive_int(model_window, "model_window")
+    chosen = _checked_controllers(controllers)
     for f in formulations:
         check_formulation(f)
     if sampling_options:
@@ -74,7 +92,7 @@ def campaign_job(
                                executor=pool, out=out, cycles=cycles, progress=bar.update,
                                sampling_options=sampling_options,
                                side_information=side_information, memory=memory,
-                               controllers=chosen)
+                               model_window=window, controllers=chosen)
     wall = time.perf_counter() - started
     rows = aggregate(results)
     n_workers = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
@@ -91,15 +109,11 @@ def campaign_job(
                   "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs,
                   "sampling_options": sampling_options or {},
                   "side_information": bool(side_information), "memory": bool(memory),
+                  "model_window": window,
                   "controllers": list(chosen),
                   "blas_threads_per_worker": (None if executor == "serial" else
                                               thread_share(n_workers))}
-    lost = sum(g["runs_without_guarantee"] for g in rows)
-    if lost:
-        body["warnings"] = [f"{lost} robust runs had observation errors outside their "
-                            "uncertainty set: the paper's guarantee does not apply to them"]
-        if echo:
-            print(f"warning: {body['warnings'][0]}", file=sys.stderr)
+    _warn_lost(rows, body, echo)
     write_summary(out, "campaign.json", "campaign", parameters, body)
     table = format_table(rows, TABLE_COLUMNS)
     atomic_write_bytes(out / "campaign.md", (table + "\n").encode())

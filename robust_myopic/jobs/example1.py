@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from .._validate import positive_float
+from .._validate import positive_float, positive_int
 from ..plotting import plot_comparison, plot_memory, plot_plane
 from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
@@ -38,6 +38,7 @@ def example1_job(
     echo: bool = True,
     codegen_dirs: Sequence[Path] | None = None,
     memory: bool = False,
+    model_window: int = 1,
 ) -> dict[str, Any]:
     """Run Example 1 with perfect observations and, for each error ``e``, nominal vs robust.
 
@@ -48,7 +49,8 @@ def example1_job(
     standard error and listed in the summary's ``warnings``. With
     ``solver="CODEGEN"``, ``codegen_dirs`` are export directories; each run uses the
     one exported for its controller (nominal or robust). ``memory=True`` carries the robust
-    controller's consistent set across cycles and adds ``out/example1_memory.png``.
+    controller's consistent set across cycles and adds ``out/example1_memory.png``;
+    ``model_window`` the cycles its model is identified from.
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
@@ -57,6 +59,8 @@ def example1_job(
     cfg = config or Example1Config()
     if memory:
         cfg = replace(cfg, memory=True)
+    if model_window != 1:
+        cfg = replace(cfg, model_window=positive_int(model_window, "model_window"))
     configs = codegen_configs(cfg, solver, codegen_dirs, "example1", formulation,
                               ["nominal", "robust"] if errs else ["nominal"])
     out = Path(out)

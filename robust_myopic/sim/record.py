@@ -50,6 +50,7 @@ from .._io import atomic_write_json, atomic_write_npz, json_ready
 from .._validate import FloatArray
 from ..certificate import CertifiedSet
 from ..decision import Decision
+from .record_arrays import certificate_arrays, certificates
 
 __all__ = ["CycleRecord", "RunRecord", "delta_covers_error", "load_run"]
 
@@ -131,68 +132,6 @@ class CycleRecord:
                 "certificate": None if self.certificate is None else self.certificate.summary(),
             }
         )
-
-
-#: Check-point labels by their NPZ code.
-_LABELS = ("path", "point", "tube")
-
-
-def _certificate_arrays(cycles: list[CycleRecord]) -> dict[str, np.ndarray]:
-    """The per-cycle certified sets as flat NPZ arrays (``cert_*``; generators zero-padded to
-    the largest K, which adds nothing to a set)."""
-    certs = [(i, c.certificate) for i, c in enumerate(cycles) if c.certificate is not None]
-    if not certs:
-        return {}
-    K = max(c.generators.shape[-1] for _, c in certs)
-    dim = certs[0][1].centers.shape[-1]
-    gens = [np.concatenate([c.generators, np.zeros((c.n_points, dim, K - c.generators.shape[-1]))],
-                           axis=-1) for _, c in certs]
-    specs = [(i, j, off, dur) for i, c in certs
-             for j, (off, dur) in enumerate(zip(c.offsets, c.durations, strict=True))]
-    return {
-        "cert_cycle": np.array([i for i, c in certs for _ in range(c.n_points)], dtype=int),
-        "cert_u": np.array([c.u for _, c in certs]),
-        "cert_times": np.concatenate([c.times for _, c in certs]),
-        "cert_flown": np.concatenate([c.flown for _, c in certs]),
-        "cert_centers": np.concatenate([c.centers for _, c in certs]),
-        "cert_generators": np.concatenate(gens),
-        "cert_radius": np.concatenate([c.model_radius for _, c in certs]),
-        "cert_spec": np.concatenate([c.spec for _, c in certs]),
-        "cert_label": np.array([_LABELS.index(lab) for _, c in certs for lab in c.labels],
-                               dtype=int),
-        "cert_schedule_cycle": np.array([s[0] for s in specs], dtype=int),
-        "cert_schedule_spec": np.array([s[1] for s in specs], dtype=int),
-        "cert_schedule_rows": np.array([s[2].shape[0] for s in specs], dtype=int),
-        "cert_schedule_offsets": np.concatenate([s[2] for s in specs]),
-        "cert_schedule_durations": np.concatenate([s[3] for s in specs]),
-    }
-
-
-def _certificates(arrays: Any, cycles: list[dict[str, Any]]) -> list[CertifiedSet | None]:
-    """Rebuild the per-cycle certified sets from :func:`_certificate_arrays`."""
-    out: list[CertifiedSet | None] = [None] * len(cycles)
-    if "cert_cycle" not in arrays:
-        return out
-    which = arrays["cert_cycle"]
-    rows = np.concatenate([[0], np.cumsum(arrays["cert_schedule_rows"])])
-    sched_cycle = arrays["cert_schedule_cycle"]
-    for n, i in enumerate(np.unique(which)):
-        sel = which == i
-        meta = cycles[int(i)]["certificate"]
-        K = int(sum(meta["blocks"]))
-        own = np.flatnonzero(sched_cycle == i)
-        labels = tuple(_LABELS[int(k)] for k in arrays["cert_label"][sel])
-        out[int(i)] = CertifiedSet(
-            u=arrays["cert_u"][n], times=arrays["cert_times"][sel], labels=labels,
-            flown=arrays["cert_flown"][sel], centers=arrays["cert_centers"][sel],
-            generators=arrays["cert_generators"][sel][..., :K], blocks=tuple(meta["blocks"]),
-            model_radius=arrays["cert_radius"][sel],
-            model_error_bounded=bool(meta["model_error_bounded"]),
-            offsets=tuple(arrays["cert_schedule_offsets"][rows[k]:rows[k + 1]] for k in own),
-            durations=tuple(arrays["cert_schedule_durations"][rows[k]:rows[k + 1]]
-                            for k in own),
-            spec=arrays["cert_spec"][sel])
-    return out
 
 
 @dataclass
@@ -320,17 +259,24 @@ class RunRecord:
     def _memory_summary(self) -> dict[str, Any]:
         """``memory_cycles`` (cycles whose set was intersected with a carried one),
         ``memory_empty_cycles`` (intersections found empty) and ``memory_width_ratio_mean``
-        (mean over cycles of the latest sample's total width after / before); None without
-        memory."""
+        (mean over cycles of the latest sample's total width after / before);
+        ``model_memory_cycles`` / ``model_memory_failed_cycles`` (cycles whose model was
+        identified over the window / found empty or unbounded); None without memory."""
         sets = [c.consistent_set for c in self.cycles if c.consistent_set]
+        models: list[dict[str, Any]] = [s["model_set"] for s in sets if s.get("model_set")]
+        window = {"model_memory_cycles": sum(m["status"] == "identified" for m in models)
+                  if models else None,
+                  "model_memory_failed_cycles": sum(m["status"] != "identified" for m in models)
+                  if models else None}
         if not sets:
             return {"memory_cycles": None, "memory_empty_cycles": None,
-                    "memory_width_ratio_mean": None}
+                    "memory_width_ratio_mean": None, **window}
         ratios = [sum(s["width_after"]) / sum(s["width_before"]) for s in sets
                   if s["status"] == "intersected" and sum(s["width_before"]) > 0]
         return {"memory_cycles": sum(s["status"] == "intersected" for s in sets),
                 "memory_empty_cycles": sum(s["status"] == "empty" for s in sets),
-                "memory_width_ratio_mean": float(np.mean(ratios)) if ratios else None}
+                "memory_width_ratio_mean": float(np.mean(ratios)) if ratios else None,
+                **window}
 
     def to_dict(self) -> dict[str, Any]:
         """Everything but the arrays (those go to the NPZ)."""
@@ -358,7 +304,7 @@ class RunRecord:
                 "observations": self.observations,
                 "obs_errors": self.obs_errors,
                 "decision_u": np.array([c.u for c in self.cycles]).reshape(len(self.cycles), -1),
-                **_certificate_arrays(self.cycles),
+                **certificate_arrays(self.cycles),
             },
         )
         return js, npz
@@ -381,7 +327,7 @@ def load_run(directory: str | Path, stem: str) -> RunRecord:
             certificate=cert, errors_in_set=c.get("errors_in_set"),
             consistent_set=c.get("consistent_set"),
         )
-        for c, cert in zip(meta["cycles"], _certificates(arrays, meta["cycles"]), strict=True)
+        for c, cert in zip(meta["cycles"], certificates(arrays, meta["cycles"]), strict=True)
     ]
     return RunRecord(
         scenario=s["scenario"], controller=s["controller"], formulation=s["formulation"],

@@ -300,8 +300,8 @@ def _loop(
         problem = controller.last_problem
         if problem is not None and problem is not before and problem.check_points.n_points:
             record.certificate = problem.certificate(controller.base)
-        if problem is not before and controller.last_set is not None:
-            record.consistent_set = {**controller.last_set.summary(),
+        if problem is not before and controller.last_sets is not None:
+            record.consistent_set = {**controller.last_sets.summary(),
                                      "carry_error": controller.memory_error}
         record.errors_in_set = errors_in_set(controller,
                                              np.array(trace.obs_e[-len(cycle_obs):]))

@@ -101,7 +101,7 @@ def execute(
     scenario: str, index: int, campaign_seed: int, formulations: Sequence[str],
     cycles: int | None = None, sampling_options: dict[str, Any] | None = None,
     side_information: bool = True, memory: bool = False,
-    controllers: Sequence[str] = ("nominal", "robust"),
+    controllers: Sequence[str] = ("nominal", "robust"), model_window: int = 1,
 ) -> dict[str, Any]:
     """Simulate one draw for every formulation and controller (top-level: picklable).
 
@@ -110,7 +110,8 @@ def execute(
     ``side_information=False`` runs the robust lander without its side information
     (the certificate then covers observation error on an exactly control-affine model);
     ``memory=True`` carries the robust controller's consistent set across cycles
-    (:mod:`robust_myopic.memory`); ``controllers`` (default both) which controllers run.
+    (:mod:`robust_myopic.memory`); ``model_window`` the cycles its model is identified from
+    (:mod:`robust_myopic.model_memory`); ``controllers`` (default both) which controllers run.
     """
     spec = draw(scenario, index, campaign_seed)
     start = time.perf_counter()
@@ -121,7 +122,7 @@ def execute(
             options = sampling_options if formulation == "sampling" else None
             try:
                 record = _simulate(spec, controller, delta, formulation, cycles, options,
-                                   side_information, memory)
+                                   side_information, memory, model_window)
                 row = record.summary()
             except RobustMyopicError as exc:
                 row = {"scenario": scenario, "controller": controller, "formulation": formulation,
@@ -134,7 +135,8 @@ def execute(
 
 def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: str,
               cycles: int | None, options: dict[str, Any] | None,
-              side_information: bool = True, memory: bool = False) -> Any:
+              side_information: bool = True, memory: bool = False,
+              model_window: int = 1) -> Any:
     """One run of the draw: its scenario, perturbed as drawn, with one controller."""
     from .scenarios import AsteroidConfig, perturbed_config, run_scenario
 
@@ -144,6 +146,8 @@ def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: 
         cfg = replace(cfg, side_information=False)
     if memory:
         cfg = replace(cfg, memory=True)
+    if model_window != 1:
+        cfg = replace(cfg, model_window=int(model_window))
     return run_scenario(spec.scenario, cfg, controller=controller, error=spec.error,
                         delta=delta, error_model=spec.error_model, formulation=formulation,
                         seed=spec.seed)
@@ -192,6 +196,7 @@ def run_campaign(
     executor: Executor, out: Path, cycles: int | None = None, progress: Any = None,
     sampling_options: dict[str, Any] | None = None, side_information: bool = True,
     memory: bool = False, controllers: Sequence[str] = ("nominal", "robust"),
+    model_window: int = 1,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a campaign; returns the ``runs`` results in index order (a resumed
     draw keeps the rows it was written with)."""
@@ -209,7 +214,7 @@ def run_campaign(
         for index in queue:
             pending[executor.submit(execute, scenario, index, seed, tuple(formulations),
                                     cycles, sampling_options, side_information, memory,
-                                    tuple(controllers))] = index
+                                    tuple(controllers), model_window)] = index
             if len(pending) >= window:
                 break
         if not pending:
@@ -264,11 +269,12 @@ def _audit_group(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 def _memory_group(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Memory counts of a group (null when no run had memory)."""
-    carried = [r for r in rows if r.get("memory_cycles") is not None]
-    if not carried:
-        return {"memory_cycles": None, "memory_empty_cycles": None}
-    return {"memory_cycles": int(sum(r["memory_cycles"] for r in carried)),
-            "memory_empty_cycles": int(sum(r["memory_empty_cycles"] for r in carried))}
+    out: dict[str, Any] = {}
+    for key in ("memory_cycles", "memory_empty_cycles", "model_memory_cycles",
+                "model_memory_failed_cycles"):
+        values = [r[key] for r in rows if r.get(key) is not None]
+        out[key] = int(sum(values)) if values else None
+    return out
 
 
 def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -98,7 +98,8 @@ class AsteroidConfig:
     ``"flown"``; ``"all"`` also inflates the look-ahead point and the continuation) is the
     side information's ``covers``. ``memory`` (default False): the robust controller carries
     its consistent set across cycles (:mod:`robust_myopic.memory`), widened by the same
-    side information.
+    side information; ``model_window`` (default 1) the cycles its model is identified from
+    (:mod:`robust_myopic.model_memory`).
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -134,6 +135,7 @@ class AsteroidConfig:
     gradient_safety: float = 2.0
     side_covers: str = "flown"
     memory: bool = False
+    model_window: int = 1
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""

@@ -58,6 +58,8 @@ class ScenarioControl(Protocol):
     def formulation_options(self) -> dict[str, Any]: ...
     @property
     def memory(self) -> bool: ...
+    @property
+    def model_window(self) -> int: ...
 
 
 def scenario_controller(
@@ -72,7 +74,8 @@ def scenario_controller(
     and along the flown path (with the configuration's sampling, continuation and
     margin); inputs are a symmetric box of ``u_max``; probes a simplex of
     ``probe_size``; robust: a box of radius Δ on state ``error_component``, carried across
-    cycles when the configuration's ``memory`` is set (:mod:`robust_myopic.memory`).
+    cycles when the configuration's ``memory`` is set (:mod:`robust_myopic.memory`), its model
+    identified over ``model_window`` cycles (:mod:`robust_myopic.model_memory`).
     """
     goodness = Goodness(
         list(terms), horizon=config.horizon, obstacle=obstacle, constraint="point",
@@ -91,6 +94,7 @@ def scenario_controller(
         formulation_options=dict(config.formulation_options) or None,
         side_information=side_information,
         memory=bool(config.memory) and controller == "robust",
+        model_window=int(config.model_window) if controller == "robust" else 1,
     )
 
 

@@ -79,6 +79,7 @@ class Example1Config:
     error_component: int = 1
     formulation_options: dict[str, Any] = field(default_factory=dict)
     memory: bool = False
+    model_window: int = 1
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""
