@@ -33,6 +33,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 from scipy.optimize import linprog
 
 from ._validate import FloatArray, as_array
@@ -187,7 +188,8 @@ class ModelSet:
 def _ranges(w: FloatArray, lo: FloatArray, hi: FloatArray, eta: FloatArray, eps: float,
             probes: FloatArray) -> tuple[FloatArray, FloatArray, float, float] | None:
     """One component: the LP ranges of ``a + b · w_j`` at ``probes`` and of ``x_N``; None when
-    the polytope is empty."""
+    the polytope is empty. The ``2 (m + 2)`` objectives are solved as one separable LP (one
+    copy of the polytope per objective: each copy's optimum is that objective's)."""
     N, m = w.shape
     nv = 1 + m + N + 1
     A = np.zeros((2 * N, nv))
@@ -199,27 +201,25 @@ def _ranges(w: FloatArray, lo: FloatArray, hi: FloatArray, eta: FloatArray, eps:
     A[N:] = -A[:N]
     b = np.concatenate([eps * eta, eps * eta])
     bounds = [(None, None)] * (1 + m) + list(zip(lo.tolist(), hi.tolist(), strict=True))
-    scale = 1.0 + float(np.max(np.abs(np.concatenate([lo, hi]))))
-
-    def extreme(c: FloatArray) -> float | None:
-        res = linprog(c, A_ub=A, b_ub=b, bounds=bounds, method="highs")
-        return float(res.fun) if res.status == 0 else None
-
-    lower, upper = np.zeros(len(probes)), np.zeros(len(probes))
-    for j, wj in enumerate(probes):
+    objectives = []
+    for wj in probes:
         c = np.zeros(nv)
         c[0], c[1:1 + m] = 1.0, wj
-        lo_j, hi_j = extreme(c), extreme(-c)
-        if lo_j is None or hi_j is None:
-            return None
-        pad = _PAD * (1.0 + abs(lo_j) + abs(hi_j)) / eps
-        lower[j], upper[j] = lo_j - pad, -hi_j + pad
+        objectives += [c, -c]
     c = np.zeros(nv)
     c[-1] = 1.0
-    xl, xh = extreme(c), extreme(-c)
-    if xl is None or xh is None:
+    objectives += [c, -c]
+    k = len(objectives)
+    res = linprog(np.concatenate(objectives), A_ub=sparse.block_diag([A] * k, format="csr"),
+                  b_ub=np.tile(b, k), bounds=bounds * k, method="highs")
+    if res.status != 0:
         return None
-    return lower, upper, max(xl - _PAD * scale, lo[-1]), min(-xh + _PAD * scale, hi[-1])
+    values = np.array([float(objectives[i] @ res.x[i * nv:(i + 1) * nv]) for i in range(k)])
+    rates, last = values[:-2].reshape(-1, 2), values[-2:]
+    pad = _PAD * (1.0 + np.abs(rates).sum(axis=1)) / eps
+    scale = 1.0 + float(np.max(np.abs(np.concatenate([lo, hi]))))
+    return (rates[:, 0] - pad, -rates[:, 1] + pad, max(last[0] - _PAD * scale, lo[-1]),
+            min(-last[1] + _PAD * scale, hi[-1]))
 
 
 def identify(cycles: Sequence[WindowCycle], eps: float, learned: np.ndarray,
