@@ -77,9 +77,9 @@ def _scenario_commands(sub: Any) -> None:
     ex1.add_argument("--codegen-dir", type=Path, nargs="+", default=None, metavar="DIR",
                      help="with --solver CODEGEN: export directories (robust-myopic export), "
                      "one per controller (nominal, robust) run")
-    ex1.add_argument("--memory", action="store_true",
+    ex1.add_argument("--memory", action=argparse.BooleanOptionalAction, default=None,
                      help="the robust controller carries its consistent set across cycles "
-                     "(adds example1_memory.png)")
+                     "(adds example1_memory.png; default off, the paper)")
     ex1.add_argument("--model-window", type=int, default=1, metavar="W",
                      help="the robust controller identifies its model from the last W cycles "
                      "(default 1: one cycle, the paper)")
@@ -118,9 +118,9 @@ def _scenario_commands(sub: Any) -> None:
     ast.add_argument("--no-side-information", dest="side_information", action="store_false",
                      help="the robust lander without its side information: the certificate "
                      "covers observation error on an exactly control-affine model only")
-    ast.add_argument("--memory", action="store_true",
+    ast.add_argument("--memory", action=argparse.BooleanOptionalAction, default=None,
                      help="the robust lander carries its consistent set across cycles (adds "
-                     "asteroid_<formulation>_memory.png)")
+                     "asteroid_<formulation>_memory.png; default on with side information)")
     ast.add_argument("--model-window", type=int, default=1, metavar="W",
                      help="the robust controller identifies its model from the last W cycles "
                      "(default 1: one cycle, the paper)")
@@ -204,8 +204,10 @@ def _campaign_command(sub: Any) -> None:
     camp.add_argument("--no-side-information", dest="side_information", action="store_false",
                       help="run the robust lander without its side information (the "
                            "certificate then covers observation error only)")
-    camp.add_argument("--memory", action="store_true",
-                      help="carry the robust controller's consistent set across cycles")
+    camp.add_argument("--memory", action=argparse.BooleanOptionalAction, default=None,
+                      help="carry the robust controller's consistent set across cycles "
+                      "(default: the scenario's — Example 1 off, the lander on with its side "
+                      "information)")
     camp.add_argument("--model-window", type=int, default=1, metavar="W",
                       help="the robust controller identifies its model from the last W cycles "
                      "(default 1: one cycle, the paper)")

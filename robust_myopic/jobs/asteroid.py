@@ -81,7 +81,7 @@ def _landing_figures(runs: Sequence[RunRecord], formulations: Sequence[str],
 def _configured(cfg: AsteroidConfig, shape: str | None, shape_units: str,
                 approach_ring: Sequence[float] | None,
                 approach_guard: Sequence[float] | str | None, aim_depth: float | None,
-                aim_axis: str | None, side_information: bool | None, memory: bool,
+                aim_axis: str | None, side_information: bool | None, memory: bool | None,
                 model_window: int) -> AsteroidConfig:
     """The configuration with the job's options applied (each checked)."""
     if shape is not None:
@@ -96,8 +96,8 @@ def _configured(cfg: AsteroidConfig, shape: str | None, shape_units: str,
         cfg = replace(cfg, aim_axis=aim_axis)
     if side_information is not None:
         cfg = replace(cfg, side_information=bool(side_information))
-    if memory:
-        cfg = replace(cfg, memory=True)
+    if memory is not None:
+        cfg = replace(cfg, memory=bool(memory))
     if model_window != 1:
         cfg = replace(cfg, model_window=positive_int(model_window, "model_window"))
     return cfg
@@ -117,7 +117,7 @@ def asteroid_job(
     aim_depth: float | None = None,
     aim_axis: str | None = None,
     side_information: bool | None = None,
-    memory: bool = False,
+    memory: bool | None = None,
     model_window: int = 1,
     config: AsteroidConfig | None = None,
     command: str = "asteroid",
@@ -127,8 +127,9 @@ def asteroid_job(
 
     Writes ``out/summary.json`` (runs with ``landing_error`` and ``wall_time_s``),
     per-run records in ``out/runs/`` and, per formulation, the three figures
-    ``asteroid_<formulation>_{perfect,nominal,robust}.png``; with ``memory`` (the robust
-    lander carries its consistent set across cycles) also ``asteroid_<formulation>_memory.png``.
+    ``asteroid_<formulation>_{perfect,nominal,robust}.png``; when the robust lander carries its
+    consistent set across cycles (``memory``; None: the configuration's, on with side
+    information) also ``asteroid_<formulation>_memory.png``.
     """
     errs = [positive_float(e, "errors") for e in errors]
     ratio = positive_float(delta_ratio, "delta_ratio")
@@ -155,9 +156,9 @@ def asteroid_job(
             runs.append(rec)
             bar.update()
     figures = _landing_figures(runs, formulations, scene, out)
-    for f in formulations if memory else ():
+    for f in formulations:
         robust = [r for r in runs if r.formulation == f and r.controller == "robust"]
-        if robust:
+        if any(c.consistent_set for r in robust for c in r.cycles):
             figures.append(plot_memory(robust, cfg.error_component,
                                        out / f"asteroid_{f}_memory.png",
                                        f"{scene.body}: the consistent set with memory ({f})"

@@ -66,7 +66,7 @@ def campaign_job(
     theorem1_runs: int = 0,
     sampling_options: dict[str, Any] | None = None,
     side_information: bool = True,
-    memory: bool = False,
+    memory: bool | None = None,
     model_window: int = 1,
     controllers: Sequence[str] = ("nominal", "robust"),
     echo: bool = True,
@@ -108,7 +108,7 @@ def campaign_job(
                   "formulations": list(formulations), "executor": executor,
                   "scheduler": scheduler, "cycles": cycles, "theorem1_runs": theorem1_runs,
                   "sampling_options": sampling_options or {},
-                  "side_information": bool(side_information), "memory": bool(memory),
+                  "side_information": bool(side_information), "memory": memory,
                   "model_window": window,
                   "controllers": list(chosen),
                   "blas_threads_per_worker": (None if executor == "serial" else

@@ -37,7 +37,7 @@ def example1_job(
     command: str = "example1",
     echo: bool = True,
     codegen_dirs: Sequence[Path] | None = None,
-    memory: bool = False,
+    memory: bool | None = None,
     model_window: int = 1,
 ) -> dict[str, Any]:
     """Run Example 1 with perfect observations and, for each error ``e``, nominal vs robust.
@@ -49,7 +49,8 @@ def example1_job(
     standard error and listed in the summary's ``warnings``. With
     ``solver="CODEGEN"``, ``codegen_dirs`` are export directories; each run uses the
     one exported for its controller (nominal or robust). ``memory=True`` carries the robust
-    controller's consistent set across cycles and adds ``out/example1_memory.png``;
+    controller's consistent set across cycles and adds ``out/example1_memory.png`` (None: the
+    configuration's, off);
     ``model_window`` the cycles its model is identified from.
     """
     errs = [positive_float(e, "errors") for e in errors]
@@ -57,8 +58,8 @@ def example1_job(
     check_error_model(error_model)
     check_formulation(formulation)
     cfg = config or Example1Config()
-    if memory:
-        cfg = replace(cfg, memory=True)
+    if memory is not None:
+        cfg = replace(cfg, memory=bool(memory))
     if model_window != 1:
         cfg = replace(cfg, model_window=positive_int(model_window, "model_window"))
     configs = codegen_configs(cfg, solver, codegen_dirs, "example1", formulation,
@@ -86,7 +87,7 @@ def example1_job(
                           "Example 1, perfect observations")]
     if errs:
         figures.append(plot_comparison(nominal, robust, out / "example1_s2.png"))
-    if memory and robust:
+    if any(c.consistent_set for r in robust for c in r.cycles):
         figures.append(plot_memory(robust, cfg.error_component, out / "example1_memory.png",
                                    "Example 1: the consistent set with memory"))
     rows = [r.summary() for r in runs]

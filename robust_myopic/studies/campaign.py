@@ -100,7 +100,7 @@ def draw(scenario: str, index: int, campaign_seed: int) -> RunSpec:
 def execute(
     scenario: str, index: int, campaign_seed: int, formulations: Sequence[str],
     cycles: int | None = None, sampling_options: dict[str, Any] | None = None,
-    side_information: bool = True, memory: bool = False,
+    side_information: bool = True, memory: bool | None = None,
     controllers: Sequence[str] = ("nominal", "robust"), model_window: int = 1,
 ) -> dict[str, Any]:
     """Simulate one draw for every formulation and controller (top-level: picklable).
@@ -109,9 +109,10 @@ def execute(
     for large campaigns: its hard-constraint test is exact at any grid size).
     ``side_information=False`` runs the robust lander without its side information
     (the certificate then covers observation error on an exactly control-affine model);
-    ``memory=True`` carries the robust controller's consistent set across cycles
-    (:mod:`robust_myopic.memory`); ``model_window`` the cycles its model is identified from
-    (:mod:`robust_myopic.model_memory`); ``controllers`` (default both) which controllers run.
+    ``memory`` (None: the scenario's default) carries the robust controller's consistent set
+    across cycles (:mod:`robust_myopic.memory`); ``model_window`` the cycles its model is
+    identified from (:mod:`robust_myopic.model_memory`); ``controllers`` (default both) which
+    controllers run.
     """
     spec = draw(scenario, index, campaign_seed)
     start = time.perf_counter()
@@ -135,7 +136,7 @@ def execute(
 
 def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: str,
               cycles: int | None, options: dict[str, Any] | None,
-              side_information: bool = True, memory: bool = False,
+              side_information: bool = True, memory: bool | None = None,
               model_window: int = 1) -> Any:
     """One run of the draw: its scenario, perturbed as drawn, with one controller."""
     from .scenarios import AsteroidConfig, perturbed_config, run_scenario
@@ -144,8 +145,8 @@ def _simulate(spec: RunSpec, controller: str, delta: float | None, formulation: 
                            spec.obstacle_radius, cycles=cycles, formulation_options=options)
     if not side_information and isinstance(cfg, AsteroidConfig):
         cfg = replace(cfg, side_information=False)
-    if memory:
-        cfg = replace(cfg, memory=True)
+    if memory is not None:
+        cfg = replace(cfg, memory=bool(memory))
     if model_window != 1:
         cfg = replace(cfg, model_window=int(model_window))
     return run_scenario(spec.scenario, cfg, controller=controller, error=spec.error,
@@ -195,7 +196,7 @@ def run_campaign(
     scenario: str, runs: int, *, seed: int = 0, formulations: Sequence[str] = ("box-socp",),
     executor: Executor, out: Path, cycles: int | None = None, progress: Any = None,
     sampling_options: dict[str, Any] | None = None, side_information: bool = True,
-    memory: bool = False, controllers: Sequence[str] = ("nominal", "robust"),
+    memory: bool | None = None, controllers: Sequence[str] = ("nominal", "robust"),
     model_window: int = 1,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a campaign; returns the ``runs`` results in index order (a resumed

@@ -86,6 +86,9 @@ def asteroid_controller(
         obstacle = Union([obstacle, approach_guard(config, scene, float(delta or 0.0))])
     side = (landing_side_information(config, scene)
             if config.side_information and controller == "robust" else None)
+    if side is None and (config.memory or config.model_window > 1):
+        # memory is sound on this plant only with the model-error bound of its side information
+        config = replace(config, memory=False, model_window=1)
     return scenario_controller(config, terms, obstacle, 3, controller, delta, formulation,
                                solver, side_information=side)
 

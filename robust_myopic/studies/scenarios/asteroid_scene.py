@@ -96,10 +96,11 @@ class AsteroidConfig:
     (``formulations/model-error.md``). False: the certificate covers observation error on
     an exactly control-affine model only (the truth leaves it). ``side_covers`` (default
     ``"flown"``; ``"all"`` also inflates the look-ahead point and the continuation) is the
-    side information's ``covers``. ``memory`` (default False): the robust controller carries
-    its consistent set across cycles (:mod:`robust_myopic.memory`), widened by the same
-    side information; ``model_window`` (default 1) the cycles its model is identified from
-    (:mod:`robust_myopic.model_memory`).
+    side information's ``covers``. ``memory`` (default True; not in the paper): the robust
+    controller carries its consistent set across cycles (:mod:`robust_myopic.memory`), widened
+    by the same side information — only with the side information, which keeps it sound
+    (``side_information=False`` turns memory off too); ``model_window`` (default 1) the cycles
+    its model is identified from (:mod:`robust_myopic.model_memory`).
     """
 
     r0: tuple[float, float, float] = PAPER_R0
@@ -134,7 +135,7 @@ class AsteroidConfig:
     side_information: bool = True
     gradient_safety: float = 2.0
     side_covers: str = "flown"
-    memory: bool = False
+    memory: bool = True
     model_window: int = 1
 
     def to_dict(self) -> dict[str, Any]:
