@@ -59,6 +59,16 @@ def _formulation_option(command: Any, default: Any, several: bool = True,
         command.add_argument("--formulation", default=default, metavar="NAME", help=help_)
 
 
+def _memory_options(parser: Any, memory_default: str) -> None:
+    """``--memory`` / ``--no-memory`` and ``--model-window`` of the robust controller."""
+    parser.add_argument("--memory", action=argparse.BooleanOptionalAction, default=None,
+                        help="the robust controller carries its consistent set across cycles "
+                        f"({memory_default})")
+    parser.add_argument("--model-window", type=int, default=1, metavar="W",
+                        help="the robust controller identifies its model from the last W "
+                        "cycles (default 1: one cycle, the paper)")
+
+
 def _scenario_commands(sub: Any) -> None:
     """``demo``, ``example1`` and ``asteroid``."""
     _command(sub, "demo", help="run the main job (Example 1 and a short Bennu landing, "
@@ -77,12 +87,7 @@ def _scenario_commands(sub: Any) -> None:
     ex1.add_argument("--codegen-dir", type=Path, nargs="+", default=None, metavar="DIR",
                      help="with --solver CODEGEN: export directories (robust-myopic export), "
                      "one per controller (nominal, robust) run")
-    ex1.add_argument("--memory", action=argparse.BooleanOptionalAction, default=None,
-                     help="the robust controller carries its consistent set across cycles "
-                     "(adds example1_memory.png; default off, the paper)")
-    ex1.add_argument("--model-window", type=int, default=1, metavar="W",
-                     help="the robust controller identifies its model from the last W cycles "
-                     "(default 1: one cycle, the paper)")
+    _memory_options(ex1, "adds example1_memory.png; default off, the paper")
     ast = _command(sub, "asteroid", help="the paper's Bennu landing (polyhedral gravity)")
     ast.add_argument("--errors", type=float, nargs="*", default=[1.0, 2.0, 3.0, 4.0],
                      metavar="E", help="observation errors e on z (m); default 1 2 3 4")
@@ -118,12 +123,8 @@ def _scenario_commands(sub: Any) -> None:
     ast.add_argument("--no-side-information", dest="side_information", action="store_false",
                      help="the robust lander without its side information: the certificate "
                      "covers observation error on an exactly control-affine model only")
-    ast.add_argument("--memory", action=argparse.BooleanOptionalAction, default=None,
-                     help="the robust lander carries its consistent set across cycles (adds "
-                     "asteroid_<formulation>_memory.png; default on with side information)")
-    ast.add_argument("--model-window", type=int, default=1, metavar="W",
-                     help="the robust controller identifies its model from the last W cycles "
-                     "(default 1: one cycle, the paper)")
+    _memory_options(ast, "adds asteroid_<formulation>_memory.png; default on with side "
+                    "information")
 
 
 def _study_commands(sub: Any) -> None:
@@ -204,13 +205,8 @@ def _campaign_command(sub: Any) -> None:
     camp.add_argument("--no-side-information", dest="side_information", action="store_false",
                       help="run the robust lander without its side information (the "
                            "certificate then covers observation error only)")
-    camp.add_argument("--memory", action=argparse.BooleanOptionalAction, default=None,
-                      help="carry the robust controller's consistent set across cycles "
-                      "(default: the scenario's — Example 1 off, the lander on with its side "
-                      "information)")
-    camp.add_argument("--model-window", type=int, default=1, metavar="W",
-                      help="the robust controller identifies its model from the last W cycles "
-                     "(default 1: one cycle, the paper)")
+    _memory_options(camp, "default: the scenario's, Example 1 off, the lander on with its "
+                    "side information")
     camp.add_argument("--controllers", type=lambda s: s.split(","), default=["nominal", "robust"],
                       metavar="LIST", help="controllers to run, comma separated (default "
                       "nominal,robust)")

@@ -59,8 +59,10 @@ def _checked_guard(approach_guard: Sequence[float] | str) -> tuple[float, float,
 
 
 def _landing_figures(runs: Sequence[RunRecord], formulations: Sequence[str],
-                     scene: AsteroidScene, out: Path) -> list[str]:
-    """Per formulation: the perfect, nominal and robust landings over the body (file names)."""
+                     scene: AsteroidScene, out: Path, component: int) -> list[str]:
+    """Per formulation: the perfect, nominal and robust landings over the body, and the
+    consistent set of state ``component`` over time when the robust lander carried it (file
+    names)."""
     figures: list[str] = []
     V, F = scene.shape.vertices, scene.shape.faces
     for f in formulations:
@@ -75,6 +77,11 @@ def _landing_figures(runs: Sequence[RunRecord], formulations: Sequence[str],
                 path = plot_landing(recs, V, F, out / f"asteroid_{f}_{name}.png",
                                     f"{scene.body}: {name} ({f})")
                 figures.append(path.name)
+        if any(c.consistent_set for r in groups["robust"] for c in r.cycles):
+            figures.append(plot_memory(groups["robust"], component,
+                                       out / f"asteroid_{f}_memory.png",
+                                       f"{scene.body}: the consistent set with memory ({f})"
+                                       ).name)
     return figures
 
 
@@ -155,14 +162,7 @@ def asteroid_job(
             rec.save(out / "runs", f"{len(runs):02d}_asteroid_{f}_{kind}_e{e:g}")
             runs.append(rec)
             bar.update()
-    figures = _landing_figures(runs, formulations, scene, out)
-    for f in formulations:
-        robust = [r for r in runs if r.formulation == f and r.controller == "robust"]
-        if any(c.consistent_set for r in robust for c in r.cycles):
-            figures.append(plot_memory(robust, cfg.error_component,
-                                       out / f"asteroid_{f}_memory.png",
-                                       f"{scene.body}: the consistent set with memory ({f})"
-                                       ).name)
+    figures = _landing_figures(runs, formulations, scene, out, cfg.error_component)
     rows = [r.summary() for r in runs]
     for row in rows:  # a landing that never happened is a failure to report, not a success
         if row["landed"] is False and not row["collided"]:
