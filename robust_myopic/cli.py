@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     _scenario_commands(sub)
+    _case_command(sub)
     _study_commands(sub)
     return parser
 
@@ -125,6 +126,28 @@ def _scenario_commands(sub: Any) -> None:
                      "covers observation error on an exactly control-affine model only")
     _memory_options(ast, "adds asteroid_<formulation>_memory.png; default on with side "
                     "information")
+
+
+def _case_command(sub: Any) -> None:
+    """``scenario NAME``: a shipped standard case."""
+    case = _command(sub, "scenario", help="a shipped standard case (the unicycle reach-avoid "
+                    "scene): robust with and without memory, nominal, perfect observations")
+    case.add_argument("name", choices=["unicycle"], help="the case")
+    case.add_argument("--errors", type=float, nargs="+", default=[0.3, 0.6, 1.0], metavar="E",
+                      help="position error bounds e (m); the robust bound is Δ = e "
+                      "(default 0.3 0.6 1.0)")
+    case.add_argument("--error-model", choices=list(ERROR_MODELS), nargs="+",
+                      default=["uniform"], help="observation-error models (default uniform)")
+    _formulation_option(case, "box-socp", several=False)
+    case.add_argument("--solver", default=None, help="numerical solver of a conic formulation")
+    case.add_argument("--seed", type=int, default=0, help="first seed of random error models")
+    case.add_argument("--seeds", type=int, default=1,
+                      help="seeds per error and error model (default 1)")
+    case.add_argument("--cycles", type=int, default=None, help="cycles per run (default 50)")
+    case.add_argument("--no-memory-off", dest="memory_off", action="store_false",
+                      help="skip the robust runs with memory off")
+    case.add_argument("--no-nominal", dest="nominal", action="store_false",
+                      help="skip the nominal runs")
 
 
 def _study_commands(sub: Any) -> None:
@@ -245,6 +268,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 aim_depth=args.aim_depth, aim_axis=args.aim_axis,
                 side_information=args.side_information, memory=args.memory,
                 model_window=args.model_window,
+            )
+        elif args.command == "scenario":
+            jobs.scenario_job(
+                args.out, args.name, errors=args.errors, error_models=args.error_model,
+                formulation=args.formulation, solver=args.solver, seed=args.seed,
+                seeds=args.seeds, cycles=args.cycles, memory_off=args.memory_off,
+                nominal=args.nominal,
             )
         elif args.command == "bench":
             jobs.bench_job(args.out, quick=args.quick,

@@ -50,6 +50,7 @@ __all__ = [
     "learning_error_bound",
     "model_error_blocks",
     "model_error_radius",
+    "sampled_error_bound",
 ]
 
 #: Largest input dimension whose decision-box vertices are enumerated (2^m of them).
@@ -141,6 +142,40 @@ def interval_error_bound(inputs: FloatArray, quotients: FloatArray, eps: float,
     g = np.linalg.solve(np.eye(m1 * B) - A, qbar.reshape(-1))
     H = (A @ g).reshape(m1, B)
     return LearningBound(np.maximum(H, 0.0), np.asarray(g, dtype=float).reshape(m1, B), radius)
+
+
+def sampled_error_bound(inputs: FloatArray, lower: FloatArray, upper: FloatArray, eps: float,
+                        side: SideInformation) -> FloatArray:
+    """Part 1 over a window from the sample sets themselves: ``H[k]`` bounds
+    ``‖Q_k - F(x̄, w_k)‖`` per block like :func:`interval_error_bound`, without accumulating
+    the excursion over the window.
+
+    Each true sample lies in its interval ``[lower_k, upper_k]`` (``(N + 1, n)``, the latest
+    last), so ``‖x_k - x̄‖_J <= D_kJ`` with ``D_k = ‖|mid_k - mid_N| + r_k + r_N‖`` per block;
+    inside interval ``k`` the state leaves ``x_k`` at most by Grönwall's ``ψ(s) a_k`` with
+    ``a_k = q_k + H_k + L D_k`` (``q_k`` bounds the true quotient's block norms from the two
+    sample intervals). Then ``H_k = L D_k + M (a_k)`` with ``M = L ψ₂(ε) / ε`` solves exactly
+    per interval: ``H_k = (I - M)^-1 (L D_k + M (q_k + L D_k))`` (``inf`` when the spectral
+    radius of ``M`` is not below 1). Tighter than the accumulated bound when the window's
+    states are known better than their path is (a heading observed by a compass while the
+    probes turn it back and forth); the window uses the smaller of the two.
+    """
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    mid, rad = 0.5 * (lower + upper), 0.5 * (upper - lower)
+    dist = side.block_norms(np.abs(mid - mid[-1]) + rad + rad[-1])
+    dist[-1] = 0.0
+    q = side.block_norms((np.abs(np.diff(mid, axis=0)) + rad[1:] + rad[:-1]) / eps)
+    B = side.n_blocks
+    H = np.full((len(inputs), B), np.inf)
+    for k, w in enumerate(np.asarray(inputs, dtype=float)):
+        lip = side.drift + side.gain * float(np.linalg.norm(w))
+        _, _, psi2 = _integrals(lip, eps)
+        M = lip @ psi2 / eps
+        if M.size and float(np.max(np.abs(np.linalg.eigvals(M)))) >= 1.0:
+            continue
+        ld = lip @ dist[k]
+        H[k] = np.linalg.solve(np.eye(B) - M, ld + M @ (q[k] + ld))
+    return np.maximum(H, 0.0)
 
 
 def _vertices(box: InputBox) -> FloatArray:

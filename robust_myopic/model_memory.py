@@ -38,7 +38,7 @@ from scipy.optimize import linprog
 
 from ._validate import FloatArray, as_array
 from .errors import DimensionError
-from .model_error import LearningBound, interval_error_bound
+from .model_error import LearningBound, interval_error_bound, sampled_error_bound
 from .side_information import SideInformation
 from .uncertainty import Generator, UncertaintySet
 
@@ -249,9 +249,12 @@ def identify(cycles: Sequence[WindowCycle], eps: float, learned: np.ndarray,
         radius = 0.5 * (hi - lo)
         diff = (radius[1:] + radius[:-1]).max(axis=0)
         bound = interval_error_bound(inputs, (np.diff(mid, axis=0) / eps).T, eps, side, diff)
-        if not bound.finite:
+        H = sampled_error_bound(inputs, lo, hi, eps, side)
+        if bound.finite:
+            H = np.minimum(H, bound.H)
+        if not np.all(np.isfinite(H)):
             return ModelSet(latest_lo, latest_hi, rate_lo, rate_hi, len(cycles), "unbounded")
-        eta = bound.H[:, side.block_of()]
+        eta = H[:, side.block_of()]
     for i in np.flatnonzero(learned):
         got = _ranges(inputs, lo[:, i], hi[:, i], eta[:, i], eps, last.inputs)
         if got is None:

@@ -7,11 +7,13 @@ from .campaign import campaign_job
 from .demo import demo_job
 from .example1 import example1_job
 from .export import export_job
+from .scenario import SCENARIOS, scenario_job
 from .validate import CONIC, validate_job
 
 __all__ = [
     "BENCH_FORMULATIONS",
     "CONIC",
+    "SCENARIOS",
     "BenchConfig",
     "asteroid_job",
     "bench_job",
@@ -19,5 +21,6 @@ __all__ = [
     "demo_job",
     "example1_job",
     "export_job",
+    "scenario_job",
     "validate_job",
 ]

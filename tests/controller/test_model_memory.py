@@ -18,14 +18,15 @@ from robust_myopic import (
     TargetDistance,
 )
 from robust_myopic.errors import InvalidParameterError
-from robust_myopic.model_error import interval_error_bound
+from robust_myopic.model_error import interval_error_bound, sampled_error_bound
 from robust_myopic.model_memory import RateBox, WindowCycle, identify, window_samples
 from robust_myopic.obstacles import Ball
 from robust_myopic.sim.observation import UniformNoise
-from robust_myopic.sim.plant import DoubleIntegrator
+from robust_myopic.sim.plant import DoubleIntegrator, Unicycle
 from robust_myopic.sim.simulate import run_closed_loop
 from robust_myopic.studies.audit import audit_run
 from robust_myopic.studies.scenarios.example1 import DOUBLE_INTEGRATOR
+from robust_myopic.studies.scenarios.unicycle import UNICYCLE
 
 from ..helpers import collect
 from .test_model_error import pendulum
@@ -123,6 +124,55 @@ def test_the_learning_error_bound_keeps_a_nonlinear_window_sound(rng):
             np.any(truth < plain.rate_lower[:, 1] - 1e-9)
             or np.any(truth > plain.rate_upper[:, 1] + 1e-9))
     assert lost >= 3
+
+
+def _true_window(rng, plant, x0, radii, cycles, probes, eps, base):
+    """Like :func:`_window` about the base input ``base``, also returning every true sample
+    (oldest first)."""
+    x = np.asarray(x0, dtype=float)
+    states, inputs = [x.copy()], []
+    for _ in range(cycles):
+        W = probes.inputs(np.asarray(base) + rng.uniform(-0.2, 0.2, probes.n_inputs))
+        for w in W:
+            x = plant.propagate(x, w, eps, 4)[-1]
+            states.append(x.copy())
+            inputs.append(w)
+    X = np.array(states)
+    Y = X + rng.uniform(-1, 1, X.shape) * radii
+    return np.array(inputs), X, Y - radii, Y + radii
+
+
+@pytest.mark.parametrize("which", ["unicycle", "pendulum"])
+def test_the_sampled_bound_holds_and_beats_the_accumulated_one_for_a_known_heading(rng, which):
+    """The per-interval bound from the sample sets bounds ``‖Q_k - F(x̄, w_k)‖`` per block on
+    the true trajectory (true quotients and the true derivative at the latest state, computed
+    from the plant); on the unicycle, whose heading is known to 0.01 rad while the probes turn
+    it back and forth, it is tighter than the bound accumulated along the window."""
+    if which == "unicycle":
+        plant, side, eps = Unicycle(8.0), UNICYCLE, 1.0
+        radii = np.array([0.6, 0.6, 0.01])
+        probes, x0, base = ProbeDesign.simplex(2, 0.8), [0.0, 0.0, 0.3], [0.8, 0.0]
+    else:
+        (plant, side), eps = pendulum(), 0.1
+        radii = np.array([0.002, 0.002])
+        probes, x0, base = ProbeDesign.simplex(1, 0.1), [0.5, 0.0], [0.0]
+    ratios = []
+    for _ in range(6):
+        inputs, X, lo, hi = _true_window(rng, plant, x0, radii, 8, probes, eps, base)
+        H = sampled_error_bound(inputs, lo, hi, eps, side)
+        assert np.all(np.isfinite(H))
+        Q = np.diff(X, axis=0) / eps
+        F = np.array([plant.derivative(X[-1], w) for w in inputs])
+        err = side.block_norms(Q - F)
+        assert np.all(err <= H + 1e-9)
+        mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        acc = interval_error_bound(inputs, (np.diff(mid, axis=0) / eps).T, eps, side,
+                                   (rad[1:] + rad[:-1]).max(axis=0))
+        if acc.finite:
+            assert np.all(err <= acc.H + 1e-9)
+            ratios.append(float(H.sum() / acc.H.sum()))
+    if which == "unicycle":
+        assert ratios and max(ratios) < 0.5
 
 
 def test_rate_box_generator_moves_each_quotient_alone(rng):

@@ -4,6 +4,7 @@ from .gravity import BENNU_GM, G, PointMassGravity, PolyhedronGravity
 from .lander import BENNU_OMEGA, BENNU_SPIN_PERIOD_H, AsteroidLander, spin_rate
 from .shape import BENNU_SEMI_AXES_M, ShapeModel, ellipsoid_mesh, load_obj
 from .systems import ControlAffineSystem, DoubleIntegrator, LinearSystem, Plant
+from .unicycle import Unicycle
 
 __all__ = [
     "BENNU_GM",
@@ -19,6 +20,7 @@ __all__ = [
     "PointMassGravity",
     "PolyhedronGravity",
     "ShapeModel",
+    "Unicycle",
     "ellipsoid_mesh",
     "load_obj",
     "spin_rate",

@@ -1,0 +1,109 @@
+"""The unicycle scene: the exact arc against scipy's integration, the side information against
+brute force, bad input, and a short robust run whose truth stays inside its sets."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from robust_myopic.cli import main
+from robust_myopic.errors import InvalidParameterError, RobustMyopicError
+from robust_myopic.jobs import scenario_job
+from robust_myopic.sim.plant import ControlAffineSystem, Unicycle
+from robust_myopic.studies.scenarios.unicycle import (
+    UNICYCLE,
+    UnicycleConfig,
+    arrival_cycles,
+    axle_clearance,
+    run_unicycle,
+)
+
+
+def _reference(lookahead: float) -> ControlAffineSystem:
+    def gain(x: np.ndarray) -> np.ndarray:
+        c, s = np.cos(x[2]), np.sin(x[2])
+        return np.array([[c, -s], [s, c], [0.0, 1.0 / lookahead]])
+
+    return ControlAffineSystem(lambda x: np.zeros(3), gain, 3, 2, rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.parametrize("turn", [1.0, 1e-7, 0.0])
+def test_the_arc_is_the_integrated_ode(rng, turn):
+    robot, ref = Unicycle(4.0), _reference(4.0)
+    for _ in range(5):
+        x, u = rng.normal(size=3), rng.normal(size=2) * [1.0, turn]
+        np.testing.assert_allclose(robot.propagate(x, u, 1.7, 5), ref.propagate(x, u, 1.7, 5),
+                                   atol=1e-9)
+        np.testing.assert_allclose(robot.derivative(x, u),
+                                   ref.derivative(x, u), atol=1e-14)
+
+
+def test_the_axle_trails_by_the_lookahead():
+    robot = Unicycle(3.0)
+    np.testing.assert_allclose(robot.axle([[5.0, 1.0, np.pi / 2]]), [[5.0, -2.0]], atol=1e-12)
+
+
+def test_the_side_information_bounds_the_gain_change(rng):
+    """‖(G_p(θ) - G_p(θ')) u‖ <= L_G |θ - θ'| ‖u‖ with the stated L_G = 1, and it is tight."""
+    robot = Unicycle(12.0)
+    worst = 0.0
+    for _ in range(2000):
+        x, y, u = rng.normal(size=3), rng.normal(size=3), rng.normal(size=2)
+        y[:2] = x[:2]
+        change = np.linalg.norm(robot.derivative(x, u)[:2] - robot.derivative(y, u)[:2])
+        bound = UNICYCLE.gain[0, 1] * abs(x[2] - y[2]) * np.linalg.norm(u)
+        assert change <= bound + 1e-12
+        worst = max(worst, change / bound)
+    assert worst > 0.99
+    assert UNICYCLE.drift.max() == 0.0 and UNICYCLE.gain[1].max() == 0.0
+
+
+def test_bad_input_names_the_parameter(tmp_path):
+    with pytest.raises(InvalidParameterError, match="lookahead"):
+        Unicycle(0.0)
+    with pytest.raises(InvalidParameterError, match="unknown scenario"):
+        scenario_job(tmp_path, "quadrotor")
+    with pytest.raises(InvalidParameterError, match="errors"):
+        scenario_job(tmp_path, errors=[-0.3])
+    with pytest.raises(InvalidParameterError, match="seeds"):
+        scenario_job(tmp_path, seeds=0)
+    with pytest.raises(InvalidParameterError, match="seed"):
+        scenario_job(tmp_path, seed=-1)
+    with pytest.raises(InvalidParameterError, match="error model"):
+        scenario_job(tmp_path, error_models=["gaussian"])
+    with pytest.raises(RobustMyopicError, match="delta"):
+        run_unicycle(controller="robust", error=0.3)
+
+
+def test_a_short_robust_run_stays_inside_its_sets():
+    cfg = UnicycleConfig(cycles=6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rec = run_unicycle(cfg, controller="robust", error=0.6, delta=0.6, seed=3)
+    summary = rec.summary()
+    assert not summary["collided"]
+    assert summary["audit_inside_fraction"] == 1.0
+    assert all(c.errors_in_set for c in rec.cycles)
+    assert summary["model_memory_cycles"] >= 4
+    # the robot moved towards the goal and its body cleared the disk
+    assert summary["final_distance"] < 40.0 - 5.0
+    assert axle_clearance(rec, cfg) > 0.0
+    assert arrival_cycles(rec, 0.5, cfg.cycle_duration) is None
+
+
+def test_the_scenario_cli_writes_its_fields(tmp_path):
+    assert main(["scenario", "unicycle", "--errors", "0.6", "--cycles", "3", "--no-nominal",
+                 "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    rows = summary["runs"]
+    assert [(r["controller"], r["memory"], r["error"]) for r in rows] == [
+        ("robust", True, 0.0), ("robust", True, 0.6), ("robust", False, 0.6)]
+    for r in rows:
+        assert {"case", "model_window", "axle_min_clearance", "arrival_radius_m",
+                "arrival_cycles", "reference_arrival_cycles", "arrival_ratio"} <= set(r)
+        assert r["arrival_radius_m"] == pytest.approx(r["error"] + 0.5)
+    assert rows[1]["model_window"] == 16 and rows[2]["model_window"] == 1
+    assert (tmp_path / "unicycle_paths.png").stat().st_size > 1000
