@@ -57,7 +57,7 @@ def _model_radii(
             "reason": (f"model error not bounded: the learning-error fixed point has spectral "
                        f"radius {bound.spectral_radius:.3g} >= 1 over this cycle (Lipschitz "
                        "constants too large for its length)")}
-    norm = float(np.linalg.norm(np.maximum(np.abs(input_set.lower), np.abs(input_set.upper))))
+    norm = input_set.max_norm()
     radii = []
     for spec, mask in zip(specs, flown, strict=True):
         cover = mask if side.covers == "flown" else np.ones_like(mask)

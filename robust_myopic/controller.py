@@ -30,6 +30,7 @@ from .goodness import Goodness
 from .inputs import InputBox
 from .learning import LearnedModel, learn
 from .memory import ConsistentSet
+from .model_error import LearningBound, learning_error_bound
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem, term_times_at
@@ -183,6 +184,7 @@ class MyopicController:
                         if isinstance(uncertainty, Box) and (memory or window > 1) else None)
         #: Why the last cycle's set could not be carried forward (None: it was, or no memory).
         self.memory_error: str | None = None
+        self._cycle_bound: LearningBound | None = None
 
     def reset_memory(self) -> None:
         """Forget the consistent set carried from the previous cycle (the next cycle starts
@@ -238,6 +240,17 @@ class MyopicController:
             if self.last_sets.observations is not model.observations:
                 model = learn(self.last_sets.observations, inputs, self.eps, self.probes)
         self.last_model = model
+        self._cycle_bound = None if self.last_sets is None else self.last_sets.learning_bound
+        if self._cycle_bound is None and self.side_information is not None:
+            # part 1 of the model-error radius, once per cycle: every pass of the decision and
+            # the memory's propagation read the same bound
+            unc = self.cycle_uncertainty
+            n = model.n_states
+            self._cycle_bound = learning_error_bound(
+                model, self.side_information,
+                np.zeros(n) if unc is None else unc.difference_bounds(n))
+            if self.last_sets is not None:
+                self.last_sets = replace(self.last_sets, learning_bound=self._cycle_bound)
         return self._problem(model, self.base if reference is None else reference)
 
     @property
@@ -253,7 +266,7 @@ class MyopicController:
             model, self.predictor, self.goodness, self.probes, self.input_set,
             self.cycle_uncertainty, reference_u=reference,
             side_information=self.side_information,
-            learning_bound=None if self.last_sets is None else self.last_sets.learning_bound,
+            learning_bound=self._cycle_bound,
         )
         self.last_problem = problem
         return problem

@@ -60,6 +60,10 @@ class InputBox:
         """Centre of the box."""
         return 0.5 * (self.lower + self.upper)
 
+    def max_norm(self) -> float:
+        """``max_{u ∈ U} ‖u‖`` (Euclidean): the norm of the corner farthest from 0."""
+        return float(np.linalg.norm(np.maximum(np.abs(self.lower), np.abs(self.upper))))
+
     def contains(self, u: ArrayLike, tol: float = 1e-12) -> bool:
         """True if every point of ``u`` (shape ``(m,)`` or ``(k, m)``) is in U."""
         arr = np.asarray(u, dtype=float)

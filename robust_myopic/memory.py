@@ -208,10 +208,8 @@ def propagate(
         diff = box.difference_bounds(n)
         if bound is None:
             bound = learning_error_bound(model, side, diff)
-        norm = float(np.linalg.norm(np.maximum(np.abs(input_set.lower),
-                                               np.abs(input_set.upper))))
         blocks = model_error_blocks(model, predictor, schedule, times, u, side, bound,
-                                    box.sample_bounds(n), diff, norm)
+                                    box.sample_bounds(n), diff, input_set.max_norm())
         bounded = bool(np.all(np.isfinite(blocks)))
         widen = blocks[:, side.block_of()] if bounded else np.full((times.size, n), np.inf)
     # sample 0 of the next cycle is this cycle's latest sample: its interval exactly
