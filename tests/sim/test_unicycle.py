@@ -107,3 +107,18 @@ def test_the_scenario_cli_writes_its_fields(tmp_path):
         assert r["arrival_radius_m"] == pytest.approx(r["error"] + 0.5)
     assert rows[1]["model_window"] == 16 and rows[2]["model_window"] == 1
     assert (tmp_path / "unicycle_paths.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_memory_brings_the_unicycle_home_where_one_cycle_does_not():
+    """Issue 30 at e = 1 m, seed 0: with memory (state + 16-cycle window) the robust robot
+    arrives within e + 0.5 m; with one-cycle learning it never does; both safe, truth inside."""
+    cfg = UnicycleConfig()
+    kw = {"controller": "robust", "error": 1.0, "delta": 1.0, "seed": 0}
+    with_memory = run_unicycle(cfg, **kw)
+    without = run_unicycle(cfg, memory=False, model_window=1, **kw)
+    assert arrival_cycles(with_memory, 1.5, cfg.cycle_duration) is not None
+    assert arrival_cycles(without, 1.5, cfg.cycle_duration) is None
+    for rec in (with_memory, without):
+        assert not rec.collided and rec.audit["audit_inside_fraction"] == 1.0
+        assert axle_clearance(rec, cfg) > 0.0
