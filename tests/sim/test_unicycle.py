@@ -1,5 +1,6 @@
 """The unicycle scene: the exact arc against scipy's integration, the side information against
-brute force, bad input, and a short robust run whose truth stays inside its sets."""
+brute force, bad input, and a short robust run whose truth stays inside its sets; the general
+plants' checks."""
 
 from __future__ import annotations
 
@@ -10,9 +11,14 @@ import numpy as np
 import pytest
 
 from robust_myopic.cli import main
-from robust_myopic.errors import InvalidParameterError, RobustMyopicError
+from robust_myopic.errors import (
+    DimensionError,
+    InvalidParameterError,
+    NonFiniteError,
+    RobustMyopicError,
+)
 from robust_myopic.jobs import scenario_job
-from robust_myopic.sim.plant import ControlAffineSystem, Unicycle
+from robust_myopic.sim.plant import ControlAffineSystem, NonlinearSystem, Unicycle
 from robust_myopic.studies.scenarios.unicycle import (
     UNICYCLE,
     UnicycleConfig,
@@ -122,3 +128,25 @@ def test_memory_brings_the_unicycle_home_where_one_cycle_does_not():
     for rec in (with_memory, without):
         assert not rec.collided and rec.audit["audit_inside_fraction"] == 1.0
         assert axle_clearance(rec, cfg) > 0.0
+
+
+def test_plants_check_the_users_functions():
+    """Issue 31's plants: a general ``F(x, u)`` against the control-affine form it equals, and
+    errors that name the user's function for a wrong shape, NaN or a non-callable."""
+    f = lambda x: np.array([x[1], -np.sin(x[0])])  # noqa: E731
+    g = lambda x: np.array([[0.0], [1.0 + 0.5 * np.cos(x[0])]])  # noqa: E731
+    affine = ControlAffineSystem(f, g, 2, 1)
+    general = NonlinearSystem(lambda x, u: f(x) + g(x) @ u, 2, 1)
+    x0, u = np.array([0.3, -0.2]), np.array([0.7])
+    np.testing.assert_allclose(general.propagate(x0, u, 2.0, 4), affine.propagate(x0, u, 2.0, 4),
+                               atol=1e-9)
+    with pytest.raises(InvalidParameterError, match="input_matrix must be a function"):
+        ControlAffineSystem(f, np.eye(2), 2, 1)
+    with pytest.raises(InvalidParameterError, match="dynamics must be a function"):
+        NonlinearSystem("F", 2, 1)
+    with pytest.raises(DimensionError, match="input_matrix"):
+        ControlAffineSystem(f, lambda x: np.eye(2), 2, 1).propagate(x0, u, 1.0, 2)
+    with pytest.raises(DimensionError, match="drift"):
+        ControlAffineSystem(lambda x: np.zeros(3), g, 2, 1).derivative(x0, u)
+    with pytest.raises(NonFiniteError, match="not finite"):
+        NonlinearSystem(lambda x, u: np.array([np.nan, 0.0]), 2, 1).propagate(x0, u, 1.0, 2)

@@ -3,7 +3,7 @@
 from .gravity import BENNU_GM, G, PointMassGravity, PolyhedronGravity
 from .lander import BENNU_OMEGA, BENNU_SPIN_PERIOD_H, AsteroidLander, spin_rate
 from .shape import BENNU_SEMI_AXES_M, ShapeModel, ellipsoid_mesh, load_obj
-from .systems import ControlAffineSystem, DoubleIntegrator, LinearSystem, Plant
+from .systems import ControlAffineSystem, DoubleIntegrator, LinearSystem, NonlinearSystem, Plant
 from .unicycle import Unicycle
 
 __all__ = [
@@ -16,6 +16,7 @@ __all__ = [
     "DoubleIntegrator",
     "G",
     "LinearSystem",
+    "NonlinearSystem",
     "Plant",
     "PointMassGravity",
     "PolyhedronGravity",

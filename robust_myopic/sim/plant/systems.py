@@ -16,12 +16,13 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from ..._validate import FloatArray, as_matrix, as_vector, positive_float, positive_int
-from ...errors import DimensionError, NonFiniteError
+from ...errors import DimensionError, InvalidParameterError, NonFiniteError
 
 __all__ = [
     "ControlAffineSystem",
     "DoubleIntegrator",
     "LinearSystem",
+    "NonlinearSystem",
     "Plant",
 ]
 
@@ -44,33 +45,45 @@ class Plant(Protocol):
         ...
 
 
-class ControlAffineSystem:
-    """A control-affine system ``x' = f(x) + g(x) u`` integrated with scipy.
+class NonlinearSystem:
+    """A general plant ``x' = F(x, u)`` integrated with scipy (truth simulation only).
+
+    The controller assumes a control-affine plant; a plant that is not (an input saturation, a
+    drag quadratic in the input) is simulated by this class, and the side information must
+    then bound its departure from the learned model too.
 
     Parameters
     ----------
-    drift : callable
-        ``f(x) -> (n,)``.
-    input_matrix : callable
-        ``g(x) -> (n, m)``; column ``i`` is the paper's ``g_i``.
+    dynamics : callable
+        ``F(x, u) -> (n,)``, called with 1-D float arrays.
     n_states, n_inputs : int
         Dimensions n and m.
     rtol, atol : float, optional
         Tolerances of :func:`scipy.integrate.solve_ivp` (method DOP853).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``dynamics`` is not callable, or a dimension or tolerance is not positive.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pendulum = NonlinearSystem(lambda x, u: np.array([x[1], -np.sin(x[0]) + u[0]]), 2, 1)
+    >>> pendulum.derivative([0.0, 1.0], [0.5]).tolist()
+    [1.0, 0.5]
     """
 
     def __init__(
         self,
-        drift: Callable[[FloatArray], FloatArray],
-        input_matrix: Callable[[FloatArray], FloatArray],
+        dynamics: Callable[[FloatArray, FloatArray], FloatArray],
         n_states: int,
         n_inputs: int,
         *,
         rtol: float = 1e-10,
         atol: float = 1e-12,
     ) -> None:
-        self._f = drift
-        self._g = input_matrix
+        self._F = _callable(dynamics, "dynamics", "F(x, u) -> (n,)")
         self._n = positive_int(n_states, "n_states")
         self._m = positive_int(n_inputs, "n_inputs")
         self.rtol = positive_float(rtol, "rtol")
@@ -86,33 +99,47 @@ class ControlAffineSystem:
         """Dimension m of the input."""
         return self._m
 
+    def _rhs(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        return np.asarray(self._F(x, u), dtype=float)
+
     def derivative(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
-        """The true derivative ``f(x) + g(x) u``."""
+        """The true derivative at ``x`` under ``u``, checked.
+
+        Raises
+        ------
+        DimensionError
+            The user's function returned the wrong shape (the message names it).
+        NonFiniteError
+            It returned NaN or inf (the message gives ``x`` and ``u``).
+        """
         xv = as_vector(x, "x", self._n)
         uv = as_vector(u, "u", self._m)
-        g = np.asarray(self._g(xv), dtype=float)
-        if g.shape != (self._n, self._m):
-            raise DimensionError(
-                f"input_matrix(x) must return shape {(self._n, self._m)}, got {g.shape}"
-            )
-        return np.asarray(self._f(xv), dtype=float) + g @ uv
+        out = self._rhs(xv, uv)
+        if out.shape != (self._n,):
+            raise DimensionError(f"the plant's derivative must have shape ({self._n},), got "
+                                 f"{out.shape}; check its dynamics for n_states={self._n}")
+        if not np.all(np.isfinite(out)):
+            raise NonFiniteError(f"the plant's derivative is not finite at x={xv.tolist()}, "
+                                 f"u={uv.tolist()}: {out.tolist()}")
+        return out
 
     def propagate(self, x0: FloatArray, u: FloatArray, duration: float, steps: int) -> FloatArray:
         """Integrate under constant ``u``; states at ``steps + 1`` equally spaced times.
 
         Raises
         ------
-        NonFiniteError
-            If the integration produces NaN/inf or fails.
+        DimensionError, NonFiniteError
+            As :meth:`derivative` at ``x0``; or the integration produced NaN/inf or failed.
         """
         x0v = as_vector(x0, "x0", self._n)
         uv = as_vector(u, "u", self._m)
         duration = positive_float(duration, "duration")
         steps = positive_int(steps, "steps")
         times = np.linspace(0.0, duration, steps + 1)
+        self.derivative(x0v, uv)  # shapes and finiteness, said in the user's terms
 
         def rhs(_t: float, x: FloatArray) -> FloatArray:
-            return np.asarray(self._f(x), dtype=float) + np.asarray(self._g(x), dtype=float) @ uv
+            return self._rhs(x, uv)
 
         sol = solve_ivp(
             rhs, (0.0, duration), x0v, method="DOP853", t_eval=times, rtol=self.rtol, atol=self.atol
@@ -122,6 +149,80 @@ class ControlAffineSystem:
                 f"integration of the plant failed ({sol.message}); check x0 and u for the system"
             )
         return np.asarray(sol.y.T, dtype=np.float64)
+
+
+class ControlAffineSystem(NonlinearSystem):
+    """A control-affine system ``x' = f(x) + g(x) u`` integrated with scipy.
+
+    The plant the method assumes; give it to :func:`~robust_myopic.sim.simulate.
+    run_closed_loop` with a controller and an observation model.
+
+    Parameters
+    ----------
+    drift : callable
+        ``f(x) -> (n,)``.
+    input_matrix : callable
+        ``g(x) -> (n, m)``; column ``i`` is the paper's ``g_i``.
+    n_states, n_inputs : int
+        Dimensions n and m.
+    rtol, atol : float, optional
+        Tolerances of :func:`scipy.integrate.solve_ivp` (method DOP853).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``drift`` or ``input_matrix`` is not callable; a dimension or tolerance not positive.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> cart = ControlAffineSystem(lambda x: np.array([x[1], -0.1 * x[1]]),
+    ...                            lambda x: np.array([[0.0], [1.0]]), 2, 1)
+    >>> cart.derivative([0.0, 1.0], [2.0]).tolist()
+    [1.0, 1.9]
+    """
+
+    def __init__(
+        self,
+        drift: Callable[[FloatArray], FloatArray],
+        input_matrix: Callable[[FloatArray], FloatArray],
+        n_states: int,
+        n_inputs: int,
+        *,
+        rtol: float = 1e-10,
+        atol: float = 1e-12,
+    ) -> None:
+        self._f = _callable(drift, "drift", "f(x) -> (n,)")
+        self._g = _callable(input_matrix, "input_matrix", "g(x) -> (n, m)")
+        super().__init__(self._affine, n_states, n_inputs, rtol=rtol, atol=atol)
+
+    def _affine(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        return np.asarray(self._f(x), dtype=float) + np.asarray(self._g(x), dtype=float) @ u
+
+    def derivative(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
+        """The true derivative ``f(x) + g(x) u``, checked (the message names the function).
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+        """
+        xv = as_vector(x, "x", self._n)
+        g = np.asarray(self._g(xv), dtype=float)
+        if g.shape != (self._n, self._m):
+            raise DimensionError(
+                f"input_matrix(x) must return shape {(self._n, self._m)}, got {g.shape}"
+            )
+        f = np.asarray(self._f(xv), dtype=float)
+        if f.shape != (self._n,):
+            raise DimensionError(f"drift(x) must return shape ({self._n},), got {f.shape}")
+        return super().derivative(xv, u)
+
+
+def _callable(value: object, name: str, signature: str) -> Callable[..., FloatArray]:
+    if not callable(value):
+        raise InvalidParameterError(f"{name} must be a function {signature}, got "
+                                    f"{type(value).__name__}")
+    return value
 
 
 class LinearSystem:
