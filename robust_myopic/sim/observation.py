@@ -190,41 +190,72 @@ class RandomWalk(ObservationModel):
 class Adversarial(ObservationModel):
     """Errors that make the obstacle look farther away than it is.
 
-    Each sample, on the components in ``components`` (positions), the error
-    is ``bound * sign(x_true - center)``: the observed position is pushed away
-    from the obstacle centre, so a nominal controller steers toward it.
+    Each sample, on the components in ``components`` (positions), the observed position is
+    pushed away from the obstacle by the full bound: from its centre,
+    ``bound * sign(x_true - center)`` (a ball, a disk: the sign flips as the path passes it),
+    or against a half-space's outward ``normal`` (a ceiling, a wall: ``-bound * sign(normal)``
+    on the components where the normal is not zero, the same every sample), so a nominal
+    controller steers toward it.
 
     Parameters
     ----------
     bound : array_like, shape (n,)
-    center : array_like
+    center : array_like, optional
         Obstacle centre (position space).
     components : sequence of int
-        State indices of the position (same length as ``center``).
+        State indices of the position (same length as ``center`` or ``normal``).
+    normal : array_like, optional
+        Instead of ``center``: the normal of a half-space obstacle ``{p : normal · p >= c}``,
+        pointing into it.
+
+    Raises
+    ------
+    InvalidParameterError
+        Neither or both of ``center`` and ``normal``; a zero ``normal``.
+    DimensionError
+        ``components`` do not match ``center`` / ``normal`` or the state.
     """
 
     name = "adversarial"
 
-    def __init__(self, bound: ArrayLike, center: ArrayLike, components: Sequence[int]) -> None:
+    def __init__(self, bound: ArrayLike, center: ArrayLike | None = None,
+                 components: Sequence[int] = (), *, normal: ArrayLike | None = None) -> None:
         super().__init__(bound)
-        self.center = as_vector(center, "center")
+        if (center is None) == (normal is None):
+            raise InvalidParameterError(
+                "the adversarial error model needs exactly one of center (a ball's centre) and "
+                "normal (a half-space's normal, pointing into it)")
+        given: ArrayLike = center if center is not None else normal  # type: ignore[assignment]
+        ref = as_vector(given, "center" if center is not None else "normal")
+        self.center = ref if center is not None else None
+        self.normal = ref if normal is not None else None
+        if self.normal is not None and not np.any(self.normal):
+            raise InvalidParameterError("normal must not be zero (it says where the obstacle is)")
         self.components = [int(i) for i in components]
-        if len(self.components) != self.center.size:
-            raise DimensionError("components must have one state index per centre coordinate")
+        if len(self.components) != ref.size:
+            raise DimensionError("components must have one state index per centre (or normal) "
+                                 "coordinate")
         if any(i < 0 or i >= self.bound.size for i in self.components):
             raise DimensionError(f"components must be state indices below {self.bound.size}")
 
     def _error(self, t: float, x_true: FloatArray) -> FloatArray:
         e = np.zeros_like(x_true)
-        rel = x_true[self.components] - self.center
+        if self.normal is not None:
+            e[self.components] = -np.sign(self.normal) * self.bound[self.components]
+            return e
+        rel = x_true[self.components] - np.asarray(self.center)
         sign = np.where(rel >= 0, 1.0, -1.0)
         e[self.components] = sign * self.bound[self.components]
         return e
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
-        return {**super().to_dict(), "center": self.center.tolist(),
-                "components": self.components}
+        out: dict[str, object] = {**super().to_dict(), "components": self.components}
+        if self.center is not None:
+            out["center"] = self.center.tolist()
+        if self.normal is not None:
+            out["normal"] = self.normal.tolist()
+        return out
 
 
 #: Names accepted by :func:`make_error_model`.
@@ -253,11 +284,12 @@ def make_error_model(
     seed: int = 0,
     center: ArrayLike | None = None,
     components: Sequence[int] | None = None,
+    normal: ArrayLike | None = None,
 ) -> ObservationModel:
     """Build an error model by name with per-component ``bound``.
 
-    ``"constant"`` uses ``+bound`` as the offset; ``"adversarial"`` needs
-    ``center`` and ``components``.
+    ``"constant"`` uses ``+bound`` as the offset; ``"adversarial"`` needs ``components`` and
+    one of ``center`` (a ball) and ``normal`` (a half-space, pointing into it).
     """
     check_error_model(name)
     if name == "constant":
@@ -267,6 +299,7 @@ def make_error_model(
     if name == "random-walk":
         return RandomWalk(bound, seed=seed)
     # the remaining name is "adversarial"
-    if center is None or components is None:
-        raise InvalidParameterError("the adversarial error model needs center and components")
-    return Adversarial(bound, center, components)
+    if components is None or (center is None and normal is None):
+        raise InvalidParameterError("the adversarial error model needs components and a center "
+                                    "(a ball) or a normal (a half-space)")
+    return Adversarial(bound, center, components, normal=normal)

@@ -74,3 +74,21 @@ def test_a_model_exceeding_its_bound_raises():
 def test_unknown_error_model():
     with pytest.raises(InvalidParameterError, match="valid error models"):
         make_error_model("gaussian", [1.0])
+
+
+def test_adversarial_against_a_half_space_needs_no_centre():
+    """Issue 31: a ceiling ``z >= 5`` (normal +z into it) is made to look farther by observing
+    z lower by the bound, every sample; exactly one of centre and normal is required."""
+    model = make_error_model("adversarial", [0.0, 0.5], components=[1], normal=[2.0])
+    for z in (0.0, 4.9, 7.0):
+        _, e = model.observe(0.0, np.array([1.0, z]))
+        np.testing.assert_array_equal(e, [0.0, -0.5])
+    assert model.to_dict()["normal"] == [2.0] and "center" not in model.to_dict()
+    with pytest.raises(InvalidParameterError, match="exactly one of center"):
+        Adversarial([1.0], components=[0])
+    with pytest.raises(InvalidParameterError, match="exactly one of center"):
+        Adversarial([1.0], [0.0], [0], normal=[1.0])
+    with pytest.raises(InvalidParameterError, match="must not be zero"):
+        Adversarial([1.0], components=[0], normal=[0.0])
+    with pytest.raises(InvalidParameterError, match="needs components"):
+        make_error_model("adversarial", [1.0], normal=[1.0])
