@@ -111,6 +111,17 @@ def check_validate(stdout: str, out: Path) -> None:
         assert (out / name).is_file()
 
 
+def check_unicycle(stdout: str, out: Path) -> None:
+    runs = re.findall(rf"^robust memory=(on|off)\s+collided=(yes|no) clearance=({NUMBER}) m "
+                      rf"axle_clearance=({NUMBER}) m final_distance=({NUMBER}) m .* "
+                      rf"audit=({NUMBER})", stdout, re.M)
+    assert [r[0] for r in runs] == ["on", "off"], stdout
+    for _, collided, clearance, axle, final, audit in runs:
+        assert collided == "no" and float(clearance) > 0.0 and float(axle) > 0.0
+        assert float(final) < 40.0 and float(audit) == 1.0
+    assert len(list((out / "runs").glob("unicycle_e0.6_*.json"))) == 2
+
+
 # example file -> (arguments before OUT, check of the printed output)
 CASES: dict[str, tuple[list[str], Callable[[str, Path], None]]] = {
     "asteroid_landing.py": ([], check_asteroid),
@@ -118,6 +129,7 @@ CASES: dict[str, tuple[list[str], Callable[[str, Path], None]]] = {
     "campaign.py": (["2"], check_campaign),
     "custom_system.py": ([], check_custom_system),
     "example1.py": ([], check_example1),
+    "unicycle_memory.py": (["0.6"], check_unicycle),
     "validate_exact_vs_convex.py": (["3"], check_validate),
 }
 
