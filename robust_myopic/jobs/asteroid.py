@@ -20,7 +20,7 @@ from ..sim.record import RunRecord
 from ..solvers import check_formulation
 from ..studies.scenarios.asteroid import AsteroidConfig, AsteroidScene, build_scene, run_asteroid
 from ..studies.scenarios.asteroid import aim_axis as scenario_aim_axis
-from .common import format_table, guarantee_warnings, write_summary
+from .common import finish_runs_job, guarantee_warnings
 
 __all__ = ["TABLE_COLUMNS", "asteroid_job"]
 
@@ -178,9 +178,4 @@ def asteroid_job(
         "obstacle_center_used": scene.obstacle.center.tolist(),
         "site_normal": scene.site_normal.tolist(),
     }
-    body = {"runs": rows, "figures": figures, "warnings": notes}
-    write_summary(out, "summary.json", command, parameters, body)
-    if echo:
-        print(format_table(rows, TABLE_COLUMNS))
-        print(f"wrote {out / 'summary.json'} and {len(figures)} figures")
-    return {"command": command, "parameters": parameters, **body}
+    return finish_runs_job(out, command, parameters, rows, figures, notes, TABLE_COLUMNS, echo)

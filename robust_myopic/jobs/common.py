@@ -16,8 +16,8 @@ from ..errors import CodegenError, GuaranteeWarning
 from ..problem import Problem
 from ..solvers.codegen import MANIFEST
 
-__all__ = ["capture_problems", "codegen_configs", "format_table", "guarantee_warnings",
-           "write_summary"]
+__all__ = ["capture_problems", "codegen_configs", "finish_runs_job", "format_table",
+           "guarantee_warnings", "write_summary"]
 
 
 @contextmanager
@@ -59,6 +59,20 @@ def write_summary(
         out / filename,
         {"command": command, "version": __version__, "parameters": parameters, **body},
     )
+
+
+def finish_runs_job(
+    out: Path, command: str, parameters: dict[str, Any], rows: list[dict[str, Any]],
+    figures: Sequence[str], notes: list[str], columns: Sequence[str], echo: bool,
+) -> dict[str, Any]:
+    """The end of a scenario job: ``out/summary.json`` with ``runs``, ``figures`` and
+    ``warnings``, the printed table of ``columns``; returns the summary dictionary."""
+    body = {"runs": rows, "figures": list(figures), "warnings": notes}
+    write_summary(out, "summary.json", command, parameters, body)
+    if echo:
+        print(format_table(rows, columns))
+        print(f"wrote {out / 'summary.json'} and {', '.join(figures) or 'no figure'}")
+    return {"command": command, "parameters": parameters, **body}
 
 
 def _cell(value: Any) -> str:

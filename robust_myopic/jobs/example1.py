@@ -13,7 +13,7 @@ from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
 from ..solvers import check_formulation
 from ..studies.scenarios.example1 import Example1Config, run_example1
-from .common import codegen_configs, format_table, guarantee_warnings, write_summary
+from .common import codegen_configs, finish_runs_job, guarantee_warnings
 
 __all__ = ["TABLE_COLUMNS", "example1_job"]
 
@@ -96,9 +96,5 @@ def example1_job(
         "formulation": formulation, "solver": solver, "seed": seed,
         "codegen_dirs": [str(d) for d in codegen_dirs or []],
     }
-    summary = {"runs": rows, "figures": [f.name for f in figures], "warnings": notes}
-    write_summary(out, "summary.json", command, parameters, summary)
-    if echo:
-        print(format_table(rows, TABLE_COLUMNS))
-        print(f"wrote {out / 'summary.json'} and {', '.join(f.name for f in figures)}")
-    return {"command": command, "parameters": parameters, **summary}
+    return finish_runs_job(out, command, parameters, rows, [f.name for f in figures], notes,
+                           TABLE_COLUMNS, echo)

@@ -20,7 +20,7 @@ from ..studies.scenarios.unicycle import (
     axle_clearance,
     run_unicycle,
 )
-from .common import format_table, guarantee_warnings, write_summary
+from .common import finish_runs_job, guarantee_warnings
 
 __all__ = ["ARRIVAL_MARGIN_M", "SCENARIOS", "TABLE_COLUMNS", "scenario_job"]
 
@@ -126,9 +126,5 @@ def scenario_job(
     parameters = {**cfg.to_dict(), "case": name, "errors": errs, "error_models": models,
                   "memory_off": memory_off, "nominal": nominal, "seed": seed, "seeds": seeds,
                   **common}
-    summary = {"runs": rows, "figures": [f.name for f in figures], "warnings": notes}
-    write_summary(out, "summary.json", command, parameters, summary)
-    if echo:
-        print(format_table(rows, TABLE_COLUMNS))
-        print(f"wrote {out / 'summary.json'} and {', '.join(f.name for f in figures)}")
-    return {"command": command, "parameters": parameters, **summary}
+    return finish_runs_job(out, command, parameters, rows, [f.name for f in figures], notes,
+                           TABLE_COLUMNS, echo)
