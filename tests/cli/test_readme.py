@@ -58,3 +58,23 @@ def test_the_readme_module_table_matches_the_tree():
                                                         "ellipsoid_sdp", "cutting_set"):
                 continue  # "one module per formulation"
             assert stem in row, f"{folder}{path.name} is not described in the README table"
+
+
+def test_readme_own_system_snippet_runs(capsys):
+    """Issue 31: a user's own system from the README alone — the snippet runs as written, its
+    run is safe on the true path (checked here against the disk itself), its errors inside the
+    set, and it ends near the target."""
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = text.split("**Your own system**", 1)[1]
+    block = re.search(r"```python\n(.*?)```", section, re.S)
+    assert block is not None and len(block.group(1).splitlines()) <= 30
+    namespace: dict = {}
+    exec(compile(block.group(1), "README.md", "exec"), namespace)
+    run, disk = namespace["run"], namespace["disk"]
+    gap = np.linalg.norm(run.positions - disk.center, axis=1) - disk.radius
+    assert gap.min() > 0.0
+    assert run.delta_covers_error is True
+    final = float(np.linalg.norm(run.positions[-1]))
+    collided, clearance, distance = capsys.readouterr().out.split()
+    assert collided == "False" and float(distance) == round(final, 2) and final < 5.0
+    assert float(clearance) == round(run.min_clearance, 2)
