@@ -13,11 +13,12 @@ consistent with **all** of them. The true states ``x_k ∈ [lo_k, hi_k]`` of the
     \\big| x_{k+1,i} - x_{k,i} - ε (a_i + b_i · w_k) \\big| \\le ε\\, η_{k,i},
 
 with ``η_k`` the learning error of interval ``k`` relative to the latest true state ``x̄``
-(:func:`~robust_myopic.model_error.interval_error_bound` of the side information; zero without
-it: exactly constant ``f`` and ``G`` assumed). Linear programs over ``(a_i, b_i, x_0 … x_N)``
-give the exact range of ``F_i(x̄, w_j)`` at each of this cycle's probe inputs and of ``x̄_i``
-itself; noise that differs from sample to sample narrows them, because every window sample
-constrains the same ``(a_i, b_i)``.
+(the smaller of :func:`~robust_myopic.model_error.interval_error_bound`, accumulated along the
+window, and :func:`~robust_myopic.model_error.sampled_error_bound`, read from the sample sets,
+for the side information; zero without it: exactly constant ``f`` and ``G`` assumed). Linear
+programs over ``(a_i, b_i, x_0 … x_N)`` give the exact range of ``F_i(x̄, w_j)`` at each of this
+cycle's probe inputs and of ``x̄_i`` itself; noise that differs from sample to sample narrows
+them, because every window sample constrains the same ``(a_i, b_i)``.
 
 The ranges are handed to every formulation as *virtual observations* and a
 :class:`RateBox`: a generator set whose latest sample is ``x̄ ∈ [x̂ ± r_x]`` and whose quotients

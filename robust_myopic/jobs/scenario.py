@@ -38,7 +38,7 @@ TABLE_COLUMNS = (
 )
 
 
-def _row(rec: RunRecord, cfg: UnicycleConfig, reference: RunRecord | None,
+def _row(rec: RunRecord, name: str, cfg: UnicycleConfig, reference: RunRecord | None,
          seed: int | None) -> dict[str, Any]:
     """The summary row of one run with the scene's fields (documented in the README)."""
     radius = float(rec.error or 0.0) + ARRIVAL_MARGIN_M
@@ -46,7 +46,7 @@ def _row(rec: RunRecord, cfg: UnicycleConfig, reference: RunRecord | None,
     ref = (arrival_cycles(reference, radius, cfg.cycle_duration) if reference is not None
            else arrived)
     return {
-        **rec.summary(), "case": "unicycle", "seed": seed,
+        **rec.summary(), "case": name, "seed": seed,
         "memory": bool(rec.parameters.get("memory")),
         "model_window": int(rec.parameters.get("model_window", 1)),
         "axle_min_clearance": axle_clearance(rec, cfg), "arrival_radius_m": radius,
@@ -115,7 +115,7 @@ def scenario_job(
     for i, (rec, s) in enumerate(runs):
         rec.save(out / "runs", f"{i:02d}_{rec.controller}_{rec.error_model}_e{rec.error or 0:g}"
                  f"_s{s or 0}{'' if rec.parameters.get('memory') else '_nomem'}")
-    rows = [_row(r, cfg, None if r is reference else reference, s) for r, s in runs]
+    rows = [_row(r, name, cfg, None if r is reference else reference, s) for r, s in runs]
     records = [r for r, _ in runs]
     with_memory = [r for r in records[1:] if r.parameters.get("memory")]
     figures = [plot_plane([reference, *with_memory], out / f"{name}_paths.png",

@@ -126,7 +126,7 @@ def unicycle_controller(
     controller : {"nominal", "robust"}
     delta : float, optional
         Bound Δ of the position error (robust only; required); the heading's is
-        ``config.heading_error``.
+        ``config.heading_error`` (0 when ``delta`` is 0: the perfect-observation reference).
     formulation, solver : str
     memory, model_window : optional
         Override the configuration's (robust only; the nominal controller has neither).
