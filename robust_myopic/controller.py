@@ -25,10 +25,10 @@ from numpy.typing import ArrayLike
 from ._validate import FloatArray, as_vector, positive_float, positive_int
 from .cycle_memory import CycleMemory, CycleSets
 from .decision import Decision
-from .errors import DimensionError, InvalidParameterError
+from .errors import DimensionError, InvalidParameterError, SteerabilityWarning
 from .goodness import Goodness
 from .inputs import InputBox
-from .learning import LearnedModel, learn
+from .learning import LearnedModel, learn, unmoved
 from .memory import ConsistentSet
 from .model_error import LearningBound, learning_error_bound
 from .prediction import Predictor
@@ -185,6 +185,9 @@ class MyopicController:
         #: Why the last cycle's set could not be carried forward (None: it was, or no memory).
         self.memory_error: str | None = None
         self._cycle_bound: LearningBound | None = None
+        #: The first cycle's check of the learned gain (:meth:`_check_steerability`): the
+        #: predicted rows no input moves and the inputs that move none (None before it).
+        self.steerability: dict[str, list[int]] | None = None
 
     def reset_memory(self) -> None:
         """Forget the consistent set carried from the previous cycle (the next cycle starts
@@ -308,6 +311,8 @@ class MyopicController:
             if self._memory is not None:  # a failure leaves no stale memory
                 self._memory.reset()
             raise
+        if self.steerability is None and self.last_model is not None:
+            self._check_steerability(self.last_model)
         decision = self._solve(problem)
         if self.goodness.has_landing and self.last_model is not None:
             for _ in range(self.horizon_passes - 1):
@@ -336,6 +341,27 @@ class MyopicController:
                 self._memory.reset()
                 self.memory_error = f"{type(exc).__name__}: {exc}"
         return decision
+
+
+    def _check_steerability(self, model: LearnedModel) -> None:
+        """Warn once (:class:`~robust_myopic.errors.SteerabilityWarning`) when the first cycle's
+        learned gain shows a predicted row no input moves or an input that moves none."""
+        rows, inputs = unmoved(model, self.predictor.driven)
+        self.steerability = {"rows": rows, "inputs": inputs}
+        what = self.predictor.name
+        if rows:
+            warnings.warn(
+                f"state rows {rows} of the {what} predictor are moved by no input (their learned "
+                "gain is zero in the first cycle): the controller cannot steer them; steer a "
+                "point every input moves (a unicycle: a point ahead of its axle) or predict "
+                "other rows", SteerabilityWarning, stacklevel=3)
+        if inputs:
+            warnings.warn(
+                f"inputs {inputs} move none of the rows {list(self.predictor.driven)} the "
+                f"{what} predictor uses (their learned gain is zero in the first cycle): the "
+                "decision cannot use them; predict rows they move (a unicycle's turn rate moves "
+                "a point ahead of its axle, not the axle) or check the plant's input matrix",
+                SteerabilityWarning, stacklevel=3)
 
 
 def _check_types(goodness: Goodness, input_set: InputBox, probes: ProbeDesign,

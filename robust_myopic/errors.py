@@ -19,6 +19,7 @@ __all__ = [
     "NonFiniteError",
     "RobustMyopicError",
     "SolverError",
+    "SteerabilityWarning",
     "UnknownFormulationError",
     "UnknownOptionError",
     "UnknownSolverError",
@@ -80,3 +81,11 @@ class GuaranteeWarning(UserWarning):
     set, i.e. Δ >= e. The run still executes; the warning says the guarantee
     does not apply, and run summaries record it (``delta_covers_error``).
     """
+
+
+class SteerabilityWarning(UserWarning):
+    """A predicted row that no input moves, or an input that moves no predicted row, seen in the
+    first cycle's learned gain (structurally zero: not a noise effect). The controller still
+    runs; the message says which rows or inputs and the fix (steer another point, drop the
+    row, check the input matrix)."""
+

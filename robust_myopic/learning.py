@@ -16,6 +16,7 @@ Perturbations of the observations enter linearly: if the true states are
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from ._validate import FloatArray, as_matrix, as_vector, positive_float
 from .errors import DimensionError
 from .probing import ProbeDesign
 
-__all__ = ["LearnedModel", "affine_weights", "difference_matrix", "learn"]
+__all__ = ["LearnedModel", "affine_weights", "difference_matrix", "learn", "unmoved"]
 
 
 def difference_matrix(n_probes: int) -> FloatArray:
@@ -171,3 +172,18 @@ def learn(
         v0=v0,
         V=V,
     )
+
+
+def unmoved(model: LearnedModel, rows: Sequence[int], rtol: float = 1e-9
+            ) -> tuple[list[int], list[int]]:
+    """The rows of ``rows`` that no input moves and the inputs that move none of them.
+
+    A gain entry counts as zero when ``|V_ik| <= rtol · max |V[rows]|`` (structurally zero at
+    this cycle, not a noise effect: a noisy cycle's gain is not zero). Returns
+    ``(rows moved by no input, inputs moving no row)``, both as state / input indices.
+    """
+    V = np.abs(np.asarray(model.V, dtype=float)[list(rows)])
+    zero = V <= rtol * (float(V.max()) if V.size else 0.0)
+    return ([int(rows[int(i)]) for i in np.flatnonzero(zero.all(axis=1))],
+            [int(k) for k in np.flatnonzero(zero.all(axis=0))])
+

@@ -94,6 +94,12 @@ class Predictor(ABC):
         """Dimension of the predicted position."""
         return len(self.position)
 
+    @property
+    def driven(self) -> tuple[int, ...]:
+        """The state rows whose learned derivative the input must move (the first-order
+        predictor's positions; the mechanical one's velocities)."""
+        return self.position
+
     def _selector(self, indices: tuple[int, ...], n: int) -> FloatArray:
         if max(indices) >= n:
             raise DimensionError(
@@ -123,6 +129,11 @@ class Predictor(ABC):
 
 class MechanicalPredictor(Predictor):
     """``r + τ w + ½ τ² a(u)``: position rows ``position``, velocity rows ``velocity``."""
+
+    @property
+    def driven(self) -> tuple[int, ...]:
+        """The velocity rows (the input drives the acceleration)."""
+        return self.velocity
 
     name = "mechanical"
 

@@ -10,6 +10,15 @@ import warnings
 import numpy as np
 import pytest
 
+from robust_myopic import (
+    FirstOrderPredictor,
+    Goodness,
+    InputBox,
+    MyopicController,
+    ProbeDesign,
+    SteerabilityWarning,
+    TargetDistance,
+)
 from robust_myopic.cli import main
 from robust_myopic.errors import (
     DimensionError,
@@ -150,3 +159,56 @@ def test_plants_check_the_users_functions():
         ControlAffineSystem(lambda x: np.zeros(3), g, 2, 1).derivative(x0, u)
     with pytest.raises(NonFiniteError, match="not finite"):
         NonlinearSystem(lambda x, u: np.array([np.nan, 0.0]), 2, 1).propagate(x0, u, 1.0, 2)
+
+
+def _axle_unicycle() -> ControlAffineSystem:
+    """The unicycle steered by its axle: ``(x, y, θ)``, ``u = (v, ω)`` — ω moves no position."""
+    def gain(x: np.ndarray) -> np.ndarray:
+        return np.array([[np.cos(x[2]), 0.0], [np.sin(x[2]), 0.0], [0.0, 1.0]])
+
+    return ControlAffineSystem(lambda x: np.zeros(3), gain, 3, 2)
+
+
+def _first_cycle(plant, x0) -> MyopicController:
+    ctrl = MyopicController(Goodness([TargetDistance([10.0, 5.0])], horizon=2.0),
+                            InputBox.symmetric(1.0, 2), ProbeDesign.simplex(2, 0.2), 0.5,
+                            FirstOrderPredictor([0, 1]), formulation="box-socp")
+    x, obs = np.asarray(x0, dtype=float), [np.asarray(x0, dtype=float)]
+    for u in ctrl.probe_inputs():
+        x = plant.propagate(x, u, 0.5, 4)[-1]
+        obs.append(x)
+    ctrl.update(np.array(obs))
+    return ctrl
+
+
+def test_a_point_no_input_moves_is_said_at_the_first_cycle():
+    """Issue 31: steering a unicycle's axle, the turn rate moves no predicted position — said
+    once, with the fix; the look-ahead point is quiet. (The axle's y is moved by v once the
+    probes have turned the heading, so no row is flagged.)"""
+    with pytest.warns(SteerabilityWarning) as caught:
+        ctrl = _first_cycle(_axle_unicycle(), [0.0, 0.0, 0.0])
+    assert len(caught) == 1
+    assert "inputs [1]" in str(caught[0].message)
+    assert "ahead of its axle" in str(caught[0].message)
+    assert ctrl.steerability == {"rows": [], "inputs": [1]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ctrl = _first_cycle(Unicycle(1.0), [0.0, 0.0, 0.3])
+    assert ctrl.steerability == {"rows": [], "inputs": []}
+
+
+def test_a_row_no_input_moves_is_said():
+    """x1' = u1 + u2, x2' = 0: the predicted row x2 is moved by no input (every input moves
+    x1, so no input is flagged)."""
+    plant = ControlAffineSystem(lambda x: np.zeros(2),
+                                lambda x: np.array([[1.0, 1.0], [0.0, 0.0]]), 2, 2)
+    ctrl = MyopicController(Goodness([TargetDistance([10.0, 5.0])], horizon=2.0),
+                            InputBox.symmetric(1.0, 2), ProbeDesign.simplex(2, 0.2), 0.5,
+                            FirstOrderPredictor([0, 1]), formulation="box-socp")
+    x, obs = np.zeros(2), [np.zeros(2)]
+    for u in ctrl.probe_inputs():
+        x = plant.propagate(x, u, 0.5, 2)[-1]
+        obs.append(x)
+    with pytest.warns(SteerabilityWarning, match=r"state rows \[1\] .* moved by no input"):
+        ctrl.update(np.array(obs))
+    assert ctrl.steerability == {"rows": [1], "inputs": []}
