@@ -349,5 +349,7 @@ def _record(
         landing=setup.surface is not None,
         status=status,
         wall_time_s=elapsed,
-        parameters={**labels.get("parameters", {}), "observation": setup.model.to_dict()},
+        parameters={**labels.get("parameters", {}), "observation": setup.model.to_dict(),
+                    "input_set": controller.input_set.to_dict(),
+                    "decision_set": controller.decision_set.to_dict()},
     )

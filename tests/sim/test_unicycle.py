@@ -107,6 +107,12 @@ def test_a_short_robust_run_stays_inside_its_sets():
     assert summary["final_distance"] < 40.0 - 5.0
     assert axle_clearance(rec, cfg) > 0.0
     assert arrival_cycles(rec, 0.5, cfg.cycle_duration) is None
+    # the usable box the probes leave, recorded beside U: v in [-1 + 0.8, 2 - 0.4],
+    # s in ±(1 - 0.8 sin 60°)
+    side = 1.0 - 0.8 * np.sqrt(3.0) / 2.0
+    assert rec.parameters["input_set"] == {"lower": [-1.0, -1.0], "upper": [2.0, 1.0]}
+    np.testing.assert_allclose(rec.parameters["decision_set"]["lower"], [-0.2, -side])
+    np.testing.assert_allclose(rec.parameters["decision_set"]["upper"], [1.6, side])
 
 
 def test_the_scenario_cli_writes_its_fields(tmp_path):
