@@ -36,6 +36,8 @@ from robust_myopic.studies.scenarios.unicycle import (
     run_unicycle,
 )
 
+from ..helpers import collect
+
 
 def _reference(lookahead: float) -> ControlAffineSystem:
     def gain(x: np.ndarray) -> np.ndarray:
@@ -179,11 +181,7 @@ def _first_cycle(plant, x0) -> MyopicController:
     ctrl = MyopicController(Goodness([TargetDistance([10.0, 5.0])], horizon=2.0),
                             InputBox.symmetric(1.0, 2), ProbeDesign.simplex(2, 0.2), 0.5,
                             FirstOrderPredictor([0, 1]), formulation="box-socp")
-    x, obs = np.asarray(x0, dtype=float), [np.asarray(x0, dtype=float)]
-    for u in ctrl.probe_inputs():
-        x = plant.propagate(x, u, 0.5, 4)[-1]
-        obs.append(x)
-    ctrl.update(np.array(obs))
+    ctrl.update(collect(plant, x0, ctrl.probe_inputs(), 0.5))
     return ctrl
 
 
@@ -211,10 +209,6 @@ def test_a_row_no_input_moves_is_said():
     ctrl = MyopicController(Goodness([TargetDistance([10.0, 5.0])], horizon=2.0),
                             InputBox.symmetric(1.0, 2), ProbeDesign.simplex(2, 0.2), 0.5,
                             FirstOrderPredictor([0, 1]), formulation="box-socp")
-    x, obs = np.zeros(2), [np.zeros(2)]
-    for u in ctrl.probe_inputs():
-        x = plant.propagate(x, u, 0.5, 2)[-1]
-        obs.append(x)
     with pytest.warns(SteerabilityWarning, match=r"state rows \[1\] .* moved by no input"):
-        ctrl.update(np.array(obs))
+        ctrl.update(collect(plant, np.zeros(2), ctrl.probe_inputs(), 0.5))
     assert ctrl.steerability == {"rows": [1], "inputs": []}

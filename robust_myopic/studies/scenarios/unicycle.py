@@ -131,11 +131,10 @@ def unicycle_controller(
     memory, model_window : optional
         Override the configuration's (robust only; the nominal controller has neither).
     """
-    box = controller_uncertainty(controller, delta, 3, 0)
-    robust = box is not None
-    if robust:
-        box = Box([float(delta or 0.0), float(delta or 0.0),
-                   config.heading_error if delta else 0.0])
+    # checks the controller name and delta; the box itself also bounds the heading
+    robust = controller_uncertainty(controller, delta, 3, 0) is not None
+    d = float(delta or 0.0)
+    box = Box([d, d, config.heading_error if d else 0.0]) if robust else None
     goodness = Goodness(
         [TargetDistance(config.goal), ObstacleRepulsion(config.obstacle_center, config.tau)],
         horizon=config.horizon, obstacle=config.obstacle(), constraint="point",
