@@ -36,6 +36,7 @@ from .goodness import Goodness, ObstacleRepulsion, TargetDistance
 from .inputs import InputBox
 from .learning import LearnedModel, learn
 from .obstacles import Ball, ConvexObstacle, HalfBall, HalfSpace, Obstacle, Union
+from .outputs import ImageSet, OutputMap
 from .prediction import (
     AffinePoints,
     FirstOrderPredictor,
@@ -115,6 +116,7 @@ __all__ = [
     "HalfBall",
     "HalfSpace",
     "IllConditionedProbesError",
+    "ImageSet",
     "InputBox",
     "InvalidParameterError",
     "LearnedModel",
@@ -126,6 +128,7 @@ __all__ = [
     "ObservationModel",
     "Obstacle",
     "ObstacleRepulsion",
+    "OutputMap",
     "PerfectObservation",
     "Predictor",
     "ProbeDesign",

@@ -23,15 +23,22 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validate import FloatArray, as_vector, positive_float, positive_int
-from .controller_args import check_arguments, check_half_width, check_usable_box
+from .controller_args import (
+    check_arguments,
+    check_half_width,
+    check_output_map,
+    check_usable_box,
+    deprecated_options,
+    steerability,
+)
 from .cycle_memory import CycleMemory, CycleSets
 from .decision import Decision
-from .errors import InvalidParameterError, SteerabilityWarning
 from .goodness import Goodness
 from .inputs import InputBox
-from .learning import LearnedModel, learn, unmoved
+from .learning import LearnedModel, learn
 from .memory import ConsistentSet
 from .model_error import LearningBound, learning_error_bound
+from .outputs import ImageSet, OutputMap
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .problem import Problem, build_problem, term_times_at
@@ -111,6 +118,13 @@ class MyopicController:
         with a wide model set the least-violation input can sit in a corner of the box the
         model knows nothing of. The fallback programs of every formulation search that box
         (``Problem.fallback_set``). None (default): the whole decision set.
+    output_map : OutputMap, optional
+        Steer the output ``y = h(x)`` of the observed state (:mod:`robust_myopic.outputs`):
+        each cycle learns ``ẏ`` from ``h`` of the observations, and the uncertainty set
+        (about the states) is mapped to the certified set of the outputs through the map's
+        Jacobian and curvature bound. The predictor, goodness and obstacles then refer to
+        output indices. Not with ``memory``, ``model_window > 1`` or ``side_information``.
+        None (default): the learned state is the observed state.
 
     Examples
     --------
@@ -144,9 +158,16 @@ class MyopicController:
         model_window: int = 1,
         rate_limit: ArrayLike | None = None,
         fallback_radius: ArrayLike | None = None,
+        output_map: OutputMap | None = None,
     ) -> None:
         window = check_arguments(goodness, input_set, probes, predictor, uncertainty,
                                  side_information, memory, model_window)
+        check_output_map(output_map, memory, window, side_information)
+        #: The output the controller steers (None: the observed state itself).
+        self.output_map = output_map
+        #: The observed states of the last cycle built, before the output map.
+        self.last_observations: FloatArray | None = None
+        self._output_set: ImageSet | None = None
         self.goodness = goodness
         self.input_set = input_set
         self.probes = probes
@@ -155,14 +176,7 @@ class MyopicController:
         self.uncertainty = uncertainty
         self.side_information = side_information
         self.formulation = formulation
-        if solver_options is not None:
-            if formulation_options is not None:
-                raise InvalidParameterError(
-                    "give formulation_options only (solver_options is its deprecated name)")
-            warnings.warn("MyopicController(solver_options=...) is deprecated: the options "
-                          "belong to the formulation; pass formulation_options=...",
-                          DeprecationWarning, stacklevel=2)
-            formulation_options = solver_options
+        formulation_options = deprecated_options(formulation_options, solver_options)
         #: The formulation object that makes each decision (built from the registry by name).
         self.formulation_object: Formulation = make_formulation(formulation, formulation_options,
                                                                 solver)
@@ -195,8 +209,9 @@ class MyopicController:
         #: Why the last cycle's set could not be carried forward (None: it was, or no memory).
         self.memory_error: str | None = None
         self._cycle_bound: LearningBound | None = None
-        #: The first cycle's check of the learned gain (:meth:`_check_steerability`): the
-        #: predicted rows no input moves and the inputs that move none (None before it).
+        #: The first cycle's check of the learned gain (:func:`~robust_myopic.controller_args.
+        #: steerability`): the predicted rows no input moves and the inputs that move none
+        #: (None before it).
         self.steerability: dict[str, list[int]] | None = None
 
     def reset_memory(self) -> None:
@@ -254,6 +269,12 @@ class MyopicController:
         point of conic formulations and resolves input-dependent term times.
         """
         inputs = self.probe_inputs()
+        if self.output_map is not None:
+            states = self.output_map.states(observations)
+            self.last_observations = states
+            self._output_set = (None if self.uncertainty is None
+                                else self.output_map.image(self.uncertainty, states))
+            observations = self.output_map.outputs(states)
         model = learn(observations, inputs, self.eps, self.probes)
         self.last_sets = None
         if self._memory is not None:
@@ -277,7 +298,10 @@ class MyopicController:
     @property
     def cycle_uncertainty(self) -> UncertaintySet | None:
         """The set of the last cycle's problem: with memory the consistent set (about its
-        centres) or the identified model set, else :attr:`uncertainty`."""
+        centres) or the identified model set; with an output map the outputs' set
+        (:class:`~robust_myopic.outputs.ImageSet`); else :attr:`uncertainty`."""
+        if self._output_set is not None:
+            return self._output_set
         if self.last_sets is not None:
             return self.last_sets.uncertainty
         return self.uncertainty
@@ -332,7 +356,7 @@ class MyopicController:
                 self._memory.reset()
             raise
         if self.steerability is None and self.last_model is not None:
-            self._check_steerability(self.last_model)
+            self.steerability = steerability(self.last_model, self.predictor)
         decision = self._solve(problem)
         if self.goodness.has_landing and self.last_model is not None:
             for _ in range(self.horizon_passes - 1):
@@ -361,24 +385,3 @@ class MyopicController:
                 self._memory.reset()
                 self.memory_error = f"{type(exc).__name__}: {exc}"
         return decision
-
-
-    def _check_steerability(self, model: LearnedModel) -> None:
-        """Warn once (:class:`~robust_myopic.errors.SteerabilityWarning`) when the first cycle's
-        learned gain shows a predicted row no input moves or an input that moves none."""
-        rows, inputs = unmoved(model, self.predictor.driven)
-        self.steerability = {"rows": rows, "inputs": inputs}
-        what = self.predictor.name
-        if rows:
-            warnings.warn(
-                f"state rows {rows} of the {what} predictor are moved by no input (their learned "
-                "gain is zero in the first cycle): the controller cannot steer them; steer a "
-                "point every input moves (a unicycle: a point ahead of its axle) or predict "
-                "other rows", SteerabilityWarning, stacklevel=3)
-        if inputs:
-            warnings.warn(
-                f"inputs {inputs} move none of the rows {list(self.predictor.driven)} the "
-                f"{what} predictor uses (their learned gain is zero in the first cycle): the "
-                "decision cannot use them; predict rows they move (a unicycle's turn rate moves "
-                "a point ahead of its axle, not the axle) or check the plant's input matrix",
-                SteerabilityWarning, stacklevel=3)

@@ -4,20 +4,24 @@ names the parameter and the fix)."""
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validate import FloatArray, positive_int
-from .errors import DimensionError, InvalidParameterError, UsableBoxWarning
+from .errors import DimensionError, InvalidParameterError, SteerabilityWarning, UsableBoxWarning
 from .goodness import Goodness
 from .inputs import InputBox
+from .learning import LearnedModel, unmoved
+from .outputs import OutputMap
 from .prediction import Predictor
 from .probing import ProbeDesign
 from .side_information import SideInformation
 from .uncertainty import Box, UncertaintySet
 
-__all__ = ["check_arguments", "check_half_width", "check_usable_box"]
+__all__ = ["check_arguments", "check_half_width", "check_output_map", "check_usable_box",
+           "deprecated_options", "steerability"]
 
 
 def check_arguments(goodness: Goodness, input_set: InputBox, probes: ProbeDesign,
@@ -106,3 +110,57 @@ def check_usable_box(input_set: InputBox, decision_set: InputBox) -> None:
             "the controller can never command them to zero (it cannot stop or hold still); "
             "centre the probes, make them smaller in those inputs, or widen U",
             UsableBoxWarning, stacklevel=3)
+
+
+def deprecated_options(formulation_options: dict[str, Any] | None,
+                       solver_options: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The formulation's options, from ``solver_options`` (their deprecated name, warned)."""
+    if solver_options is None:
+        return formulation_options
+    if formulation_options is not None:
+        raise InvalidParameterError(
+            "give formulation_options only (solver_options is its deprecated name)")
+    warnings.warn("MyopicController(solver_options=...) is deprecated: the options "
+                  "belong to the formulation; pass formulation_options=...",
+                  DeprecationWarning, stacklevel=3)
+    return solver_options
+
+
+def check_output_map(output_map: OutputMap | None, memory: bool, model_window: int,
+                     side_information: SideInformation | None) -> None:
+    """An output map is an :class:`~robust_myopic.outputs.OutputMap` and goes without the
+    state-side options (memory, a model window, side information)."""
+    if output_map is None:
+        return
+    if not isinstance(output_map, OutputMap):
+        raise InvalidParameterError(
+            f"output_map must be an OutputMap or None, got {type(output_map).__name__}")
+    used = [name for name, on in (("memory=True", memory), ("model_window > 1", model_window > 1),
+                                  ("side_information", side_information is not None)) if on]
+    if used:
+        raise InvalidParameterError(
+            f"output_map does not go with {', '.join(used)}: the set memory and the window "
+            "identify observed states, and side information bounds the learned dynamics in "
+            "the learned coordinates, which an output's dynamics do not have in general; "
+            "drop those arguments, or make the outputs state components of the plant")
+
+
+def steerability(model: LearnedModel, predictor: Predictor) -> dict[str, list[int]]:
+    """Warn (:class:`~robust_myopic.errors.SteerabilityWarning`) when the first cycle's learned
+    gain shows a predicted row no input moves or an input that moves none; returns both."""
+    rows, inputs = unmoved(model, predictor.driven)
+    what = predictor.name
+    if rows:
+        warnings.warn(
+            f"state rows {rows} of the {what} predictor are moved by no input (their learned "
+            "gain is zero in the first cycle): the controller cannot steer them; steer a "
+            "point every input moves (a unicycle: a point ahead of its axle) or predict "
+            "other rows", SteerabilityWarning, stacklevel=3)
+    if inputs:
+        warnings.warn(
+            f"inputs {inputs} move none of the rows {list(predictor.driven)} the "
+            f"{what} predictor uses (their learned gain is zero in the first cycle): the "
+            "decision cannot use them; predict rows they move (a unicycle's turn rate moves "
+            "a point ahead of its axle, not the axle) or check the plant's input matrix",
+            SteerabilityWarning, stacklevel=3)
+    return {"rows": rows, "inputs": inputs}

@@ -210,16 +210,21 @@ class RunRecord:
     #: Least slack ``b - a·x`` of the goodness's state constraints over the recorded true
     #: states (None without state constraints; negative: the truth violated one).
     state_min_slack: float | None = None
+    #: With the controller's output map: the true outputs ``h(x)`` at ``times`` (``(F, p)``)
+    #: and ``h`` of the observations (``(O, p)``); ``position_index`` indexes them.
+    outputs: FloatArray | None = None
+    observed_outputs: FloatArray | None = None
 
     @property
     def positions(self) -> FloatArray:
         """True positions along the fine path, shape ``(F, dim)``."""
-        return self.states[:, self.position_index]
+        return (self.states if self.outputs is None else self.outputs)[:, self.position_index]
 
     @property
     def observed_positions(self) -> FloatArray:
         """Observed positions, shape ``(O, dim)``."""
-        return self.observations[:, self.position_index]
+        seen = self.observations if self.observed_outputs is None else self.observed_outputs
+        return seen[:, self.position_index]
 
     @property
     def delta_covers_error(self) -> bool | None:
@@ -318,6 +323,9 @@ class RunRecord:
                 "observations": self.observations,
                 "obs_errors": self.obs_errors,
                 "decision_u": np.array([c.u for c in self.cycles]).reshape(len(self.cycles), -1),
+                **({} if self.outputs is None else {"outputs": self.outputs}),
+                **({} if self.observed_outputs is None
+                   else {"observed_outputs": self.observed_outputs}),
                 **certificate_arrays(self.cycles),
             },
         )
@@ -355,6 +363,8 @@ def load_run(directory: str | Path, stem: str) -> RunRecord:
         status=s["status"], wall_time_s=s["wall_time_s"], parameters=meta["parameters"],
         landing=s.get("landed") is not None,
         state_min_slack=s.get("state_constraint_min_slack"),
+        outputs=arrays["outputs"] if "outputs" in arrays else None,
+        observed_outputs=arrays["observed_outputs"] if "observed_outputs" in arrays else None,
         audit={k: v for k, v in s.items() if k.startswith("audit_") or k == "truth_inside"}
         or None,
     )

@@ -15,7 +15,6 @@ with ``status="simulator_nan"``.
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,12 +23,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validate import FloatArray, as_vector, positive_float, positive_int
-from ..containment import covers
 from ..controller import MyopicController
 from ..decision import Decision
-from ..errors import DimensionError, GuaranteeWarning, NonFiniteError, RobustMyopicError
+from ..errors import DimensionError, NonFiniteError, RobustMyopicError
 from ..geometry import Surface
 from ..obstacles import Obstacle
+from ..outputs import OutputMap
+from .coverage import errors_in_set, warn_uncovered
 from .observation import ObservationModel, PerfectObservation
 from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
@@ -168,34 +168,6 @@ def _decide(controller: MyopicController, observed: FloatArray) -> Decision:
                                       "decision_error", str(exc))
 
 
-def errors_in_set(controller: MyopicController, errors: FloatArray) -> bool:
-    """Whether a cycle's realised observation errors ``e`` (``(m + 2, n)``, ``y = x + e``)
-    lie in the controller's uncertainty set (the perturbations ``d = -e``; ``{0}`` for a
-    nominal controller). With memory, whether the true states ``y - e`` lie in the cycle's
-    consistent set (:attr:`MyopicController.last_set`)."""
-    cset = controller.last_set
-    if cset is not None and cset.observations.shape == np.shape(errors):
-        return cset.contains(cset.observations - errors)
-    if controller.uncertainty is None:
-        return bool(np.all(errors == 0))
-    return controller.uncertainty.contains(-errors, tol=1e-9)
-
-
-def _warn_uncovered(controller: MyopicController, model: ObservationModel, n: int) -> None:
-    """Warn when the error model's stated bound is not inside the controller's set."""
-    if controller.uncertainty is None or not np.any(model.bound):
-        return
-    samples = controller.n_inputs + 2
-    covered = covers(controller.uncertainty, model.error_set(), n, samples)
-    if covered is False:
-        warnings.warn(
-            f"the {model.name} observation-error model (bound {model.bound.tolist()}) is not "
-            f"covered by the controller's uncertainty set {controller.uncertainty.to_dict()}: "
-            "the certificate does not cover the errors this run may realise; give a set that "
-            "contains the error model (e.g. Box with radii >= the bound; a Bias covers only "
-            "a constant offset)", GuaranteeWarning, stacklevel=3)
-
-
 def run_closed_loop(
     plant: Plant,
     controller: MyopicController,
@@ -225,7 +197,9 @@ def run_closed_loop(
     cycles : int
         Number of probing cycles (each ``(m + 1) eps`` seconds).
     position_index : sequence of int
-        State indices of the position (for metrics).
+        State indices of the position (for metrics); with the controller's output map,
+        indices of the output ``h(x)`` (the record then keeps ``outputs``, and the
+        collision judge, ``final_distance`` and the state constraints read them).
     target : array_like
         Target position (for ``final_distance``).
     obstacle : Obstacle, optional
@@ -286,8 +260,12 @@ def _make_setup(
         raise DimensionError(
             f"plant has {plant.n_inputs} inputs but the controller has {controller.n_inputs}"
         )
+    omap = controller.output_map
+    if omap is not None and omap.n_states != plant.n_states:
+        raise DimensionError(f"the controller's output map reads {omap.n_states} states but the "
+                             f"plant has {plant.n_states}; give a map of the plant's state")
     model = observation if observation is not None else PerfectObservation(plant.n_states)
-    _warn_uncovered(controller, model, plant.n_states)
+    warn_uncovered(controller, model, plant.n_states)
     model.reset()
     body = (controller.goodness.footprint if footprint is None
             else positive_float(footprint, "footprint", allow_zero=True))
@@ -339,7 +317,9 @@ def _record(
     pos = setup.pos
     T = np.array(trace.times)
     X = np.array(trace.states)
-    clearance, hit = path_clearance(setup.obstacle, X[:, pos], setup.footprint)
+    omap = controller.output_map
+    Y = X if omap is None else omap.outputs(X)  # what the positions and constraints are of
+    clearance, hit = path_clearance(setup.obstacle, Y[:, pos], setup.footprint)
     collided = hit is not None
     if collided and status in ("completed", "landed") and setup.stop_on_collision:
         status = "collided"
@@ -365,10 +345,12 @@ def _record(
         collided=collided,
         first_collision_time=None if hit is None else float(T[hit]),
         min_clearance=clearance,
-        final_distance=float(np.linalg.norm(X[-1, pos] - goal)),
+        final_distance=float(np.linalg.norm(Y[-1, pos] - goal)),
         landing_error=landing_error,
         landing=setup.surface is not None,
-        state_min_slack=_state_min_slack(controller, X),
+        state_min_slack=_state_min_slack(controller, Y),
+        outputs=None if omap is None else Y,
+        observed_outputs=None if omap is None else _observed_outputs(omap, trace.obs_y),
         status=status,
         wall_time_s=elapsed,
         parameters={**labels.get("parameters", {}), "observation": setup.model.to_dict(),
@@ -379,8 +361,18 @@ def _record(
                     "rate_limit": (None if controller.rate_limit is None
                                    else controller.rate_limit.tolist()),
                     "fallback_radius": (None if controller.fallback_radius is None
-                                        else controller.fallback_radius.tolist())},
+                                        else controller.fallback_radius.tolist()),
+                    "output_map": None if omap is None else omap.to_dict()},
     )
+
+
+def _observed_outputs(omap: OutputMap, observed: list[FloatArray]) -> FloatArray:
+    """``h`` of every finite observation (NaN rows where an observation was not finite)."""
+    Y = np.full((len(observed), omap.n_outputs), np.nan)
+    ok = [i for i, y in enumerate(observed) if np.all(np.isfinite(y))]
+    if ok:
+        Y[ok] = omap.outputs(np.array([observed[i] for i in ok]))
+    return Y
 
 
 def _state_min_slack(controller: MyopicController, states: FloatArray) -> float | None:

@@ -29,6 +29,8 @@ from scipy.optimize import lsq_linear
 
 from .._validate import FloatArray
 from ..certificate import CertifiedSet
+from ..errors import InvalidParameterError
+from ..outputs import OutputMap
 from ..sim.plant.systems import Plant
 from ..sim.record import RunRecord
 from ..uncertainty import block_slices
@@ -152,8 +154,15 @@ def _integrate(plant: Plant, x: FloatArray, u: FloatArray, offsets: FloatArray,
     return out
 
 
-def _flown_truth(record: RunRecord, cert: CertifiedSet, t0: float, plant: Plant | None
-                 ) -> tuple[np.ndarray, FloatArray]:
+def _positions(record: RunRecord, states: FloatArray, output_map: OutputMap | None
+               ) -> FloatArray:
+    """The position rows of true ``states`` (through the output map when the run had one)."""
+    rows = states if output_map is None else output_map.outputs(states)
+    return rows[:, record.position_index]
+
+
+def _flown_truth(record: RunRecord, cert: CertifiedSet, t0: float, plant: Plant | None,
+                 output_map: OutputMap | None) -> tuple[np.ndarray, FloatArray]:
     """Indices of the flown points the recorded truth reaches and the true positions there."""
     idx = np.flatnonzero(cert.flown)
     absolute = t0 + cert.times[idx]
@@ -163,7 +172,7 @@ def _flown_truth(record: RunRecord, cert: CertifiedSet, t0: float, plant: Plant 
     where = np.searchsorted(record.times, absolute - 1e-9)
     where = np.minimum(where, record.times.size - 1)
     exact = np.abs(record.times[where] - absolute) <= 1e-9
-    pos[exact] = record.states[where[exact]][:, record.position_index]
+    pos[exact] = record.positions[where[exact]]
     if np.any(~exact):
         if plant is None:
             keep = exact
@@ -172,7 +181,7 @@ def _flown_truth(record: RunRecord, cert: CertifiedSet, t0: float, plant: Plant 
         spec = int(cert.spec[idx[0]])
         states = _integrate(plant, record.states[start], cert.u, cert.offsets[spec],
                             cert.durations[spec], cert.times[idx[~exact]])
-        pos[~exact] = states[:, record.position_index]
+        pos[~exact] = _positions(record, states, output_map)
     return idx, pos
 
 
@@ -181,8 +190,8 @@ def _distances(cert: CertifiedSet, idx: np.ndarray, truth: FloatArray) -> FloatA
                      for k, p in zip(idx, truth, strict=True)])
 
 
-def _audit_cycle(record: RunRecord, index: int, plant: Plant | None, tol: float
-                 ) -> CycleAudit | None:
+def _audit_cycle(record: RunRecord, index: int, plant: Plant | None, tol: float,
+                 output_map: OutputMap | None) -> CycleAudit | None:
     cycle = record.cycles[index]
     cert = cycle.certificate
     if cert is None:
@@ -190,7 +199,7 @@ def _audit_cycle(record: RunRecord, index: int, plant: Plant | None, tol: float
     row = CycleAudit(index=index, t=cycle.t, certified=cycle.status == "optimal",
                      errors_in_set=cycle.errors_in_set,
                      model_error_bounded=cert.model_error_bounded)
-    idx, truth = _flown_truth(record, cert, cycle.t, plant)
+    idx, truth = _flown_truth(record, cert, cycle.t, plant, output_map)
     if idx.size:
         dist = _distances(cert, idx, truth)
         over = dist - cert.model_radius[idx]
@@ -208,7 +217,7 @@ def _audit_cycle(record: RunRecord, index: int, plant: Plant | None, tol: float
             pts = other[cert.spec[other] == spec]
             states = _integrate(plant, record.states[start], cert.u, cert.offsets[spec],
                                 cert.durations[spec], cert.times[pts])
-            rows.append(_distances(cert, pts, states[:, record.position_index])
+            rows.append(_distances(cert, pts, _positions(record, states, output_map))
                         - cert.model_radius[pts])
         over = np.concatenate(rows)
         row.other_points = int(over.size)
@@ -219,7 +228,7 @@ def _audit_cycle(record: RunRecord, index: int, plant: Plant | None, tol: float
 
 
 def audit_run(record: RunRecord, plant: Plant | None = None,
-              tol: float = AUDIT_TOLERANCE) -> RunAudit:
+              tol: float = AUDIT_TOLERANCE, output_map: OutputMap | None = None) -> RunAudit:
     """Audit every cycle of ``record`` against the truth.
 
     Parameters
@@ -232,10 +241,22 @@ def audit_run(record: RunRecord, plant: Plant | None = None,
         tube, continuation) and for flown points between recorded samples.
     tol : float, optional
         Distance beyond ``ρ_k`` still counted inside (:data:`AUDIT_TOLERANCE`).
+    output_map : OutputMap, optional
+        The controller's output map, for a run that had one (the record's ``outputs``): the
+        truth's positions between recorded samples are ``h`` of the integrated states.
 
     Returns
     -------
     RunAudit
+
+    Raises
+    ------
+    InvalidParameterError
+        A run with outputs audited with a plant but without its ``output_map``.
     """
-    rows = [_audit_cycle(record, i, plant, tol) for i in range(len(record.cycles))]
+    if record.outputs is not None and output_map is None and plant is not None:
+        raise InvalidParameterError(
+            "this run steered an output map (record.outputs is set): pass "
+            "output_map=controller.output_map so the integrated truth is mapped like the run")
+    rows = [_audit_cycle(record, i, plant, tol, output_map) for i in range(len(record.cycles))]
     return RunAudit([r for r in rows if r is not None])

@@ -204,6 +204,18 @@ def check_quadrotor(stdout: str, out: Path) -> None:
     assert len(list((out / "runs").glob("quadrotor_*.json"))) == 3
 
 
+def check_output_map(stdout: str, out: Path) -> None:
+    lines = stdout.splitlines()
+    assert float(lines[0].split("=")[-1]) < 1e-6  # the Jacobian is h's derivative
+    runs = {ln.split()[0]: dict(kv.split("=") for kv in ln.split()[1:] if "=" in kv)
+            for ln in lines[1:]}
+    assert sorted(runs) == ["nominal", "robust"]
+    robust = runs["robust"]
+    assert robust["collided"] == "False" and float(robust["min_clearance"]) > 0.0
+    assert robust["errors_in_set"] == "12/12"  # the certified output set held every cycle
+    assert float(runs["nominal"]["final_distance"]) < 0.5  # (the nominal one is not judged)
+
+
 # example file -> (arguments before OUT, check of the printed output)
 CASES: dict[str, tuple[list[str], Callable[[str, Path], None]]] = {
     "asteroid_landing.py": ([], check_asteroid),
@@ -213,6 +225,7 @@ CASES: dict[str, tuple[list[str], Callable[[str, Path], None]]] = {
     "custom_system_by_hand.py": ([], check_custom_system_by_hand),
     "example1.py": ([], check_example1),
     "ornik_cases.py": (["1.0"], check_ornik_cases),
+    "output_map.py": ([], check_output_map),
     "python_control_system.py": ([], check_python_control),
     "quadrotor_ceiling.py": (["1.0"], check_quadrotor),
     "unicycle_memory.py": (["0.6"], check_unicycle),
