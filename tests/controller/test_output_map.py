@@ -13,6 +13,7 @@ from robust_myopic import (
     Ball,
     Box,
     DimensionError,
+    Ellipsoid,
     FirstOrderPredictor,
     Goodness,
     ImageSet,
@@ -67,6 +68,24 @@ def test_true_output_perturbations_lie_in_the_image_set(seed: int) -> None:
     assert all(image.contains(dy[None]) for dy in dys)
     flat = _ahead(0.0).image(Box(radii), x_hat[None])
     assert not all(flat.contains(dy[None]) for dy in dys[:8])
+
+
+def test_an_ellipsoid_state_set_maps_to_a_curved_output_set() -> None:
+    """A ball of states keeps its block (a curved set, not a box): points of the ball map
+    inside; a corner of the bounding box of the image is outside it."""
+    x_hat = np.array([[0.5, -0.2, 0.9]])
+    omap = _ahead()
+    image = omap.image(Ellipsoid.ball(0.2, 3), x_hat)
+    gen = image.generator(2, 1)
+    assert gen.blocks[0] == 3 and not gen.is_box
+    rng = np.random.default_rng(4)
+    h0 = omap.outputs(x_hat)[0]
+    for _ in range(60):
+        d = rng.normal(size=3)
+        d *= 0.2 * rng.uniform() ** (1 / 3) / np.linalg.norm(d)
+        assert image.contains((omap.outputs(x_hat + d)[0] - h0)[None])
+    corner = image.sample_bounds(2)  # a corner of the bounding box: outside an ellipse
+    assert not image.contains(corner[None])
 
 
 def test_sample_bounds_equal_the_box_support_plus_remainder() -> None:
