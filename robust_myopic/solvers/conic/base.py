@@ -32,8 +32,9 @@ import numpy as np
 
 from ..._validate import FloatArray, check_options, positive_float, positive_int
 from ...decision import Decision, exhaustive_flags
-from ...errors import InvalidParameterError, UnknownSolverError
+from ...errors import InvalidParameterError
 from ...problem import Problem
+from .backends import BACKENDS, backend_options, check_backend
 from .certify import Certification
 from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
@@ -48,9 +49,12 @@ if TYPE_CHECKING:
 
 __all__ = ["FALLBACKS", "MIN_SLOTS", "SAFETY_TOL", "SLOT_STEP", "SOLVERS", "ConicFormulation"]
 
-#: Numerical solvers accepted (must support SOC, and PSD for the SDP formulation);
-#: ``"CODEGEN"`` is the generated C solver of an export (option ``codegen_dir``).
-SOLVERS = ("CLARABEL", "SCS", "CODEGEN")
+#: The supported numerical solvers (backends, :data:`.backends.BACKENDS`): Clarabel (the
+#: default), SCS, MOSEK when installed (each solves every conic formulation, SDP included;
+#: each with the default options of :data:`.backends.DEFAULT_OPTIONS`, under which they give
+#: the same decisions), and ``"CODEGEN"``, the generated C solver of an export (option
+#: ``codegen_dir``). Tests skip the ones not installed.
+SOLVERS = tuple(BACKENDS)
 
 #: Robust half-space slots of a compiled problem at least (see the ``prune`` option), and the
 #: step they grow by (twice the rows needed, rounded up to it).
@@ -73,7 +77,8 @@ class ConicFormulation(Certification, ABC):
         (nominal goodness, certified screen), besides the previous decision;
         ``start_budget`` (int, default 64): size of that grid; ``h_min`` (float,
         default 1e-3): lower bound of the repulsion distance variable;
-        ``solver_options`` (dict): passed to the solver; ``direct`` (bool,
+        ``solver_options`` (dict): passed to the solver over its defaults
+        (:data:`.backends.DEFAULT_OPTIONS`), key by key; ``direct`` (bool,
         default True): with Clarabel, re-solve through the cached parametric
         program and a direct Clarabel call instead of ``Problem.solve``;
         ``prune`` (bool, default True): hold only the robust half-space rows
@@ -90,8 +95,8 @@ class ConicFormulation(Certification, ABC):
         is solved by its generated C solver (``solver_options`` are then its QOCO
         settings), the fallback programs by Clarabel on the host.
     solver : str, optional
-        ``"CLARABEL"`` (default), another installed cvxpy solver in
-        :data:`SOLVERS`, or ``"CODEGEN"``.
+        ``"CLARABEL"`` (default), ``"SCS"``, ``"MOSEK"`` (when installed) or
+        ``"CODEGEN"`` (:data:`SOLVERS`).
     """
 
     #: Registry name.
@@ -107,19 +112,15 @@ class ConicFormulation(Certification, ABC):
         self.solver_options: dict[str, Any] = dict(opts.get("solver_options") or {})
         self.starts = positive_int(opts.get("starts", 1), "starts", minimum=0)
         self.start_budget = positive_int(opts.get("start_budget", 64), "start_budget", minimum=2)
-        name = "CLARABEL" if solver is None else str(solver).upper()
-        if name not in SOLVERS or (name != "CODEGEN" and name not in cp.installed_solvers()):
-            valid = [s for s in SOLVERS if s == "CODEGEN" or s in cp.installed_solvers()]
-            raise UnknownSolverError(
-                f"unknown or unavailable solver {solver!r} for {self.name}; valid solvers are "
-                f"{valid}"
-            )
+        name = check_backend(solver, f"the {self.name} formulation")
         self.solver = name
         #: The solver of the programs the generated code does not hold (all of them unless
         #: ``solver="CODEGEN"``).
         self.host_solver = "CLARABEL" if name == "CODEGEN" else name
-        #: Options of the host solver (``solver_options`` go to the generated code instead).
-        self.host_options = {} if name == "CODEGEN" else self.solver_options
+        #: Options of the host solver: its defaults (:data:`.backends.DEFAULT_OPTIONS`) under
+        #: ``solver_options`` key by key (with CODEGEN those go to the generated code instead).
+        self.host_options = backend_options(self.host_solver,
+                                            None if name == "CODEGEN" else self.solver_options)
         self._generated: GeneratedSolver | None = None
         if name == "CODEGEN" or opts.get("codegen_dir") is not None:  # the optional extra
             from ..codegen.backend import load_backend
