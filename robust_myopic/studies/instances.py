@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import positive_float
+from ..errors import InvalidParameterError
 from ..goodness import Goodness, ObstacleRepulsion, TargetDistance
 from ..inputs import InputBox
 from ..learning import learn
@@ -23,7 +25,14 @@ from ..problem import Problem, build_problem
 from ..side_information import SideInformation
 from ..uncertainty import Bias, Box, Ellipsoid, UncertaintySet
 
-__all__ = ["InstanceSpec", "random_problem"]
+__all__ = ["SQUASHED_CONDITIONS", "SQUASHED_ROTATION", "InstanceSpec", "random_problem",
+           "squashed_probes", "squashed_problem"]
+
+#: Condition numbers of the squashed-probe family (:func:`squashed_problem`), taken in turn.
+SQUASHED_CONDITIONS = (10.0, 30.0)
+
+#: Rotation (rad) of the squashed probe simplex in the first two input axes.
+SQUASHED_ROTATION = 0.6
 
 
 @dataclass(frozen=True)
@@ -51,6 +60,13 @@ class InstanceSpec:
         Give the problem random side information (blocks position, velocity; Lipschitz
         constants of the acceleration up to 0.05 in the position and 0.1 in the velocity):
         the flown path's check points are inflated by the model-error radius.
+    probe_condition : float or None
+        If given, the probe simplex is squashed along its last axis until the condition
+        number of its difference matrix is this (:func:`squashed_probes`) — probes a user
+        may choose, which leave the learned model's uncertainty elongated.
+    probe_rotation : float
+        With ``probe_condition``: the squashed simplex is rotated by this angle (rad) in
+        the first two input axes.
     """
 
     m: int = 2
@@ -61,6 +77,8 @@ class InstanceSpec:
     velocity_samples: int | None = None
     obstacles: int = 1
     side_information: bool = False
+    probe_condition: float | None = None
+    probe_rotation: float = 0.0
 
 
 def _uncertainty(rng: np.random.Generator, kind: str, n: int, m: int,
@@ -76,6 +94,55 @@ def _uncertainty(rng: np.random.Generator, kind: str, n: int, m: int,
     P = np.diag(diag)
     P[:m, :m] = Q @ np.diag(pos) @ Q.T
     return Ellipsoid(P)
+
+
+def squashed_probes(m: int, size: float, condition: float, rotation: float = 0.0) -> ProbeDesign:
+    """A regular probe simplex of radius ``size`` squashed along its last axis so that the
+    condition number of its difference matrix is ``condition``, then rotated by
+    ``rotation`` (rad) in the first two input axes.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``condition`` is not above the regular simplex's own condition number (nothing to
+        squash), or ``m`` is below 2 (one input has no axis to squash against).
+    """
+    if m < 2:
+        raise InvalidParameterError(f"squashed probes need m >= 2 inputs, got m={m}")
+    regular = ProbeDesign.simplex(m, size).offsets
+    target = positive_float(condition, "probe_condition")
+
+    def cond(scale: float) -> float:
+        squashed = regular.copy()
+        squashed[:, -1] *= scale
+        return float(np.linalg.cond((squashed[1:] - squashed[0]).T))
+
+    if target <= cond(1.0) * (1 + 1e-9):
+        raise InvalidParameterError(
+            f"probe_condition must exceed the regular simplex's {cond(1.0):.4g} for m={m}, "
+            f"got {condition}; pass a larger condition number (e.g. 10) or None")
+    low, high = 0.0, 1.0  # cond decreases in the scale of the squashed axis
+    for _ in range(100):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if cond(mid) > target else (low, mid)
+    offsets = regular.copy()
+    offsets[:, -1] *= 0.5 * (low + high)
+    c, s = np.cos(rotation), np.sin(rotation)
+    turn = np.eye(m)
+    turn[:2, :2] = [[c, -s], [s, c]]
+    return ProbeDesign(offsets @ turn.T)
+
+
+def squashed_problem(seed: int, index: int = 0) -> Problem:
+    """The squashed-probe family: ``random_problem(seed, InstanceSpec(set_kind="box",
+    uncertain_velocity=False))`` whose probes are a simplex squashed to the condition number
+    ``SQUASHED_CONDITIONS[index % 2]`` and rotated by :data:`SQUASHED_ROTATION` in the
+    first two input axes (:func:`squashed_probes`) — the case where the conic step's
+    linearisation from the previous decision sits in a poor basin of the free space."""
+    condition = SQUASHED_CONDITIONS[index % len(SQUASHED_CONDITIONS)]
+    return random_problem(seed, InstanceSpec(set_kind="box", uncertain_velocity=False,
+                                             probe_condition=condition,
+                                             probe_rotation=SQUASHED_ROTATION))
 
 
 def _first_order_problem(seed: int, spec: InstanceSpec) -> Problem:
@@ -119,7 +186,9 @@ def random_problem(seed: int, spec: InstanceSpec | None = None) -> Problem:
     m = spec.m
     n = 2 * m
     eps = float(rng.uniform(0.2, 0.6))
-    probes = ProbeDesign.simplex(m, float(rng.uniform(0.05, 0.2)))
+    size = float(rng.uniform(0.05, 0.2))
+    probes = (ProbeDesign.simplex(m, size) if spec.probe_condition is None
+              else squashed_probes(m, size, spec.probe_condition, spec.probe_rotation))
     U = InputBox.symmetric(1.0, m)
     base = rng.uniform(-0.4, 0.4, m)
     W = probes.inputs(base)

@@ -79,6 +79,9 @@ class Structure:
     advisory: tuple[int, ...] = ()
     #: Rows of the state constraints (``Problem.state_rows``; 0 without).
     n_state: int = 0
+    #: Per goodness term, its weight (target terms) or ``tau`` (repulsion terms): constants
+    #: of the compiled objective, so a problem with other weights is another structure.
+    weights: tuple[float, ...] = ()
 
     @classmethod
     def of(cls, problem: Problem) -> Structure:
@@ -99,6 +102,9 @@ class Structure:
             advisory=() if obstacle is None else tuple(
                 k for k, piece in enumerate(obstacle.pieces) if piece.advisory),
             n_state=0 if problem.state_rows is None else problem.state_rows.n,
+            weights=tuple(
+                float(t.weight) if isinstance(t, (TargetDistance, LandingTerm)) else
+                float(t.tau) for t in problem.goodness.terms),
         )
 
 
