@@ -54,7 +54,7 @@ TABLE_COLUMNS = (
     "family", "formulation", "decision_median_s", "decision_p95_s", "floor_median_s",
     "decision_floor_ratio", "resolve_overhead_ratio", "compile_s", "wall_median_s",
     "solver_median_s", "overhead_ratio", "speedup_vs_sampling", "decision_ratio_vs_box_socp",
-    "cuts_median", "cut_iterations_median",
+    "cuts_median", "cut_iterations_median", "solves_mean",
 )
 
 

@@ -15,6 +15,8 @@ Definitions (all times from :func:`time.perf_counter`, warm-up excluded):
 * ``decision`` — a whole decision as the controller runs it (every start and
   pass of the linearisation); ``decision_floor_ratio = decision / floor`` (the
   headline: how many Clarabel setups + solves one decision costs);
+* ``solves_mean`` — the programs one decision solves, on average (every start and pass, and
+  the fallback programs of a decision without a certified optimum);
 * ``speedup_vs_sampling`` — the sampling solver's time at the coarsest grid
   whose decision is within 1 % of its own exact optimum (``matched quality``),
   divided by the formulation's median decision time.
@@ -79,6 +81,9 @@ class FormulationTiming:
     #: Per decision, the working-set size and the solves of the cut loops (``cutting-set``).
     cuts: list[int] = field(default_factory=list)
     cut_iterations: list[int] = field(default_factory=list)
+    #: Per decision, the programs it solved (conic formulations: the difference of the
+    #: formulation's ``solves`` counter across it; fallback programs included).
+    solves: list[int] = field(default_factory=list)
 
     def summary(self) -> dict[str, float | None]:
         """Medians, p95 and max (seconds)."""
@@ -108,6 +113,7 @@ class FormulationTiming:
             "cuts_max": max(self.cuts) if self.cuts else None,
             "cut_iterations_median": q(self.cut_iterations, 50),
             "cut_iterations_max": max(self.cut_iterations) if self.cut_iterations else None,
+            "solves_mean": float(np.mean(self.solves)) if self.solves else None,
         }
 
 
@@ -129,9 +135,11 @@ def time_conic(
     for problem in problems:
         for _ in range(repeats):
             formulation.forget_reuse()  # a whole decision, not a repeat of the last one
+            solves = formulation.solves
             t0 = time.perf_counter()
             decision = formulation.solve(problem)
             timing.decision.append(time.perf_counter() - t0)
+            timing.solves.append(formulation.solves - solves)
             if "cuts" in decision.details:
                 timing.cuts.append(int(decision.details["cuts"]))
                 timing.cut_iterations.append(int(decision.details["cut_iterations"]))
