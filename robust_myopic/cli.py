@@ -213,6 +213,9 @@ def _study_commands(sub: Any) -> None:
     val.add_argument("--model-error-instances", type=int, default=50,
                      help="seeded random instances with side information, the check points "
                           "inflated by the model-error radius (default 50)")
+    val.add_argument("--squashed-instances", type=int, default=50,
+                     help="seeded random instances whose probes are a simplex squashed to "
+                          "condition number 10 or 30 and rotated (default 50)")
     val.add_argument("--solver", default=None, help="numerical solver (default CLARABEL)")
     val.add_argument("--codegen-dir", type=Path, default=None, metavar="DIR",
                      help="with --solver CODEGEN: the export directory of the validated "
@@ -309,6 +312,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 landing_errors=args.landing_errors, landing_instances=args.landing_instances,
                 solver=args.solver, codegen_dir=args.codegen_dir,
                 model_error_instances=args.model_error_instances,
+                squashed_instances=args.squashed_instances,
             )
         elif args.command == "export":
             jobs.export_job(args.out, scenario=args.scenario, formulation=args.formulation,

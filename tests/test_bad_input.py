@@ -277,6 +277,7 @@ CLI_CASES = [
     (["validate", "--instances", "-3"], "instances"),
     (["validate", "--landing-instances", "-1"], "landing_instances"),
     (["validate", "--model-error-instances", "-1"], "model_error_instances"),
+    (["validate", "--squashed-instances", "-1"], "squashed_instances"),
     (["validate", "--landing-errors", "-1"], "landing_errors"),
     (["validate", "--formulations", "sampling"], "formulations"),
     (["bench", "--formulations", "lp"], "formulation"),

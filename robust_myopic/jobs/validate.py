@@ -17,7 +17,7 @@ from ..plotting import plot_validation
 from ..problem import Problem
 from ..sim.simulate import CycleEvent
 from ..solvers import formulations_tagged
-from ..studies.instances import InstanceSpec, random_problem
+from ..studies.instances import InstanceSpec, random_problem, squashed_problem
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
 from ..studies.validation import summarize, validate_problems
@@ -131,15 +131,19 @@ def _check_conic(formulations: Sequence[str]) -> None:
 def _collect_problems(
     n: int, seed: int, example1_errors: Sequence[float], example1_cycles: int | None,
     landing_errors: Sequence[float], landing_instances: int, model_error_instances: int = 0,
+    squashed_instances: int = 0,
 ) -> tuple[list[tuple[str, int, Problem]], list[float]]:
-    """The validated problems (random, model-error, Example 1, landing family) and the checked
-    landing errors."""
+    """The validated problems (random, model-error, squashed-probe, Example 1, landing family)
+    and the checked landing errors."""
     problems: list[tuple[str, int, Problem]] = [
         ("random", i, random_problem(seed + i)) for i in range(n)
     ]
     spec = InstanceSpec(side_information=True)
     problems += [("model-error", i, random_problem(seed + 100_000 + i, spec))
                  for i in range(positive_int(model_error_instances, "model_error_instances",
+                                             minimum=0))]
+    problems += [("squashed", i, squashed_problem(seed + 200_000 + i, i))
+                 for i in range(positive_int(squashed_instances, "squashed_instances",
                                              minimum=0))]
     problems += example1_problems(example1_errors, example1_cycles)
     errs = [positive_float(e, "landing_errors") for e in landing_errors]
@@ -175,6 +179,7 @@ def validate_job(
     echo: bool = True,
     codegen_dir: Path | None = None,
     model_error_instances: int = 50,
+    squashed_instances: int = 50,
 ) -> dict[str, Any]:
     """Validate conic formulations on random instances, Example 1 cycles and landings.
 
@@ -189,17 +194,22 @@ def validate_job(
     information (their flown path inflated by the model-error radius), and
     ``model_error_instances`` random instances with random side information form the
     model-error family (source ``"model-error"``): every formulation must be conservative
-    and safe against the inflated set.
+    and safe against the inflated set. ``squashed_instances`` random box-set instances whose
+    probes are a simplex squashed to condition number 10 or 30 (in turn) and rotated
+    (:func:`~robust_myopic.studies.instances.squashed_problem`) form the squashed-probe
+    family (source ``"squashed"``): the learned model's uncertainty is elongated and the
+    previous decision's basin is often not the best.
 
     Writes ``out/validation.json``, ``out/validation.md`` and
     ``out/validation.png``; returns the summary dictionary.
     """
     n = positive_int(instances, "instances", minimum=0)
+    positive_int(squashed_instances, "squashed_instances", minimum=0)
     _check_conic(formulations)
     out = Path(out)
     problems, errs = _collect_problems(n, seed, example1_errors, example1_cycles,
                                        landing_errors, landing_instances,
-                                       model_error_instances)
+                                       model_error_instances, squashed_instances)
     with tqdm(total=len(problems), desc="validate", disable=not echo, leave=False) as bar:
         options = None if codegen_dir is None else {"codegen_dir": str(codegen_dir)}
         results = validate_problems(problems, formulations, solver=solver, progress=bar.update,
@@ -208,6 +218,7 @@ def validate_job(
         "all": results,
         "random": [r for r in results if r.source == "random"],
         "model-error": [r for r in results if r.source == "model-error"],
+        "squashed": [r for r in results if r.source == "squashed"],
         "example1": [r for r in results if r.source.startswith("example1")],
         "landing": [r for r in results if r.source.startswith(("asteroid", "landing"))],
     }
@@ -219,6 +230,7 @@ def validate_job(
         "landing_errors": errs, "landing_delta_ratio": 2.0,
         "landing_instances": landing_instances,
         "model_error_instances": model_error_instances,
+        "squashed_instances": squashed_instances,
         "solver": solver or "CLARABEL", "conservative_rtol": 1e-6,
         "codegen_dir": None if codegen_dir is None else str(codegen_dir),
     }

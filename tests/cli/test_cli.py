@@ -112,16 +112,17 @@ TOUCHDOWN_FIELDS = {
 def test_validate_cli_on_a_tiny_configuration(tmp_path):
     args = ["validate", "--out", str(tmp_path), "--instances", "4", "--example1-errors", "1.5",
             "--example1-cycles", "3", "--landing-errors", "--landing-instances", "2",
-            "--model-error-instances", "3"]
+            "--model-error-instances", "3", "--squashed-instances", "2"]
     assert main(args) == 0
     report = json.loads((tmp_path / "validation.json").read_text())
-    assert report["command"] == "validate" and report["problems"] == 12
+    assert report["command"] == "validate" and report["problems"] == 14
     assert sorted(report["formulations"]) == sorted(CONIC)
     for name in CONIC:
         figures = report["formulations"][name]
         assert VALIDATION_FIELDS <= set(figures)
-        assert figures["instances"] == 12
+        assert figures["instances"] == 14
         assert figures["conservative_fraction"] == 1.0
+        assert report["by_source"]["squashed"][name]["instances"] == 2
         assert figures["unsafe_count"] == 0
         inflated = report["by_source"]["model-error"][name]  # against the inflated set
         assert inflated["instances"] == 3 and inflated["unsafe_count"] == 0

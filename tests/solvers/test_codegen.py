@@ -453,7 +453,7 @@ def test_validate_runs_with_the_generated_solver(example1_export, tmp_path):
     body = validate_job(tmp_path, instances=0, formulations=["box-socp"],
                         example1_errors=[1.5], example1_cycles=3, landing_errors=[],
                         landing_instances=0, solver="CODEGEN", codegen_dir=example1_export,
-                        model_error_instances=0, echo=False)
+                        model_error_instances=0, squashed_instances=0, echo=False)
     figures = body["formulations"]["box-socp"]
     assert figures["instances"] == 3 and figures["unsafe_count"] == 0
     assert figures["conservative_fraction"] == 1.0
