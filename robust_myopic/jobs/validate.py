@@ -20,7 +20,7 @@ from ..solvers import formulations_tagged
 from ..studies.instances import InstanceSpec, random_problem, squashed_problem
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
-from ..studies.validation import summarize, validate_problems
+from ..studies.validation import InstanceResult, summarize, validate_problems
 from .common import format_table, write_summary
 
 __all__ = ["CONIC", "LANDING_COLUMNS", "TABLE_COLUMNS", "asteroid_problems",
@@ -153,6 +153,18 @@ def _collect_problems(
     return problems, errs
 
 
+def _sections(results: list[InstanceResult]) -> dict[str, list[InstanceResult]]:
+    """The results by section of ``validation.json`` (``"all"``, then each source family)."""
+    return {
+        "all": results,
+        "random": [r for r in results if r.source == "random"],
+        "model-error": [r for r in results if r.source == "model-error"],
+        "squashed": [r for r in results if r.source == "squashed"],
+        "example1": [r for r in results if r.source.startswith("example1")],
+        "landing": [r for r in results if r.source.startswith(("asteroid", "landing"))],
+    }
+
+
 def _write_table(out: Path, rows: list[dict[str, Any]], figures: dict[str, Any],
                  formulations: Sequence[str], landing_family: bool) -> str:
     """Write ``out/validation.md`` (the landing family's table too if it ran); return its text."""
@@ -214,14 +226,7 @@ def validate_job(
         options = None if codegen_dir is None else {"codegen_dir": str(codegen_dir)}
         results = validate_problems(problems, formulations, solver=solver, progress=bar.update,
                                     options=options)
-    sections = {
-        "all": results,
-        "random": [r for r in results if r.source == "random"],
-        "model-error": [r for r in results if r.source == "model-error"],
-        "squashed": [r for r in results if r.source == "squashed"],
-        "example1": [r for r in results if r.source.startswith("example1")],
-        "landing": [r for r in results if r.source.startswith(("asteroid", "landing"))],
-    }
+    sections = _sections(results)
     figures = {key: summarize(rows, formulations) for key, rows in sections.items()}
     rows = [{"formulation": f, **figures["all"][f]} for f in formulations]
     parameters = {
