@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -20,6 +20,7 @@ __all__ = [
     "as_array",
     "as_matrix",
     "as_vector",
+    "check_callable",
     "check_finite",
     "check_options",
     "positive_float",
@@ -116,3 +117,12 @@ def check_options(options: Mapping[str, Any] | None, allowed: Iterable[str], own
         raise UnknownOptionError(
             f"{owner} got unknown option(s) {unknown}; valid options are {valid}"
         )
+
+
+def check_callable(value: object, name: str, signature: str) -> Callable[..., Any]:
+    """``value`` if it is callable, else :class:`InvalidParameterError` naming ``name`` and the
+    expected ``signature``."""
+    if not callable(value):
+        raise InvalidParameterError(f"{name} must be a function {signature}, got "
+                                    f"{type(value).__name__}")
+    return value

@@ -32,24 +32,16 @@ have in general — the controller rejects those combinations with an error that
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import block_diag
 
-from ._validate import FloatArray, as_array, positive_int
+from ._validate import FloatArray, as_array, check_callable, positive_int
 from .errors import DimensionError, InvalidParameterError, NonFiniteError
 from .uncertainty import Generator, UncertaintySet
 
 __all__ = ["ImageSet", "OutputMap"]
-
-
-def _function(value: object, name: str, signature: str) -> Callable[[FloatArray], Any]:
-    if not callable(value):
-        raise InvalidParameterError(f"{name} must be a function {signature}, got "
-                                    f"{type(value).__name__}")
-    return value
 
 
 class OutputMap:
@@ -98,8 +90,8 @@ class OutputMap:
     def __init__(self, function: Callable[[FloatArray], ArrayLike],
                  jacobian: Callable[[FloatArray], ArrayLike], *, n_states: int, n_outputs: int,
                  curvature: float | ArrayLike = 0.0, name: str = "output") -> None:
-        self._h = _function(function, "function", "h(x) -> (n_outputs,)")
-        self._J = _function(jacobian, "jacobian", "J(x) -> (n_outputs, n_states)")
+        self._h = check_callable(function, "function", "h(x) -> (n_outputs,)")
+        self._J = check_callable(jacobian, "jacobian", "J(x) -> (n_outputs, n_states)")
         self.n_states = positive_int(n_states, "n_states")
         self.n_outputs = positive_int(n_outputs, "n_outputs")
         self.curvature = self._curvature(curvature)

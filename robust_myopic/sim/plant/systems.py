@@ -15,8 +15,15 @@ from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from ..._validate import FloatArray, as_matrix, as_vector, positive_float, positive_int
-from ...errors import DimensionError, InvalidParameterError, NonFiniteError
+from ..._validate import (
+    FloatArray,
+    as_matrix,
+    as_vector,
+    check_callable,
+    positive_float,
+    positive_int,
+)
+from ...errors import DimensionError, NonFiniteError
 
 __all__ = [
     "ControlAffineSystem",
@@ -83,7 +90,7 @@ class NonlinearSystem:
         rtol: float = 1e-10,
         atol: float = 1e-12,
     ) -> None:
-        self._F = _callable(dynamics, "dynamics", "F(x, u) -> (n,)")
+        self._F = check_callable(dynamics, "dynamics", "F(x, u) -> (n,)")
         self._n = positive_int(n_states, "n_states")
         self._m = positive_int(n_inputs, "n_inputs")
         self.rtol = positive_float(rtol, "rtol")
@@ -192,8 +199,8 @@ class ControlAffineSystem(NonlinearSystem):
         rtol: float = 1e-10,
         atol: float = 1e-12,
     ) -> None:
-        self._f = _callable(drift, "drift", "f(x) -> (n,)")
-        self._g = _callable(input_matrix, "input_matrix", "g(x) -> (n, m)")
+        self._f = check_callable(drift, "drift", "f(x) -> (n,)")
+        self._g = check_callable(input_matrix, "input_matrix", "g(x) -> (n, m)")
         super().__init__(self._affine, n_states, n_inputs, rtol=rtol, atol=atol)
 
     def _affine(self, x: FloatArray, u: FloatArray) -> FloatArray:
@@ -216,13 +223,6 @@ class ControlAffineSystem(NonlinearSystem):
         if f.shape != (self._n,):
             raise DimensionError(f"drift(x) must return shape ({self._n},), got {f.shape}")
         return super().derivative(xv, u)
-
-
-def _callable(value: object, name: str, signature: str) -> Callable[..., FloatArray]:
-    if not callable(value):
-        raise InvalidParameterError(f"{name} must be a function {signature}, got "
-                                    f"{type(value).__name__}")
-    return value
 
 
 class LinearSystem:
