@@ -269,6 +269,7 @@ class MyopicController:
         point of conic formulations and resolves input-dependent term times.
         """
         inputs = self.probe_inputs()
+        self.last_observations, self._output_set = None, None  # this cycle's, or none
         if self.output_map is not None:
             states = self.output_map.states(observations)
             self.last_observations = states

@@ -22,7 +22,8 @@ def errors_in_set(controller: MyopicController, errors: FloatArray) -> bool:
     lie in the controller's uncertainty set (the perturbations ``d = -e``; ``{0}`` for a
     nominal controller). With memory, whether the true states ``y - e`` lie in the cycle's
     consistent set (:attr:`MyopicController.last_set`). With an output map, whether the
-    true outputs' perturbations ``h(y - e) - h(y)`` lie in the cycle's output set."""
+    true outputs' perturbations ``h(y - e) - h(y)`` lie in the cycle's output set (when the
+    cycle's observations were not mapped — a non-finite one —, the state set is asked)."""
     cset = controller.last_set
     if controller.output_map is not None and controller.last_observations is not None:
         return _outputs_in_set(controller, controller.output_map, controller.last_observations,
