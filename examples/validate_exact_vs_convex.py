@@ -9,10 +9,12 @@ perturbation and certifies the exact worst case; among the per-term bounds ellip
 gap is the smallest); for
 the few random landing problems, the per-trajectory touchdown columns (`robust-myopic validate`
 adds every cycle of robust landings); the same on the model-error family, random problems whose
-flown path is inflated by the model-error radius of random side information.
+flown path is inflated by the model-error radius of random side information; and on the
+squashed-probe family, whose probes are a simplex squashed to condition number 10 or 30 (where
+the per-term bounds can sit in a worse basin than the exact optimum).
 
 Smoke size: ROBUST_MYOPIC_EXAMPLE_SMOKE=1 makes N default to 3, with 2 Example 1 cycles, one
-random landing problem and 2 model-error problems.
+random landing problem, 2 model-error problems and 2 squashed-probe problems.
 """
 
 from __future__ import annotations
@@ -30,4 +32,4 @@ if __name__ == "__main__":
     # a short Example 1 run keeps the example quick; `robust-myopic validate` does the full set
     validate_job(out, instances=n, example1_errors=(1.5,), example1_cycles=2 if smoke else 10,
                  landing_errors=(), landing_instances=1 if smoke else 5,
-                 model_error_instances=2 if smoke else 10)
+                 model_error_instances=2 if smoke else 10, squashed_instances=2 if smoke else 10)

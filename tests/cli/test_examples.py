@@ -160,7 +160,8 @@ def check_validate(stdout: str, out: Path) -> None:
     rows = table_rows(stdout)
     assert [r["formulation"] for r in rows] == list(formulations_tagged("conic"))
     for r in rows:
-        assert int(r["instances"]) == 3 + 2 + 1 + 2  # random, Example 1, landing, model error
+        # random, Example 1, landing, model error, squashed probes
+        assert int(r["instances"]) == 3 + 2 + 1 + 2 + 2
         assert float(r["conservative_fraction"]) == 1.0
         assert int(r["unsafe_count"]) == 0
     for name in ("validation.json", "validation.md", "validation.png"):
