@@ -165,7 +165,8 @@ class MyopicController:
         check_output_map(output_map, memory, window, side_information)
         #: The output the controller steers (None: the observed state itself).
         self.output_map = output_map
-        #: The observed states of the last cycle built, before the output map.
+        #: With an output map, the observed states of the last cycle built (before the map;
+        #: None without a map or when the cycle's observations were not mapped).
         self.last_observations: FloatArray | None = None
         self._output_set: ImageSet | None = None
         self.goodness = goodness

@@ -39,7 +39,7 @@ from scipy.linalg import block_diag
 
 from ._validate import FloatArray, as_array, check_callable, positive_int
 from .errors import DimensionError, InvalidParameterError, NonFiniteError
-from .uncertainty import Generator, UncertaintySet
+from .uncertainty import Generator, UncertaintySet, support
 
 __all__ = ["ImageSet", "OutputMap"]
 
@@ -194,8 +194,7 @@ class OutputMap:
         """JSON-ready description (the functions by name only)."""
         C = self.curvature
         return {"name": self.name, "n_states": self.n_states, "n_outputs": self.n_outputs,
-                "curvature": float(C[0, 0, 0]) if C.shape[1:] == (1, 1) and np.all(C == C[0])
-                else C.tolist()}
+                "curvature": float(C[0, 0, 0]) if C.shape[1:] == (1, 1) else C.tolist()}
 
 
 class ImageSet(UncertaintySet):
@@ -219,6 +218,7 @@ class ImageSet(UncertaintySet):
         if self.jacobians.ndim != 3 or self.remainder.shape != self.jacobians.shape[1:2]:
             raise DimensionError(f"jacobians must be (S, p, n) and remainder (p,), got "
                                  f"{self.jacobians.shape} and {self.remainder.shape}")
+        self._generator: Generator | None = None  # built once: the set is fixed
 
     def _dims(self, n_outputs: int, n_samples: int) -> None:
         S, p, _ = self.jacobians.shape
@@ -230,20 +230,22 @@ class ImageSet(UncertaintySet):
         """The base generators mapped by ``blockdiag(J_k)``, then one interval per non-zero
         remainder component and sample (``n_states`` is the output dimension here)."""
         self._dims(n_states, n_samples)
-        S, p, n = self.jacobians.shape
-        base = self.base.generator(n, S)
-        T = block_diag(*self.jacobians) @ base.T
-        idx = np.flatnonzero(np.tile(self.remainder, S) > 0)
-        R = np.zeros((S * p, idx.size))
-        R[idx, np.arange(idx.size)] = np.tile(self.remainder, S)[idx]
-        return Generator(np.hstack([T, R]), tuple(base.blocks) + (1,) * idx.size)
+        if self._generator is None:
+            S, p, n = self.jacobians.shape
+            base = self.base.generator(n, S)
+            T = block_diag(*self.jacobians) @ base.T
+            radii = np.tile(self.remainder, S)
+            idx = np.flatnonzero(radii > 0)
+            R = np.zeros((S * p, idx.size))
+            R[idx, np.arange(idx.size)] = radii[idx]
+            self._generator = Generator(np.hstack([T, R]), tuple(base.blocks) + (1,) * idx.size)
+        return self._generator
 
     def sample_bounds(self, n_states: int) -> FloatArray:
         """The support of every output row, largest over the samples."""
         S = self.jacobians.shape[0]
         gen = self.generator(n_states, S)
-        slices = gen.block_slices()
-        rows = np.array([sum(float(np.linalg.norm(t[s])) for s in slices) for t in gen.T])
+        rows = support(gen.T, gen.block_slices())
         return np.asarray(rows.reshape(S, n_states).max(axis=0), dtype=float)
 
     def _contains(self, d: FloatArray, tol: float) -> bool:
