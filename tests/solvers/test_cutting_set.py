@@ -56,11 +56,15 @@ def test_cutting_set_decision_is_within_one_percent_of_the_best_where_box_socp_i
 
 
 def test_cutting_set_finds_a_safe_input_where_box_socp_reports_infeasible():
-    """``random_problem(1029, box, uncertain velocity)``: every other formulation reports
-    infeasible although a safe input of value -23.35 exists."""
+    """``random_problem(1029, box, uncertain velocity)``: from the previous decision alone
+    (``starts=0``) box-socp reports infeasible although a safe input of value -23.35 exists;
+    cutting-set finds it (and so does box-socp from the start search's certified start)."""
     problem = random_problem(1029, InstanceSpec(set_kind="box", uncertain_velocity=True))
-    box = make_formulation("box-socp").solve(problem)
+    box = make_formulation("box-socp", {"starts": 0}).solve(problem)
     assert box.status != "optimal"
+    searched = make_formulation("box-socp").solve(problem)
+    assert searched.status == "optimal"
+    assert np.isfinite(SamplingSolver().evaluate(problem, searched.u)[0])
     d = make_formulation("cutting-set").solve(problem)
     assert d.status == "optimal"
     exact, _, exhaustive = SamplingSolver().evaluate(problem, d.u)

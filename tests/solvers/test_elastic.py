@@ -193,13 +193,13 @@ def test_fallback_outcome_follows_the_per_solve_statuses():
 
 def test_solutions_that_fail_the_certificate_make_an_uncertified_decision():
     """SCS, a first-order solver, at a loose tolerance (1e-2) returns "optimal" solutions that
-    violate a robust half-space by centimetres on the third cycle of Example 1's robust run:
-    the decision is recorded as uncertified with the worst slack, not as a solver error whose
-    reason is "optimal"."""
+    violate a robust half-space by centimetres on the fourth cycle of Example 1's robust run
+    (the third before the start search): the decision is recorded as uncertified with the
+    worst slack, not as a solver error whose reason is "optimal"."""
     if "SCS" not in cp.installed_solvers():
         pytest.skip("SCS (a cvxpy dependency) is not installed")
     kept = []
-    run_example1(replace(Example1Config(), cycles=3), controller="robust", error=1.5,
+    run_example1(replace(Example1Config(), cycles=6), controller="robust", error=1.5,
                  delta=2.25, formulation="box-socp",
                  on_cycle=lambda ev: kept.append(ev.controller.last_problem))
     loose = {"solver_options": {"eps_abs": 1e-2, "eps_rel": 1e-2}}

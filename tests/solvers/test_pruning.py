@@ -110,17 +110,18 @@ def test_slots_grow_with_one_recompilation(landing_problems, monkeypatch):
 def test_second_landing_pass_reuses_the_grid_start(landing_problems):
     # the same problem data at a new reference (what a second landing pass with an unchanged
     # landing time solved; the controller now skips that pass, a caller may still do it):
-    # the grid start's passes are reused, not solved again
+    # when the start search picks the same grid start, its passes are reused, not solved again
     from dataclasses import replace
 
     formulation = make_formulation("box-socp")
     first = landing_problems[0]
     before = formulation.solve(first)
-    second = replace(first, reference_u=before.u)
+    assert before.details["grid_starts"] == 1
+    second = replace(first, reference_u=first.decision_set.lower)  # a corner: not the start
     solves = formulation.solves
     decision = formulation.solve(second)
-    assert decision.details["reused_starts"] == 1
-    assert 1 <= formulation.solves - solves <= formulation.passes  # the reference start only
+    assert decision.details["reused_starts"] == 1 and decision.details["grid_starts"] == 1
+    assert formulation.solves == solves  # nothing solved again
     fresh = make_formulation("box-socp").solve(second)
     np.testing.assert_allclose(decision.u, fresh.u, atol=1e-6)
     assert decision.value == pytest.approx(fresh.value, rel=1e-6)

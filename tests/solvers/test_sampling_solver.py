@@ -97,11 +97,11 @@ def test_infeasible_problem_returns_max_clearance_fallback():
 
 @pytest.mark.parametrize("seed", [13, 15, 16, 19])
 def test_lazy_branch_and_bound_finds_the_best_exact_candidate(seed):
-    """``_best_of`` screens only what its bound does not discard; its value is the
+    """``best_of`` screens only what its bound does not discard; its value is the
     brute-force maximum of the exact worst case over every candidate (each one screened
     and evaluated on its own by ``evaluate``)."""
     from robust_myopic.solvers.exact.inner import InnerMinimizer
-    from robust_myopic.solvers.exact.sampling import _Stats
+    from robust_myopic.solvers.exact.search import SearchStats, best_of
     from robust_myopic.studies.instances import InstanceSpec, random_problem
 
     problem = random_problem(seed, InstanceSpec(set_kind="box", obstacles=3))
@@ -113,14 +113,14 @@ def test_lazy_branch_and_bound_finds_the_best_exact_candidate(seed):
     inner = InnerMinimizer(problem, solver.vertex_cap)
     # the candidates of largest bound are unsafe (seed 19: more than a screened block of them)
     assert not np.isfinite(brute[np.argmax(inner.upper(U))]) and np.isfinite(brute).any()
-    i, value, _ = solver._best_of(problem, inner, U, _Stats(), -np.inf)
+    i, value, _ = best_of(problem, inner, U, SearchStats(), -np.inf)
     assert i is not None and value == pytest.approx(brute.max(), rel=1e-9, abs=1e-12)
     assert brute[i] == pytest.approx(brute.max(), rel=1e-9, abs=1e-12)
     # with the best value as incumbent nothing beats it; with a lower one the best is found
-    assert solver._best_of(problem, inner, U, _Stats(), float(brute.max()))[0] is None
+    assert best_of(problem, inner, U, SearchStats(), float(brute.max()))[0] is None
     second = np.sort(np.unique(brute[np.isfinite(brute)]))
     if second.size > 1:
-        j, v, _ = solver._best_of(problem, inner, U, _Stats(), float(second[-2]))
+        j, v, _ = best_of(problem, inner, U, SearchStats(), float(second[-2]))
         assert j is not None and v == pytest.approx(brute.max(), rel=1e-9, abs=1e-12)
 
 

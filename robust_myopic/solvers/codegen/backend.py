@@ -56,7 +56,8 @@ NOT_EXPORTABLE = {
 #:   the floating-point path (the host BLAS's kernels, the build's vector instructions); at
 #:   1e-8 by up to 2.5e-7 m, at 1e-9 by up to 8e-8 m (six times inside the margin) for 8 %
 #:   more iterations (``formulations/codegen.md``).
-DEFAULT_SETTINGS: dict[str, Any] = {"bisect_iters": 10, "abstol": 1e-9, "reltol": 1e-9}
+DEFAULT_SETTINGS: dict[str, Any] = {"bisect_iters": 10, "abstol": 1e-9, "reltol": 1e-9,
+                                   "iter_ref_iters": 3}
 
 #: Name of the manifest written into an export directory.
 MANIFEST = "export.json"

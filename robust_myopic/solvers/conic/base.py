@@ -40,9 +40,9 @@ from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
 from .fallback import FALLBACKS, Fallbacks
 from .parameters import Structure, TargetBlock
+from .passes import held_row_active, worth_another_pass
 from .reuse import Chain, Reuse, fingerprint
 from .rows import SAFETY_TOL, PairRows, pair_rows
-from .starts import references
 
 if TYPE_CHECKING:
     from ..codegen.backend import GeneratedSolver
@@ -70,12 +70,13 @@ class ConicFormulation(Certification, ABC):
     Parameters
     ----------
     options : dict, optional
-        ``passes`` (int, default 2): solves per start, each re-linearising the
-        obstacle half-spaces and repulsion directions at the previous pass's
-        solution; ``starts`` (int, default 1): extra linearisation points taken
-        from the best admissible points of a coarse grid of the decision set
-        (nominal goodness, certified screen), besides the previous decision;
-        ``start_budget`` (int, default 64): size of that grid; ``h_min`` (float,
+        ``passes`` (int, default 2): solves per start at most, each re-linearising
+        the obstacle half-spaces and repulsion directions at the previous pass's
+        solution, a further one only when it may pay (:mod:`.passes`); ``starts``
+        (int, default 1): linearisation points, the best candidates of the exact
+        start search over a grid of the decision set and the previous decision
+        (:mod:`.starts`; 0: the previous decision alone, no search);
+        ``start_budget`` (int, default 1024): points of that grid; ``h_min`` (float,
         default 1e-3): lower bound of the repulsion distance variable;
         ``solver_options`` (dict): passed to the solver over its defaults
         (:data:`.backends.DEFAULT_OPTIONS`), key by key; ``direct`` (bool,
@@ -111,7 +112,8 @@ class ConicFormulation(Certification, ABC):
         self.h_min = positive_float(opts.get("h_min", 1e-3), "h_min")
         self.solver_options: dict[str, Any] = dict(opts.get("solver_options") or {})
         self.starts = positive_int(opts.get("starts", 1), "starts", minimum=0)
-        self.start_budget = positive_int(opts.get("start_budget", 64), "start_budget", minimum=2)
+        self.start_budget = positive_int(opts.get("start_budget", 1024), "start_budget",
+                                        minimum=2)
         name = check_backend(solver, f"the {self.name} formulation")
         self.solver = name
         #: The solver of the programs the generated code does not hold (all of them unless
@@ -133,9 +135,8 @@ class ConicFormulation(Certification, ABC):
         self.prune = bool(opts.get("prune", True))
         fallback = opts.get("fallback", "elastic")
         if fallback not in FALLBACKS:
-            raise InvalidParameterError(
-                f"fallback must be one of {list(FALLBACKS)}, got {fallback!r}"
-            )
+            raise InvalidParameterError(f"fallback must be one of {list(FALLBACKS)}, got "
+                                        f"{fallback!r}")
         #: What an infeasible decision applies (see :mod:`.fallback`).
         self.fallback = str(fallback)
         self.last_solver_time = 0.0
@@ -146,13 +147,8 @@ class ConicFormulation(Certification, ABC):
         self._reuse = Reuse()
 
     def forget_reuse(self) -> None:
-        """Forget the passes kept for reuse: the next decision solves every start afresh.
-
-        A decision on the same problem data as the last one (the controller's
-        second landing-time pass, when the time did not change) reuses the
-        passes of the starts it shares with it; benchmarks call this so that
-        every timed decision is a whole one.
-        """
+        """Forget the passes kept for reuse (:mod:`.reuse`): the next decision solves every
+        start afresh (benchmarks call this so that every timed decision is a whole one)."""
         self._reuse.begin(None)
 
     # -- formulation-specific ----------------------------------------------------------------
@@ -315,7 +311,9 @@ class ConicFormulation(Certification, ABC):
         generated_before = self._generated.solves if self._generated is not None else 0
         reused = 0
         chains: list[Chain] = []  # every start's passes, reused ones too
-        for start_u in references(problem, self.starts, self.start_budget, self._reuse):
+        previous = problem.decision_set.clip(problem.reference_u)
+        starts = self._reuse.starts(problem, previous, self.starts, self.start_budget)
+        for start_u in starts:  # (a list the loop may append to)
             chain = self._reuse.chains.get(start_u.tobytes())
             if chain is not None:  # the same problem from the same start: the same passes
                 reused += 1
@@ -331,9 +329,13 @@ class ConicFormulation(Certification, ABC):
             for value, u, terms in chain.candidates:
                 if best is None or value > best[0]:
                     best = (value, u, terms)
+            if start_u is starts[-1] and best is None and not any(
+                    np.array_equal(u, previous) for u in starts):
+                starts.append(previous)  # nothing certified: the previous decision's basin too
         details: dict[str, Any] = {
             "solver": self.solver, "statuses": statuses, "recompiled": recompiled,
             "compilations": self.compilations, "reused_starts": reused,
+            "grid_starts": sum(not np.array_equal(u, previous) for u in starts),
         }
         if self._generated is not None:  # solves of the generated C code in this decision
             details["generated_solves"] = self._generated.solves - generated_before
@@ -365,12 +367,13 @@ class ConicFormulation(Certification, ABC):
         chain.consider(value, u, terms, safe, slack)
 
     def _chain(self, problem: Problem, start_u: FloatArray) -> tuple[Chain, float]:
-        """The ``passes`` solves from one linearisation point (and the compile time spent)."""
-        comp_time = 0.0
+        """Up to ``passes`` solves from one linearisation point (and the compile time spent):
+        after each, re-linearised at its solution ``u`` (the next pass's parameters, written
+        once) and ``u`` certified again; the next solved when it may pay (:mod:`.passes`)."""
+        comp_time = self.linearise(problem, start_u)
         chain = Chain()
         reference = start_u
         for p in range(self.passes):
-            comp_time += self.linearise(problem, reference)
             comp = self._compiled
             assert comp is not None
             status, t_solve, iters = self.run(comp.program)
@@ -381,7 +384,16 @@ class ConicFormulation(Certification, ABC):
                 break
             u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
             terms, safe = self.certified_terms(problem, u)
-            self._consider(chain, float(sum(terms.tolist(), 0.0)), u, terms, safe)
-            if p + 1 < self.passes:
-                reference = u
+            before = float(sum(terms.tolist(), 0.0))
+            self._consider(chain, before, u, terms, safe)
+            if p + 1 == self.passes:
+                break
+            held_active = held_row_active(comp, u)
+            comp_time += self.linearise(problem, u)
+            terms, safe = self.certified_terms(problem, u)
+            after = float(sum(terms.tolist(), 0.0))
+            self._consider(chain, after, u, terms, safe)
+            if not worth_another_pass(reference, u, before, after, held_active):
+                break
+            reference = u
         return chain, comp_time

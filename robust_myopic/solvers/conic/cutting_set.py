@@ -51,6 +51,8 @@ START_CUTS = 3
 MOVE_TOL = 1e-4
 #: Grid inputs proved safe that the second look of an infeasible decision starts from, at most.
 SECOND_LOOKS = 2
+#: Points of the grid the second look ranks (screened whole, only for an infeasible decision).
+SECOND_LOOK_BUDGET = 64
 
 
 class CuttingSet(BoxSOCP):
@@ -197,7 +199,7 @@ class CuttingSet(BoxSOCP):
         :data:`SECOND_LOOKS` tried). The robust half-spaces chosen there separate every
         check point's consistent set from the obstacle at that input, so the linearised
         problem is feasible there. None if no such input is found."""
-        grid, value, scr = start_grid(problem, self.start_budget)
+        grid, value, scr = start_grid(problem, SECOND_LOOK_BUDGET)
         began = time.perf_counter()
         tried = 0
         for i in np.argsort(-value, kind="stable"):

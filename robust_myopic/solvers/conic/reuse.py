@@ -2,8 +2,9 @@
 
 The controller's second landing-time pass builds the same problem data (the landing
 time did not change) at a new reference input: the passes from a start it shares
-with the last decision — the grid start — are the same solves, and the start grid's
-screen is the same. :class:`Reuse` keeps them, keyed by :func:`fingerprint`.
+with the last decision (the start search's pick, when it picks the same grid point) are
+the same solves, and the start grid's bounds are the same. :class:`Reuse` keeps them,
+keyed by :func:`fingerprint`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from ..._validate import FloatArray
 from ...problem import Problem
 from .rows import SAFETY_TOL
+from .starts import StartGrid
 
 __all__ = ["Chain", "Reuse", "fingerprint"]
 
@@ -61,14 +63,24 @@ def fingerprint(problem: Problem, *salt: Any) -> bytes:
 
 
 class Reuse:
-    """The chains by start and the grid starts of the last problem data."""
+    """The chains by start and the start grid of the last problem data."""
 
     def __init__(self) -> None:
         self.key: bytes | None = None
         self.chains: dict[bytes, Chain] = {}
-        self.starts: list[FloatArray] | None = None
+        self.grid: StartGrid | None = None
 
     def begin(self, key: bytes | None) -> None:
         """Keep what was found for ``key``; forget everything else."""
         if key is None or key != self.key:
-            self.key, self.chains, self.starts = key, {}, None
+            self.key, self.chains, self.grid = key, {}, None
+
+    def starts(self, problem: Problem, previous: FloatArray, starts: int,
+               budget: int) -> list[FloatArray]:
+        """The linearisation points of a decision (:meth:`StartGrid.best`), the grid of
+        ``budget`` built once per problem data; ``[previous]`` when ``starts`` is 0."""
+        if starts == 0:
+            return [previous]
+        if self.grid is None:
+            self.grid = StartGrid.of(problem, budget)
+        return self.grid.best(problem, previous, starts)

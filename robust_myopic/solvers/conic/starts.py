@@ -1,39 +1,129 @@
-"""Linearisation points of a conic decision: the previous decision, then the best points
-of a coarse grid of the decision set (option ``starts``; ``formulations/conic-common.md``,
-"Nonconvex free space: passes and starts")."""
+"""Linearisation points of a conic decision (option ``starts``; ``formulations/conic-common.md``,
+"Nonconvex free space: passes and starts").
+
+The convex program is a local model around its linearisation point, so the point chooses
+the basin the decision ends in. It is chosen by the exact reference's own best-first search
+(:func:`~robust_myopic.solvers.exact.search.best_of`) over a tensor grid of the decision set
+(``start_budget`` points, default 1024) and the previous decision: candidates are visited by
+decreasing upper bound of their worst-case goodness (:func:`_upper`: the least goodness over
+the enumerated perturbations of the set and each term's own worst direction, every one a
+consistent perturbation), screened lazily for certified safety, and evaluated exactly, the
+first exact value that no remaining bound can beat ending the search. The start is the best
+candidate the screen certifies safe, so the chain from it begins at a certified input whose
+exact worst case is the best of those candidates. Candidates the screen leaves ambiguous are
+skipped rather than given the exact safety test (an SOCP each), and a search stops after
+:data:`SEARCH_LIMIT` exact checks: a start needs to be good, not proved best.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..._validate import FloatArray
+from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
 from ...problem import Problem
+from ...uncertainty import worst_direction
 from ..exact import UNSAFE, SafetyScreen, screen
-from .reuse import Reuse
+from ..exact.inner import InnerMinimizer
+from ..exact.search import SearchStats, best_of
 
-__all__ = ["references", "start_grid"]
+__all__ = ["SCREEN_BLOCK", "SEARCH_LIMIT", "StartGrid", "start_grid"]
+
+#: The start search stops after this many candidates checked exactly (exact safety test or
+#: exact worst case) per start, keeping the best found: a cycle where most of the box is
+#: unsafe then costs a bounded number of small programs, not one per grid point.
+SEARCH_LIMIT = 32
+
+#: Candidates of the start search's first screened block (doubling): the first certified safe
+#: candidate of the bound's order is usually among the first few.
+SCREEN_BLOCK = 8
+
+
+def upper_bounds(problem: Problem, U: FloatArray) -> FloatArray:
+    """An upper bound of the worst-case goodness at each input of ``U`` ``(N, m)``, ``(N,)``.
+
+    The least goodness over a few perturbations of the set (each is a consistent one): the
+    nominal ``z = 0`` and, per goodness term, the perturbation maximising the linear growth
+    of its penalty (a target term's point pushed away from the target, a repulsion term's
+    towards its centre). Hard constraints are ignored (an upper bound still).
+    """
+    tp = problem.term_points
+    c = tp.center(U)  # (N, T, d)
+    best = problem.goodness.value(c)
+    if problem.is_nominal:
+        return best
+    E = tp.generators(U)  # (N, T, d, K)
+    slices = problem.block_slices()
+    for t, term in enumerate(problem.goodness.terms):
+        if isinstance(term, (TargetDistance, LandingTerm)):
+            away = c[:, t] - term.target
+        elif isinstance(term, ObstacleRepulsion):
+            away = term.center - c[:, t]
+        else:  # pragma: no cover - the goodness admits only these terms
+            continue
+        z = worst_direction(np.einsum("ndk,nd->nk", E[:, t], away), slices)  # (N, K)
+        best = np.minimum(best, problem.goodness.value(c + np.einsum("ntdk,nk->ntd", E, z)))
+    return best
+
+
+def _upper(problem: Problem, inner: InnerMinimizer, U: FloatArray) -> FloatArray:
+    """The start search's bound: the least of the inner minimiser's (the enumerated
+    perturbations) and :func:`upper_bounds`' (each term's own worst direction)."""
+    return np.minimum(inner.upper(U), upper_bounds(problem, U))
 
 
 def start_grid(problem: Problem, budget: int) -> tuple[FloatArray, FloatArray, SafetyScreen]:
     """The coarse grid of about ``budget`` decision points, their nominal goodness (``-inf``
-    where the certified screen proves a collision) and that screen."""
-    box = problem.decision_set
-    grid = box.grid(max(2, round(budget ** (1.0 / box.dim))))
+    where the certified screen proves a collision) and that screen (the cutting-set
+    formulation's second look)."""
+    grid = _grid(problem, budget)
     scr = screen(problem, grid)
     value = np.where(scr.status == UNSAFE, -np.inf, problem.nominal_value(grid))
     return grid, value, scr
 
 
-def references(problem: Problem, starts: int, budget: int, reuse: Reuse) -> list[FloatArray]:
-    """The previous decision, then the ``starts`` best admissible grid points (kept in
-    ``reuse.starts`` for a decision on the same data)."""
-    refs = [problem.decision_set.clip(problem.reference_u)]
-    if starts == 0:
-        return refs
-    if reuse.starts is not None:  # the same data as the last decision
-        return refs + reuse.starts
-    grid, value, _ = start_grid(problem, budget)
-    order = np.argsort(-value, kind="stable")
-    extra = [grid[i] for i in order[:starts] if np.isfinite(value[i])]
-    reuse.starts = extra
-    return refs + extra
+def _grid(problem: Problem, budget: int) -> FloatArray:
+    """About ``budget`` points of a tensor grid of the decision set."""
+    box = problem.decision_set
+    return box.grid(max(2, round(budget ** (1.0 / box.dim))))
+
+
+@dataclass
+class StartGrid:
+    """The start grid of one problem data: its points and the exact search's inner minimiser
+    (built once, kept for a decision on the same data)."""
+
+    points: FloatArray
+    inner: InnerMinimizer
+    upper: FloatArray
+    stats: SearchStats = field(default_factory=SearchStats)
+
+    @classmethod
+    def of(cls, problem: Problem, budget: int) -> StartGrid:
+        """The grid of about ``budget`` points of ``problem``'s decision set."""
+        points = _grid(problem, budget)
+        inner = InnerMinimizer(problem)
+        return cls(points, inner, _upper(problem, inner, points))
+
+    def best(self, problem: Problem, previous: FloatArray, starts: int) -> list[FloatArray]:
+        """The ``starts`` candidates of best exact worst case among the grid points and
+        ``previous`` that the screen certifies safe (the best one, then the best of the
+        others, ...), each search stopped after :data:`SEARCH_LIMIT` exact checks;
+        ``[previous]`` when none is found (the chain from it then decides, or reports the
+        infeasibility)."""
+        pts = np.vstack([self.points, previous[None]])
+        up = np.concatenate([self.upper, _upper(problem, self.inner, previous[None])])
+        out: list[FloatArray] = []
+        free = np.ones(pts.shape[0], dtype=bool)
+        while len(out) < starts and free.any():
+            idx = np.flatnonzero(free)
+            i, _, _ = best_of(problem, self.inner, pts[idx], self.stats, -np.inf,
+                              limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
+                              block=SCREEN_BLOCK)
+            if i is None:
+                break
+            free[idx[i]] = False
+            out.append(pts[idx[i]])
+        return out or [previous]

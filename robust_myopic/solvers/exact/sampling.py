@@ -16,7 +16,6 @@ value found: a branch-and-bound that is exact, not a heuristic. See
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -32,6 +31,7 @@ from .grid_fallback import elastic_grid_index
 from .inner import DEFAULT_VERTEX_CAP, InnerMinimizer
 from .local_safety import local_safety
 from .screen import AMBIGUOUS, UNSAFE, UNSAFE_TOL, screen
+from .search import SearchStats, best_of
 from .socp import exact_clearance
 
 __all__ = ["DEFAULT_TIME_LIMIT", "SamplingSolver"]
@@ -39,22 +39,6 @@ __all__ = ["DEFAULT_TIME_LIMIT", "SamplingSolver"]
 #: Default time budget of one decision (s, option ``time_limit``): a hard case is stopped at
 #: its best certified input rather than left running.
 DEFAULT_TIME_LIMIT = 5.0
-
-
-#: Candidates of the first lazily screened block of :meth:`SamplingSolver._best_of` (doubling).
-_SCREEN_BLOCK = 64
-
-
-@dataclass
-class _Stats:
-    evaluated: int = 0
-    exact_evaluations: int = 0
-    socp_solves: int = 0
-    inner_exhaustive: bool = True
-    #: Seconds (``time.perf_counter``) past which a search keeps its incumbent (None: never).
-    deadline: float | None = None
-    #: A search stopped at the deadline.
-    time_limited: bool = False
 
 
 class SamplingSolver:
@@ -146,59 +130,6 @@ class SamplingSolver:
         return max(5, round(self.grid_budget ** (1.0 / m)))
 
     # -- evaluation ---------------------------------------------------------------------------
-    def _best_of(
-        self, problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: _Stats,
-        incumbent: float,
-    ) -> tuple[int | None, float, float]:
-        """Best exact candidate of ``U`` beating ``incumbent`` (branch and bound).
-
-        Candidates are visited by decreasing upper bound; the safety screen is run
-        lazily, on blocks of that order (:data:`_SCREEN_BLOCK`, doubling), so the
-        candidates the bound discards are never screened. The visit order is that of the
-        full screen's (a stable sort of the bound with the unsafe set to ``-inf``, whose
-        other candidates keep this order), so the result is the same.
-
-        Returns (index or None, value, lower bound).
-        """
-        n = U.shape[0]
-        stats.evaluated += n
-        upper = inner.upper(U)
-        order = np.argsort(-upper, kind="stable")
-        status = np.zeros(n, dtype=int)
-        pending: dict[int, np.ndarray] = {}
-        screened = 0
-        block = _SCREEN_BLOCK
-        best_i: int | None = None
-        best_val = incumbent
-        best_low = -np.inf
-        for rank, i in enumerate(order):
-            if rank == screened:  # screen the next block of the visit order
-                chunk = order[screened: screened + block]
-                scr = screen(problem, U[chunk])
-                status[chunk] = scr.status
-                pending.update(zip(chunk[scr.status == AMBIGUOUS].tolist(),
-                                   scr.pending[scr.status == AMBIGUOUS], strict=True))
-                screened += chunk.size
-                block *= 2
-            if status[i] == UNSAFE:
-                continue
-            if not np.isfinite(upper[i]) or upper[i] <= best_val:
-                break
-            if (best_i is not None and stats.deadline is not None
-                    and time.perf_counter() > stats.deadline):
-                stats.time_limited = True  # the incumbent is kept, the rest not visited
-                break
-            if status[i] == AMBIGUOUS:
-                stats.socp_solves += int(pending[i].sum())
-                if exact_clearance(problem, U[i], pending[i]) <= UNSAFE_TOL:
-                    continue
-            res = inner.exact(U[i], cutoff=best_val)
-            stats.exact_evaluations += 1
-            if res.value > best_val:
-                best_i, best_val, best_low = int(i), res.value, res.lower
-                stats.inner_exhaustive = res.exhaustive
-        return best_i, best_val, best_low
-
     def evaluate(self, problem: Problem, u: FloatArray) -> tuple[float, float, bool]:
         """Exact worst-case goodness at one ``u``: (value, lower bound, exhaustive).
 
@@ -223,10 +154,10 @@ class SamplingSolver:
         box = problem.decision_set
         m = box.dim
         inner = InnerMinimizer(problem, self.vertex_cap)
-        stats = _Stats(deadline=None if self.time_limit is None else start + self.time_limit)
+        stats = SearchStats(deadline=None if self.time_limit is None else start + self.time_limit)
         k = self.points_per_axis(m)
         grid = np.vstack([box.grid(k), box.clip(problem.reference_u)[None]])
-        i, best_val, best_low = self._best_of(problem, inner, grid, stats, -np.inf)
+        i, best_val, best_low = best_of(problem, inner, grid, stats, -np.inf)
         levels = 0
         if i is None:
             grid = _fallback_grid(problem, grid)
@@ -261,7 +192,7 @@ class SamplingSolver:
             dirs = rng.normal(size=(self.refine_points**m, m))
             dirs = np.vstack([axes, dirs / np.linalg.norm(dirs, axis=1, keepdims=True)])
             local = box.clip(best_u + radius * dirs * span)
-            j, val, low = self._best_of(problem, inner, local, stats, best_val)
+            j, val, low = best_of(problem, inner, local, stats, best_val)
             if j is not None and val > best_val + 1e-15 * (1.0 + abs(best_val)):
                 best_u, best_val, best_low = local[j].copy(), val, low
                 radius = min(2.0 * radius, 1.0 / (k - 1))
@@ -300,7 +231,7 @@ class SamplingSolver:
 
     def _polish(
         self, problem: Problem, inner: InnerMinimizer, u0: FloatArray, val0: float,
-        low0: float, step: FloatArray, stats: _Stats,
+        low0: float, step: FloatArray, stats: SearchStats,
     ) -> tuple[FloatArray, float, float, bool]:
         """SLSQP on a smooth local model of the problem, then exact re-verification.
 
@@ -353,7 +284,7 @@ class SamplingSolver:
         cand = box.clip(np.asarray(res.x[:m], dtype=float))
         if not np.all(np.isfinite(cand)):
             return u0, val0, low0, False
-        j, v, lo = self._best_of(problem, inner, cand[None], stats, -np.inf)
+        j, v, lo = best_of(problem, inner, cand[None], stats, -np.inf)
         if j is not None and v > val0:
             return cand, v, lo, True
         return u0, val0, low0, False

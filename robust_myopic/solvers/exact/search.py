@@ -1,0 +1,114 @@
+"""The exact best-first search of a finite set of inputs (:func:`best_of`).
+
+Candidates are visited by decreasing upper bound of their worst case
+(:meth:`~.inner.InnerMinimizer.upper`: the least goodness over the enumerated
+perturbations, each a consistent one); the certified safety screen runs lazily on blocks
+of that order, ambiguous candidates get the exact safety test, and the exact inner worst
+case is computed with the incumbent as cutoff. The search stops at the first candidate
+whose upper bound cannot beat the best exact value found: a branch and bound, exact over
+the candidates, not a heuristic. The exact reference's outer search uses it on its grids;
+the conic formulations use it to choose a start (:mod:`..conic.starts`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..._validate import FloatArray
+from ...problem import Problem
+from .inner import InnerMinimizer
+from .screen import AMBIGUOUS, UNSAFE, UNSAFE_TOL, screen
+from .socp import exact_clearance
+
+__all__ = ["SCREEN_BLOCK", "SearchStats", "best_of"]
+
+#: Candidates of the first lazily screened block of :func:`best_of` (doubling).
+SCREEN_BLOCK = 64
+
+
+@dataclass
+class SearchStats:
+    """Counters of one search (shared by the calls of one decision)."""
+
+    evaluated: int = 0
+    exact_evaluations: int = 0
+    socp_solves: int = 0
+    inner_exhaustive: bool = True
+    #: Seconds (``time.perf_counter``) past which a search keeps its incumbent (None: never).
+    deadline: float | None = None
+    #: A search stopped at the deadline.
+    time_limited: bool = False
+
+
+def best_of(
+    problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: SearchStats,
+    incumbent: float, limit: int | None = None, upper: FloatArray | None = None,
+    certified_only: bool = False, block: int = SCREEN_BLOCK,
+) -> tuple[int | None, float, float]:
+    """Best exact candidate of ``U`` ``(N, m)`` beating ``incumbent`` (branch and bound).
+
+    The visit order is that of a full screen's (a stable sort of the bound with the unsafe
+    set to ``-inf``, whose other candidates keep this order), so screening lazily does not
+    change the result. With ``limit``, the search stops after that many candidates checked
+    exactly (the exact safety test or the exact worst case), keeping the best found
+    (``stats.time_limited`` is not set: the caller asked for it). ``upper`` replaces the
+    inner minimiser's bound (any upper bound of each candidate's worst case keeps the
+    search exact). With ``certified_only``, candidates the screen leaves ambiguous are
+    skipped instead of given the exact safety test (no SOCP is solved; the result is the
+    best of the candidates the screen certifies safe). ``block``: candidates of the first
+    screened block (doubling).
+
+    Returns
+    -------
+    index : int or None
+        Row of ``U`` (None: no candidate is safe and beats ``incumbent``).
+    value, lower : float
+        Its exact worst case and certified lower bound (``incumbent`` and ``-inf`` when
+        None).
+    """
+    n = U.shape[0]
+    stats.evaluated += n
+    upper = inner.upper(U) if upper is None else upper
+    order = np.argsort(-upper, kind="stable")
+    status = np.zeros(n, dtype=int)
+    pending: dict[int, np.ndarray] = {}
+    screened = 0
+    best_i: int | None = None
+    best_val = incumbent
+    best_low = -np.inf
+    checked = 0
+    for rank, i in enumerate(order):
+        if rank == screened:  # screen the next block of the visit order
+            chunk = order[screened: screened + block]
+            scr = screen(problem, U[chunk])
+            status[chunk] = scr.status
+            pending.update(zip(chunk[scr.status == AMBIGUOUS].tolist(),
+                               scr.pending[scr.status == AMBIGUOUS], strict=True))
+            screened += chunk.size
+            block *= 2
+        if status[i] == UNSAFE:
+            continue
+        if not np.isfinite(upper[i]) or upper[i] <= best_val:
+            break
+        if (best_i is not None and stats.deadline is not None
+                and time.perf_counter() > stats.deadline):
+            stats.time_limited = True  # the incumbent is kept, the rest not visited
+            break
+        if status[i] == AMBIGUOUS and certified_only:
+            continue
+        if limit is not None and checked >= limit:
+            break
+        checked += 1
+        if status[i] == AMBIGUOUS:
+            stats.socp_solves += int(pending[i].sum())
+            if exact_clearance(problem, U[i], pending[i]) <= UNSAFE_TOL:
+                continue
+        res = inner.exact(U[i], cutoff=best_val)
+        stats.exact_evaluations += 1
+        if res.value > best_val:
+            best_i, best_val, best_low = int(i), res.value, res.lower
+            stats.inner_exhaustive = res.exhaustive
+    return best_i, best_val, best_low

@@ -1,0 +1,114 @@
+"""The start search and the pass test of a conic decision (``formulations/conic-common.md``,
+"Nonconvex free space: passes and starts").
+
+The independent judge is the exact reference (:class:`SamplingSolver`, no time limit): its
+own grid, pattern search and polish, its exact inner worst case and exact safety test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robust_myopic.goodness import ObstacleRepulsion
+from robust_myopic.solvers import make_formulation
+from robust_myopic.solvers.conic import base
+from robust_myopic.solvers.conic.passes import PASS_GAIN_TOL, worth_another_pass
+from robust_myopic.solvers.conic.starts import StartGrid, upper_bounds
+from robust_myopic.solvers.exact import SAFE, screen
+from robust_myopic.solvers.exact.sampling import SamplingSolver
+from robust_myopic.studies.instances import InstanceSpec, random_problem, squashed_problem
+
+BOX = InstanceSpec(set_kind="box", uncertain_velocity=False)
+EXACT = SamplingSolver({"time_limit": None})
+
+#: Problems on which the previous decision's basin is worse than the best by 1.5-250 %:
+#: the issue's squashed-probe case, a model-error instance of ``validate`` (index 4 of
+#: seed 0) and two squashed-probe instances of ``validate`` (indices 13 and 36 of seed 0).
+BASINS = {
+    "squashed 33": lambda: squashed_problem(33, 33),
+    "model-error 4": lambda: random_problem(100_004, InstanceSpec(side_information=True)),
+    "squashed 13": lambda: squashed_problem(200_013, 13),
+    "squashed 36": lambda: squashed_problem(200_036, 36),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BASINS))
+def test_the_start_search_finds_the_better_basin(name):
+    problem = BASINS[name]()
+    reference = EXACT.solve(problem).value
+    decision = make_formulation("cutting-set").solve(problem)
+    assert decision.status == "optimal"
+    # the certified value (a lower bound of the exact worst case at u) within 1e-3 of the
+    # exact reference's optimum, and the exact value at u no better than certified allows
+    assert decision.value >= reference - 1e-3 * abs(reference)
+    assert EXACT.evaluate(problem, decision.u)[0] >= decision.value - 1e-9
+    previous_only = make_formulation("cutting-set", {"starts": 0}).solve(problem)
+    if name != "squashed 36":  # there the previous decision's basin is the best one too
+        assert previous_only.value < reference - 0.05 * abs(reference)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 6, 7])  # target-only, some grid point certified safe
+def test_the_start_is_the_best_certified_candidate(seed):
+    # target-only goodness on a box set: the bound is the exact worst case (the vertices), so
+    # the search returns the exact argmax over the candidates the screen certifies safe —
+    # recomputed here point by point with the exact reference's evaluation
+    problem = random_problem(seed, BOX)
+    assert not any(isinstance(t, ObstacleRepulsion) for t in problem.goodness.terms)
+    grid = StartGrid.of(problem, 64)
+    previous = problem.decision_set.clip(problem.reference_u)
+    start = grid.best(problem, previous, 1)[0]
+    candidates = np.vstack([grid.points, previous[None]])
+    safe = screen(problem, candidates).status == SAFE
+    values = np.array([EXACT.evaluate(problem, u)[0] for u in candidates[safe]])
+    best = float(values.max())
+    assert EXACT.evaluate(problem, start)[0] == pytest.approx(best, rel=1e-9, abs=1e-12)
+
+
+def test_upper_bounds_bound_the_exact_worst_case():
+    # the least goodness over a few consistent perturbations is at least the worst case
+    for seed in range(6):
+        problem = random_problem(seed)
+        grid = StartGrid.of(problem, 16).points[::3]
+        bounds = upper_bounds(problem, grid)
+        for u, bound in zip(grid, bounds, strict=True):
+            value, lower, exhaustive = EXACT.evaluate(problem, u)
+            assert lower <= bound  # the certified lower bound of the worst case, always
+            if exhaustive:  # (seed 5 has a point the inner search does not finish)
+                assert value <= bound + 1e-9 * (1 + abs(bound))
+        assert np.all(bounds <= problem.nominal_value(grid) + 1e-12)
+
+
+def test_the_pass_test():
+    r, u = np.zeros(2), np.array([0.1, 0.0])
+    assert not worth_another_pass(r, r + 1e-12, -1.0, 0.0, True)  # the same program
+    assert worth_another_pass(r, u, -1.0, -1.0, True)  # a held row binds at u
+    gain = 2.0 * PASS_GAIN_TOL * 2.0
+    assert worth_another_pass(r, u, -1.0, -1.0 + gain, False)
+    assert not worth_another_pass(r, u, -1.0, -1.0 + 0.4 * gain, False)
+    assert worth_another_pass(r, u, -np.inf, -1.0, False)  # nothing certified before
+
+
+def test_skipped_passes_lose_little(monkeypatch):
+    # on random instances, wherever the test skips a pass, forcing every pass gives the same
+    # status and a certified value better by at most 5e-3 relative (measured here: 1.4e-3;
+    # the test is a heuristic at u, not a proof: the repulsion directions move)
+    problems = [random_problem(i) for i in range(25)]
+    problems += [random_problem(i, BOX) for i in range(25)]
+    skipping = make_formulation("box-socp", {"starts": 0})
+    counts, decisions = [], []
+    for problem in problems:
+        before = skipping.solves
+        decisions.append(skipping.solve(problem))
+        counts.append(skipping.solves - before)
+    monkeypatch.setattr(base, "worth_another_pass", lambda *args: True)
+    forced = make_formulation("box-socp", {"starts": 0})
+    skipped = 0
+    for problem, decision, count in zip(problems, decisions, counts, strict=True):
+        before = forced.solves
+        full = forced.solve(problem)
+        assert decision.status == full.status
+        if forced.solves - before > count:  # the test skipped a pass here
+            skipped += 1
+            assert decision.value >= full.value - 5e-3 * (1.0 + abs(full.value))
+    assert skipped >= 3
