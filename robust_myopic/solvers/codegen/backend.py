@@ -55,7 +55,9 @@ NOT_EXPORTABLE = {
 #:   (all 59 cycles of the adversarial landing), so whether a cycle fell back depended on
 #:   the floating-point path (the host BLAS's kernels, the build's vector instructions); at
 #:   1e-8 by up to 2.5e-7 m, at 1e-9 by up to 8e-8 m (six times inside the margin) for 8 %
-#:   more iterations (``formulations/codegen.md``).
+#:   more iterations (``formulations/codegen.md``);
+#: - ``iter_ref_iters = 3`` refinement steps of each KKT solve instead of 1 (with 1, QOCO
+#:   stagnates at ``optimal_inaccurate`` on a landing cycle Clarabel solves, ``u`` 1.2e-5 away).
 DEFAULT_SETTINGS: dict[str, Any] = {"bisect_iters": 10, "abstol": 1e-9, "reltol": 1e-9,
                                    "iter_ref_iters": 3}
 
