@@ -14,7 +14,7 @@ from ..errors import InvalidParameterError
 from ..sim.observation import check_error_model
 from ..sim.record import RunRecord
 from ..solvers import check_formulation
-from ..studies.scenarios.unicycle import arrival_cycles
+from ..studies.scenarios.unicycle import ARRIVAL_MARGIN_M, arrival_cycles
 from .cases import CASES, UNICYCLE_COLUMNS, Case
 from .common import finish_runs_job, guarantee_warnings
 
@@ -22,10 +22,6 @@ __all__ = ["ARRIVAL_MARGIN_M", "SCENARIOS", "TABLE_COLUMNS", "scenario_job"]
 
 #: The shipped cases.
 SCENARIOS = tuple(CASES)
-
-#: A run has arrived when its true position comes within ``e + ARRIVAL_MARGIN_M`` of the goal
-#: (in the case's position units).
-ARRIVAL_MARGIN_M = 0.5
 
 #: Columns of the unicycle's printed table (each case has its own: ``CASES[name].columns``).
 TABLE_COLUMNS = UNICYCLE_COLUMNS

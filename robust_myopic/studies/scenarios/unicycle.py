@@ -55,7 +55,7 @@ from ...obstacles import Ball
 from ...prediction import FirstOrderPredictor
 from ...probing import ProbeDesign
 from ...side_information import SideInformation
-from ...sim.observation import PerfectObservation, make_error_model
+from ...sim.observation import ObservationModel, PerfectObservation, make_error_model
 from ...sim.plant.unicycle import Unicycle
 from ...sim.record import RunRecord
 from ...sim.simulate import CycleEvent, run_closed_loop
@@ -63,8 +63,12 @@ from ...uncertainty import Box
 from ..audit import audit_run
 from .common import config_dict, controller_uncertainty, quiet_if, warn_guarantee
 
-__all__ = ["UNICYCLE", "UnicycleConfig", "arrival_cycles", "axle_clearance", "run_unicycle",
-           "unicycle_controller"]
+__all__ = ["ARRIVAL_MARGIN_M", "UNICYCLE", "UnicycleConfig", "arrival_cycles", "axle_clearance",
+           "run_unicycle", "unicycle_controller", "unicycle_observation"]
+
+#: A run has arrived when its true position comes within ``e + ARRIVAL_MARGIN_M`` of the goal
+#: (in the scene's position units; ``scenario NAME`` and ``compare`` use it).
+ARRIVAL_MARGIN_M = 0.5
 
 #: The unicycle's side information, derived (not tuned): ``f = 0``; the position rows of ``G``
 #: are the rotation ``R(θ)`` (Lipschitz 1 in ``θ`` for the operator norm:
@@ -172,11 +176,7 @@ def run_unicycle(
     ctrl = unicycle_controller(cfg, controller, delta, formulation, solver, memory,
                                model_window)
     warned = warn_guarantee(controller, float(error), delta)
-    if error == 0.0:
-        model: Any = PerfectObservation(3)
-    else:
-        model = make_error_model(error_model, [error, error, cfg.heading_error], seed=seed,
-                                 center=cfg.obstacle_center, components=[0, 1])
+    model = unicycle_observation(cfg, error, error_model, seed)
     plant = Unicycle(cfg.lookahead)
     with quiet_if(warned):
         record = run_closed_loop(
@@ -191,6 +191,16 @@ def run_unicycle(
     if audit:
         record.audit = audit_run(record, plant).summary()
     return record
+
+
+def unicycle_observation(config: UnicycleConfig, error: float, error_model: str = "uniform",
+                         seed: int = 0) -> ObservationModel:
+    """The scene's observation model: perfect when ``error`` is 0, else ``error_model`` with
+    bound ``e`` on each position component and ``config.heading_error`` on the heading."""
+    if error == 0.0:
+        return PerfectObservation(3)
+    return make_error_model(error_model, [error, error, config.heading_error], seed=seed,
+                            center=config.obstacle_center, components=[0, 1])
 
 
 def arrival_cycles(record: RunRecord, radius: float, cycle_duration: float) -> float | None:
