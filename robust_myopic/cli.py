@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -35,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_commands(sub)
     _case_command(sub)
     _study_commands(sub)
+    _compare_command(sub)
     return parser
 
 
@@ -251,6 +253,47 @@ def _campaign_command(sub: Any) -> None:
                       help="Example 1 runs of the Theorem 1 check (default 0)")
 
 
+def _compare_command(sub: Any) -> None:
+    """``compare``: robust-myopic against do-mpc's robust multi-stage NMPC."""
+    cmp = _command(sub, "compare", help="robust-myopic (learning on the fly) against do-mpc's "
+                   "robust multi-stage NMPC given the true model, on Example 1 and the unicycle "
+                   "scene, the same observation errors (the NMPC needs the [compare] extra)")
+    cmp.add_argument("--quick", action="store_true",
+                     help="CI size: one error per scene, one seed, 16 / 8 cycles")
+    cmp.add_argument("--scenes", nargs="+", default=None, metavar="NAME",
+                     help="scenes: example1, unicycle (default both)")
+    cmp.add_argument("--example1-errors", type=float, nargs="+", default=None, metavar="E",
+                     help="Example 1's error bounds e on x2 (m; 0: perfect observations; "
+                     "default 0.5 1.5, --quick 0.5)")
+    cmp.add_argument("--unicycle-errors", type=float, nargs="+", default=None, metavar="E",
+                     help="the unicycle's error bounds e per position component (m; default "
+                     "0.3 0.6 1.0, --quick 0.6)")
+    cmp.add_argument("--error-model", choices=list(ERROR_MODELS), nargs="+",
+                     default=["constant", "uniform"],
+                     help="observation-error models (default constant uniform)")
+    cmp.add_argument("--seed", type=int, default=0, help="first seed of random error models")
+    cmp.add_argument("--seeds", type=int, default=None,
+                     help="seeds per error of a random error model (default 3, --quick 1)")
+    cmp.add_argument("--cycles", type=int, default=None,
+                     help="cycles per run (default: the scene's, 40 and 50; --quick 16 and 8)")
+    cmp.add_argument("--controllers", nargs="+", default=None, metavar="NAME",
+                     help="robust-myopic and / or do-mpc (default both)")
+    _formulation_option(cmp, "box-socp", several=False)
+
+
+def _compare(jobs: Any, args: argparse.Namespace, argv: Sequence[str]) -> None:
+    """Call the compare job with the parsed arguments."""
+    errors = {name: values for name, values in (("example1", args.example1_errors),
+                                                ("unicycle", args.unicycle_errors))
+              if values is not None}
+    optional = {k: tuple(v) for k, v in (("scenes", args.scenes),
+                                         ("controllers", args.controllers)) if v is not None}
+    jobs.compare_job(args.out, errors=errors, error_models=args.error_model, seed=args.seed,
+                     seeds=args.seeds, cycles=args.cycles, formulation=args.formulation,
+                     quick=args.quick, command_line=f"robust-myopic {shlex.join(argv)}",
+                     **optional)
+
+
 def _names(chosen: list[str] | None) -> list[str] | None:
     """The formulations of ``--formulation`` (``all``: every registered one)."""
     return available_formulations() if chosen == ["all"] else chosen
@@ -259,6 +302,7 @@ def _names(chosen: list[str] | None) -> list[str] | None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point. Returns the process exit code."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     from . import jobs
 
@@ -314,6 +358,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 model_error_instances=args.model_error_instances,
                 squashed_instances=args.squashed_instances,
             )
+        elif args.command == "compare":
+            _compare(jobs, args, argv)
         elif args.command == "export":
             jobs.export_job(args.out, scenario=args.scenario, formulation=args.formulation,
                             controller=args.controller, delta=args.delta, slots=args.slots,

@@ -24,6 +24,7 @@ __all__ = [
     "plot_growth",
     "plot_landing",
     "plot_memory",
+    "plot_panels",
     "plot_plane",
     "plot_validation",
     "save_figure",
@@ -127,6 +128,26 @@ def plot_comparison(
     for a in axes:
         a.set_xlim(*xlim)
         a.set_ylim(*ylim)
+    return save_figure(fig, path)
+
+
+def plot_panels(rows: Sequence[Sequence[tuple[str, Sequence[RunRecord]]]], path: str | Path
+                ) -> Path:
+    """A grid of x1–x2 planes, one row per scene and one ``(title, records)`` panel per column
+    (as Fig. s2: true paths solid blue, observed dashed red, collisions marked); the panels of
+    a row share their axes."""
+    n_cols = max((len(r) for r in rows), default=1)
+    fig, axes = plt.subplots(max(len(rows), 1), n_cols, figsize=(7 * n_cols, 4.2 * len(rows)),
+                             squeeze=False)
+    for line, panels in zip(axes, rows, strict=False):
+        for ax, (title, records) in zip(line, panels, strict=False):
+            _draw_plane(ax, records, title)
+        xlim = (min(a.get_xlim()[0] for a in line), max(a.get_xlim()[1] for a in line))
+        ylim = (min(a.get_ylim()[0] for a in line), max(a.get_ylim()[1] for a in line))
+        for a in line:
+            a.set_xlim(*xlim)
+            a.set_ylim(*ylim)
+    fig.tight_layout()
     return save_figure(fig, path)
 
 

@@ -4,6 +4,7 @@ from .asteroid import asteroid_job
 from .bench import FORMULATIONS as BENCH_FORMULATIONS
 from .bench import BenchConfig, bench_job
 from .campaign import campaign_job
+from .compare import compare_job
 from .demo import demo_job
 from .example1 import example1_job
 from .export import export_job
@@ -18,6 +19,7 @@ __all__ = [
     "asteroid_job",
     "bench_job",
     "campaign_job",
+    "compare_job",
     "demo_job",
     "example1_job",
     "export_job",
