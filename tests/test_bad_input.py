@@ -282,6 +282,14 @@ CLI_CASES = [
     (["validate", "--formulations", "sampling"], "formulations"),
     (["bench", "--formulations", "lp"], "formulation"),
     (["campaign", "--scenario", "example1", "--runs", "-1"], "runs"),
+    (["compare", "--scenes", "mars"], "scenes"),
+    (["compare", "--example1-errors", "-1"], "errors of example1"),
+    (["compare", "--scenes", "unicycle", "--example1-errors", "1"], "example1"),
+    (["compare", "--seed", "-1"], "seed"),
+    (["compare", "--seeds", "0"], "seeds"),
+    (["compare", "--cycles", "0"], "cycles"),
+    (["compare", "--controllers", "lqr"], "controllers"),
+    (["compare", "--formulation", "lp"], "formulation"),
 ]
 
 HAS_DASK = importlib.util.find_spec("distributed") is not None

@@ -45,7 +45,7 @@ def test_example1_cli_writes_summary_and_meets_acceptance(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("command", ["demo", "example1", "asteroid", "validate", "bench",
-                                     "campaign", "export", "scenario"])
+                                     "campaign", "export", "scenario", "compare"])
 def test_every_subcommand_has_help(command, capsys):
     with pytest.raises(SystemExit) as exc:
         build_parser().parse_args([command, "--help"])
