@@ -34,7 +34,8 @@ from .observation import ObservationModel, PerfectObservation
 from .plant.systems import Plant
 from .record import CycleRecord, RunRecord
 
-__all__ = ["CycleEvent", "Surface", "errors_in_set", "path_clearance", "run_closed_loop"]
+__all__ = ["CycleEvent", "Surface", "Trace", "errors_in_set", "path_clearance",
+           "run_closed_loop"]
 
 
 def path_clearance(obstacle: Obstacle | None, positions: FloatArray, footprint: float = 0.0
@@ -83,8 +84,9 @@ class CycleEvent:
 
 
 @dataclass
-class _Trace:
-    """The fine true path and the observations of a run, as it is simulated."""
+class Trace:
+    """The fine true path and the observations of a run, as it is simulated (also by the
+    comparison study's NMPC loop)."""
 
     times: list[float] = field(default_factory=list)
     states: list[FloatArray] = field(default_factory=list)
@@ -116,7 +118,7 @@ class _Setup:
 
 
 def _probe_step(
-    setup: _Setup, inputs: FloatArray, eps: float, x: FloatArray, t: float, trace: _Trace,
+    setup: _Setup, inputs: FloatArray, eps: float, x: FloatArray, t: float, trace: Trace,
 ) -> tuple[str, FloatArray, float, list[FloatArray], FloatArray | None]:
     """Apply the probe inputs for ``eps`` each: ``(status, x, t, observations, touchdown)``.
 
@@ -276,11 +278,11 @@ def _make_setup(
 def _loop(
     setup: _Setup, controller: MyopicController, x: FloatArray, n_cycles: int,
     on_cycle: Callable[[CycleEvent], None] | None,
-) -> tuple[list[CycleRecord], str, FloatArray | None, _Trace]:
+) -> tuple[list[CycleRecord], str, FloatArray | None, Trace]:
     """The closed loop: probe, observe, decide, record — until the cycles or the run end."""
     model = setup.model
     t = 0.0
-    trace = _Trace(times=[0.0], states=[x.copy()])
+    trace = Trace(times=[0.0], states=[x.copy()])
     trace.observe(model, t, x)
     records: list[CycleRecord] = []
     status = "completed"
@@ -309,7 +311,7 @@ def _loop(
 
 
 def _record(
-    setup: _Setup, controller: MyopicController, labels: dict[str, Any], trace: _Trace,
+    setup: _Setup, controller: MyopicController, labels: dict[str, Any], trace: Trace,
     records: list[CycleRecord], status: str, touchdown: FloatArray | None, goal: FloatArray,
     elapsed: float,
 ) -> RunRecord:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -28,31 +27,13 @@ from ..obstacles import Obstacle
 from ..sim.observation import ObservationModel
 from ..sim.plant.systems import Plant
 from ..sim.record import CycleRecord, RunRecord
-from ..sim.simulate import path_clearance
+from ..sim.simulate import Trace, path_clearance
 from .nmpc import NMPCController, NMPCStep
 
 __all__ = ["NMPC_FORMULATION", "run_nmpc"]
 
 #: The record's ``formulation`` of an NMPC run (the program solved; the solver is IPOPT).
 NMPC_FORMULATION = "multi-stage-nmpc"
-
-
-@dataclass
-class _Trace:
-    """The fine true path and the observations, as they are simulated."""
-
-    times: list[float] = field(default_factory=list)
-    states: list[FloatArray] = field(default_factory=list)
-    obs_t: list[float] = field(default_factory=list)
-    obs_y: list[FloatArray] = field(default_factory=list)
-    obs_e: list[FloatArray] = field(default_factory=list)
-
-    def observe(self, model: ObservationModel, t: float, x: FloatArray) -> FloatArray:
-        y, e = model.observe(t, x)
-        self.obs_t.append(t)
-        self.obs_y.append(y)
-        self.obs_e.append(e)
-        return y
 
 
 def _cycle(step: NMPCStep, t: float, intervals: int) -> CycleRecord:
@@ -66,7 +47,7 @@ def _cycle(step: NMPCStep, t: float, intervals: int) -> CycleRecord:
 
 
 def _hold(plant: Plant, x: FloatArray, u: FloatArray, t: float, eps: float, intervals: int,
-          fine_steps: int, model: ObservationModel, trace: _Trace
+          fine_steps: int, model: ObservationModel, trace: Trace
           ) -> tuple[bool, FloatArray, float, FloatArray]:
     """Hold ``u`` for ``intervals`` intervals of ``eps``: ``(ok, x, t, latest observation)``;
     ``ok`` is False when the plant could not be integrated."""
@@ -130,7 +111,7 @@ def run_nmpc(
     pos = [int(i) for i in position_index]
     goal = as_vector(target, "target", len(pos))
     observation.reset()
-    trace = _Trace(times=[0.0], states=[x.copy()])
+    trace = Trace(times=[0.0], states=[x.copy()])
     t, status, records = 0.0, "completed", []
     y = trace.observe(observation, t, x)
     for _ in range(n_cycles):
@@ -144,7 +125,7 @@ def run_nmpc(
                    dict(labels or {}), time.perf_counter() - start)
 
 
-def _record(controller: NMPCController, trace: _Trace, records: list[CycleRecord], status: str,
+def _record(controller: NMPCController, trace: Trace, records: list[CycleRecord], status: str,
             pos: list[int], goal: FloatArray, obstacle: Obstacle, observation: ObservationModel,
             labels: dict[str, Any], elapsed: float) -> RunRecord:
     """The run's record, its metrics from the fine true path (the simulator's judge)."""
