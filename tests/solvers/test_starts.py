@@ -22,15 +22,20 @@ from robust_myopic.studies.instances import InstanceSpec, random_problem, squash
 BOX = InstanceSpec(set_kind="box", uncertain_velocity=False)
 EXACT = SamplingSolver({"time_limit": None})
 
-#: Problems on which the previous decision's basin is worse than the best by 1.5-250 %:
-#: the issue's squashed-probe case, a model-error instance of ``validate`` (index 4 of
-#: seed 0) and two squashed-probe instances of ``validate`` (indices 13 and 36 of seed 0).
+#: Problems with several basins: the issue's squashed-probe case, two model-error instances of
+#: ``validate`` (indices 4 and 20 of seed 0) and two squashed-probe instances (13 and 36).
 BASINS = {
     "squashed 33": lambda: squashed_problem(33, 33),
     "model-error 4": lambda: random_problem(100_004, InstanceSpec(side_information=True)),
     "squashed 13": lambda: squashed_problem(200_013, 13),
     "squashed 36": lambda: squashed_problem(200_036, 36),
+    # the search's start ends 3.3 % below; the previous decision's chain, solved because the
+    # bound at the previous decision beats that value, reaches the optimum
+    "model-error 20": lambda: random_problem(100_020, InstanceSpec(side_information=True)),
 }
+
+#: Cases whose previous decision's basin is the best one too.
+PREVIOUS_IS_BEST = ("squashed 36", "model-error 20")
 
 
 @pytest.mark.parametrize("name", sorted(BASINS))
@@ -44,7 +49,7 @@ def test_the_start_search_finds_the_better_basin(name):
     assert decision.value >= reference - 1e-3 * abs(reference)
     assert EXACT.evaluate(problem, decision.u)[0] >= decision.value - 1e-9
     previous_only = make_formulation("cutting-set", {"starts": 0}).solve(problem)
-    if name != "squashed 36":  # there the previous decision's basin is the best one too
+    if name not in PREVIOUS_IS_BEST:
         assert previous_only.value < reference - 0.05 * abs(reference)
 
 

@@ -329,9 +329,9 @@ class ConicFormulation(Certification, ABC):
             for value, u, terms in chain.candidates:
                 if best is None or value > best[0]:
                     best = (value, u, terms)
-            if start_u is starts[-1] and best is None and not any(
-                    np.array_equal(u, previous) for u in starts):
-                starts.append(previous)  # nothing certified: the previous decision's basin too
+            if start_u is starts[-1] and self._reuse.previous_too(problem, previous, starts,
+                                                                  best):
+                starts.append(previous)  # the previous decision's basin too
         details: dict[str, Any] = {
             "solver": self.solver, "statuses": statuses, "recompiled": recompiled,
             "compilations": self.compilations, "reused_starts": reused,

@@ -84,3 +84,15 @@ class Reuse:
         if self.grid is None:
             self.grid = StartGrid.of(problem, budget)
         return self.grid.best(problem, previous, starts)
+
+    def previous_too(self, problem: Problem, previous: FloatArray, starts: list[FloatArray],
+                     best: tuple[float, Any, Any] | None) -> bool:
+        """After the searched starts' chains: solve the previous decision's chain as well?
+        Yes when it was not a start and either nothing was certified or the search's bound
+        of the worst case at the previous decision exceeds the best certified value (the
+        previous decision's basin may then hold a better input)."""
+        if any(np.array_equal(u, previous) for u in starts):
+            return False
+        if best is None or self.grid is None:
+            return True
+        return self.grid.bound(problem, previous) > best[0]

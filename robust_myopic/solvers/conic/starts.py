@@ -107,6 +107,10 @@ class StartGrid:
         inner = InnerMinimizer(problem)
         return cls(points, inner, _upper(problem, inner, points))
 
+    def bound(self, problem: Problem, u: FloatArray) -> float:
+        """The search's upper bound of the worst case at ``u``."""
+        return float(_upper(problem, self.inner, u[None])[0])
+
     def best(self, problem: Problem, previous: FloatArray, starts: int) -> list[FloatArray]:
         """The ``starts`` candidates of best exact worst case among the grid points and
         ``previous`` that the screen certifies safe (the best one, then the best of the
