@@ -29,7 +29,7 @@ from ..exact import UNSAFE, SafetyScreen, screen
 from ..exact.inner import InnerMinimizer
 from ..exact.search import SearchStats, best_of
 
-__all__ = ["SCREEN_BLOCK", "SEARCH_LIMIT", "StartGrid", "start_grid"]
+__all__ = ["BOUND_PERTURBATIONS", "SCREEN_BLOCK", "SEARCH_LIMIT", "StartGrid", "start_grid"]
 
 #: The start search stops after this many candidates checked exactly (exact safety test or
 #: exact worst case) per start, keeping the best found: a cycle where most of the box is
@@ -39,6 +39,11 @@ SEARCH_LIMIT = 32
 #: Candidates of the start search's first screened block (doubling): the first certified safe
 #: candidate of the bound's order is usually among the first few.
 SCREEN_BLOCK = 8
+
+#: Enumerated perturbations (box vertices, ellipsoid samples) the start search's bound takes at
+#: most: with many uncertain scalars the inner minimiser enumerates 4096, and bounding 1024 grid
+#: points with all of them cost 66 ms a decision on the unicycle scene.
+BOUND_PERTURBATIONS = 32
 
 
 def upper_bounds(problem: Problem, U: FloatArray) -> FloatArray:
@@ -68,10 +73,24 @@ def upper_bounds(problem: Problem, U: FloatArray) -> FloatArray:
     return best
 
 
-def _upper(problem: Problem, inner: InnerMinimizer, U: FloatArray) -> FloatArray:
-    """The start search's bound: the least of the inner minimiser's (the enumerated
-    perturbations) and :func:`upper_bounds`' (each term's own worst direction)."""
-    return np.minimum(inner.upper(U), upper_bounds(problem, U))
+def _upper(problem: Problem, Z: FloatArray, inner: InnerMinimizer, U: FloatArray
+           ) -> FloatArray:
+    """The start search's bound: the least goodness over the perturbations ``Z`` (some of the
+    inner minimiser's enumerated ones) and :func:`upper_bounds`' (each term's own worst
+    direction); every one is consistent, so it is an upper bound of the worst case."""
+    return np.minimum(inner.values(U, Z).min(axis=1), upper_bounds(problem, U))
+
+
+def bound_perturbations(problem: Problem, inner: InnerMinimizer) -> FloatArray:
+    """The enumerated perturbations the start search's bound uses: all of them up to
+    :data:`BOUND_PERTURBATIONS`, else that many worst at the decision box's centre (the bound
+    stays an upper bound; its cost stays ``points x BOUND_PERTURBATIONS``)."""
+    Z = inner.candidates
+    if Z.shape[0] <= BOUND_PERTURBATIONS:
+        return Z
+    centre = 0.5 * (problem.decision_set.lower + problem.decision_set.upper)
+    worst = np.argsort(inner.values(centre[None], Z)[0], kind="stable")
+    return Z[worst[:BOUND_PERTURBATIONS]]
 
 
 def start_grid(problem: Problem, budget: int) -> tuple[FloatArray, FloatArray, SafetyScreen]:
@@ -97,6 +116,7 @@ class StartGrid:
 
     points: FloatArray
     inner: InnerMinimizer
+    perturbations: FloatArray
     upper: FloatArray
     stats: SearchStats = field(default_factory=SearchStats)
 
@@ -105,11 +125,12 @@ class StartGrid:
         """The grid of about ``budget`` points of ``problem``'s decision set."""
         points = _grid(problem, budget)
         inner = InnerMinimizer(problem)
-        return cls(points, inner, _upper(problem, inner, points))
+        Z = bound_perturbations(problem, inner)
+        return cls(points, inner, Z, _upper(problem, Z, inner, points))
 
     def bound(self, problem: Problem, u: FloatArray) -> float:
         """The search's upper bound of the worst case at ``u``."""
-        return float(_upper(problem, self.inner, u[None])[0])
+        return float(_upper(problem, self.perturbations, self.inner, u[None])[0])
 
     def best(self, problem: Problem, previous: FloatArray, starts: int) -> list[FloatArray]:
         """The ``starts`` candidates of best exact worst case among the grid points and
@@ -118,7 +139,8 @@ class StartGrid:
         ``[previous]`` when none is found (the chain from it then decides, or reports the
         infeasibility)."""
         pts = np.vstack([self.points, previous[None]])
-        up = np.concatenate([self.upper, _upper(problem, self.inner, previous[None])])
+        up = np.concatenate([self.upper,
+                             _upper(problem, self.perturbations, self.inner, previous[None])])
         out: list[FloatArray] = []
         free = np.ones(pts.shape[0], dtype=bool)
         while len(out) < starts and free.any():
