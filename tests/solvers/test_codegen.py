@@ -226,6 +226,10 @@ def _clarabel_decisions(problems):
 #: within 3e-8.
 DECISION_U_TOL = 2e-6
 
+#: Whole decisions agree within this in certified value, relative: where round-off flips the
+#: pass test (``solvers/conic/passes.py``) one path solves a second pass the other skips.
+PASS_VALUE_TOL = 1e-4
+
 
 def _assert_same_decisions(problems, decisions, export: Path) -> dict[str, int]:
     """Decide every problem with the generated solver; compare with the Clarabel path's."""
@@ -239,10 +243,12 @@ def _assert_same_decisions(problems, decisions, export: Path) -> dict[str, int]:
         np.testing.assert_allclose(b.u, a.u, rtol=0, atol=DECISION_U_TOL)
         if np.isfinite(a.value):
             scale = max(1.0, abs(a.value))
-            # never worse than Clarabel's by more than 1e-6 (measured: 3e-8); better by up to
-            # 3e-6 on the landing, where the objective is ~3e4 and Clarabel stops first
+            # never worse than Clarabel's by more than 1e-6 (measured: 3e-8) and within 1e-4:
+            # better by up to 3e-6 where Clarabel stops first, and by 6.6e-5 on cycle 44 of the
+            # landing, where round-off decides whether the pass test (a further pass when the
+            # certificate rises by > 1e-5) solves the second pass, which then gains 6.6e-5
             assert b.value >= a.value - 1e-6 * scale
-            assert abs(b.value - a.value) <= 1e-5 * scale
+            assert abs(b.value - a.value) <= PASS_VALUE_TOL * scale
         else:
             assert not np.isfinite(b.value)
         counts["cycles"] += 1
