@@ -96,7 +96,8 @@ def test_the_pass_test():
 
 def test_skipped_passes_lose_little(monkeypatch):
     # on random instances, wherever the test skips a pass, forcing every pass gives the same
-    # status and a certified value better by at most 5e-3 relative (measured here: 1.4e-3;
+    # status and a certified value better by at most 5e-3 relative (measured here: 1.2e-3 on
+    # the 7 of 50 instances where a pass is skipped;
     # the test is a heuristic at u, not a proof: the repulsion directions move)
     problems = [random_problem(i) for i in range(25)]
     problems += [random_problem(i, BOX) for i in range(25)]
