@@ -40,7 +40,7 @@ from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
 from .fallback import FALLBACKS, Fallbacks
 from .parameters import Structure, TargetBlock
-from .passes import held_row_active, worth_another_pass
+from .passes import held_row_active, same_point, worth_another_pass
 from .reuse import Chain, Reuse, fingerprint
 from .rows import SAFETY_TOL, PairRows, pair_rows
 
@@ -386,7 +386,7 @@ class ConicFormulation(Certification, ABC):
             terms, safe = self.certified_terms(problem, u)
             before = float(sum(terms.tolist(), 0.0))
             self._consider(chain, before, u, terms, safe)
-            if p + 1 == self.passes:
+            if p + 1 == self.passes or same_point(reference, u):
                 break
             held_active = held_row_active(comp, u)
             comp_time += self.linearise(problem, u)

@@ -33,7 +33,7 @@ from ..._validate import FloatArray
 from .compiled import Compiled
 from .rows import SAFETY_TOL
 
-__all__ = ["ACTIVE_TOL", "PASS_GAIN_TOL", "SAME_TOL", "held_row_active",
+__all__ = ["ACTIVE_TOL", "PASS_GAIN_TOL", "SAME_TOL", "held_row_active", "same_point",
            "worth_another_pass"]
 
 #: ``u1`` equals the linearisation point when no input differs by more than this
@@ -57,6 +57,13 @@ def held_row_active(comp: Compiled, u: FloatArray) -> bool:
     return bool(float(np.min(comp.pair_slack(u)[comp.pair_index])) <= ACTIVE_TOL)
 
 
+def same_point(reference: FloatArray, u: FloatArray) -> bool:
+    """Whether ``u`` is the linearisation point ``reference`` (:data:`SAME_TOL`): then
+    ``P(u)`` is ``P(reference)`` and re-linearising at ``u`` writes the same parameters."""
+    return float(np.max(np.abs(u - reference), initial=0.0)) <= SAME_TOL * (
+        1.0 + float(np.max(np.abs(reference), initial=0.0)))
+
+
 def worth_another_pass(reference: FloatArray, u: FloatArray, before: float, after: float,
                        held_active: bool) -> bool:
     """The module docstring's test: solve ``P(u)`` after ``P(reference)`` returned ``u``?
@@ -70,8 +77,7 @@ def worth_another_pass(reference: FloatArray, u: FloatArray, before: float, afte
     held_active : bool
         :func:`held_row_active` at ``u`` under the linearisation at ``reference``.
     """
-    if float(np.max(np.abs(u - reference), initial=0.0)) <= SAME_TOL * (
-            1.0 + float(np.max(np.abs(reference), initial=0.0))):
+    if same_point(reference, u):
         return False
     if held_active:
         return True

@@ -17,7 +17,7 @@ skipped rather than given the exact safety test (an SOCP each), and a search sto
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -118,7 +118,6 @@ class StartGrid:
     inner: InnerMinimizer
     perturbations: FloatArray
     upper: FloatArray
-    stats: SearchStats = field(default_factory=SearchStats)
 
     @classmethod
     def of(cls, problem: Problem, budget: int) -> StartGrid:
@@ -143,9 +142,10 @@ class StartGrid:
                              _upper(problem, self.perturbations, self.inner, previous[None])])
         out: list[FloatArray] = []
         free = np.ones(pts.shape[0], dtype=bool)
+        stats = SearchStats()  # best_of counts into it; a decision reports nothing of it
         while len(out) < starts and free.any():
             idx = np.flatnonzero(free)
-            i, _, _ = best_of(problem, self.inner, pts[idx], self.stats, -np.inf,
+            i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
                               limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
                               block=SCREEN_BLOCK)
             if i is None:
