@@ -53,6 +53,24 @@ def test_the_start_search_finds_the_better_basin(name):
         assert previous_only.value < reference - 0.05 * abs(reference)
 
 
+def test_a_safe_region_thinner_than_the_grid_is_found_about_the_previous_decision():
+    # random_problem(174): the screen certifies no point of the coarse grid nor the previous
+    # decision; the safe inputs form a sliver about 0.09 from the previous decision. The search
+    # then looks at a finer grid about it (exact safety test) and the chain from there reaches
+    # the exact reference's optimum; from the previous decision alone the decision falls back.
+    problem = random_problem(174)
+    grid = StartGrid.of(problem, 1024)
+    previous = problem.decision_set.clip(problem.reference_u)
+    candidates = np.vstack([grid.points, previous[None]])
+    assert not np.any(screen(problem, candidates).status == SAFE)
+    reference = EXACT.solve(problem).value
+    decision = make_formulation("cutting-set").solve(problem)
+    assert decision.status == "optimal"
+    assert decision.value >= reference - 1e-3 * abs(reference)
+    assert EXACT.evaluate(problem, decision.u)[0] >= decision.value - 1e-9
+    assert make_formulation("cutting-set", {"starts": 0}).solve(problem).status != "optimal"
+
+
 @pytest.mark.parametrize("seed", [1, 2, 6, 7])  # target-only, some grid point certified safe
 def test_the_start_is_the_best_certified_candidate(seed):
     # target-only goodness on a box set: the bound is the exact worst case (the vertices), so

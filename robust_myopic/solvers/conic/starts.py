@@ -11,8 +11,9 @@ consistent perturbation), screened lazily for certified safety, and evaluated ex
 first exact value that no remaining bound can beat ending the search. The start is the best
 candidate the screen certifies safe, so the chain from it begins at a certified input whose
 exact worst case is the best of those candidates. Candidates the screen leaves ambiguous are
-skipped rather than given the exact safety test (an SOCP each), and a search stops after
-:data:`SEARCH_LIMIT` exact checks: a start needs to be good, not proved best.
+skipped rather than given the exact safety test (an SOCP each) unless the screen certifies
+none, and a search stops after :data:`SEARCH_LIMIT` exact checks: a start needs to be good,
+not proved best.
 """
 
 from __future__ import annotations
@@ -23,13 +24,15 @@ import numpy as np
 
 from ..._validate import FloatArray
 from ...goodness import LandingTerm, ObstacleRepulsion, TargetDistance
+from ...inputs import InputBox
 from ...problem import Problem
 from ...uncertainty import worst_direction
 from ..exact import UNSAFE, SafetyScreen, screen
 from ..exact.inner import InnerMinimizer
 from ..exact.search import SearchStats, best_of
 
-__all__ = ["BOUND_PERTURBATIONS", "SCREEN_BLOCK", "SEARCH_LIMIT", "StartGrid", "start_grid"]
+__all__ = ["BOUND_PERTURBATIONS", "NEAR_BUDGET", "NEAR_SPACINGS", "SCREEN_BLOCK", "SEARCH_LIMIT",
+           "StartGrid", "start_grid"]
 
 #: The start search stops after this many candidates checked exactly (exact safety test or
 #: exact worst case) per start, keeping the best found: a cycle where most of the box is
@@ -44,6 +47,12 @@ SCREEN_BLOCK = 8
 #: most: with many uncertain scalars the inner minimiser enumerates 4096, and bounding 1024 grid
 #: points with all of them cost 66 ms a decision on the unicycle scene.
 BOUND_PERTURBATIONS = 32
+
+#: When no grid point is safe, the start search looks at about this many points of a finer
+#: grid about the previous decision, within :data:`NEAR_SPACINGS` spacings of the coarse grid
+#: (a safe region thinner than the grid's spacing: ``random_problem(174)``).
+NEAR_BUDGET = 64
+NEAR_SPACINGS = 2.0
 
 
 def upper_bounds(problem: Problem, U: FloatArray) -> FloatArray:
@@ -143,13 +152,33 @@ class StartGrid:
         out: list[FloatArray] = []
         free = np.ones(pts.shape[0], dtype=bool)
         stats = SearchStats()  # best_of counts into it; a decision reports nothing of it
+        certified_only = True
         while len(out) < starts and free.any():
             idx = np.flatnonzero(free)
             i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
-                              limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
-                              block=SCREEN_BLOCK)
+                              limit=SEARCH_LIMIT, upper=up[idx],
+                              certified_only=certified_only, block=SCREEN_BLOCK)
+            if i is None and certified_only and not out:
+                certified_only = False  # nothing the screen certifies: the exact safety test
+                continue
             if i is None:
                 break
             free[idx[i]] = False
             out.append(pts[idx[i]])
-        return out or [previous]
+        return out or self._near(problem, previous, stats) or [previous]
+
+    def _near(self, problem: Problem, previous: FloatArray, stats: SearchStats
+              ) -> list[FloatArray]:
+        """No grid point is safe: the best safe point of a finer grid about ``previous``
+        (:data:`NEAR_BUDGET` points within :data:`NEAR_SPACINGS` grid spacings; exact safety
+        test), or nothing."""
+        box = problem.decision_set
+        k = max(2, round(self.points.shape[0] ** (1.0 / box.dim)))
+        half = NEAR_SPACINGS * (box.upper - box.lower) / (k - 1)
+        near = InputBox(np.maximum(box.lower, previous - half),
+                        np.minimum(box.upper, previous + half))
+        pts = near.grid(max(2, round(NEAR_BUDGET ** (1.0 / box.dim))))
+        up = _upper(problem, self.perturbations, self.inner, pts)
+        i, _, _ = best_of(problem, self.inner, pts, stats, -np.inf, limit=SEARCH_LIMIT,
+                          upper=up, block=SCREEN_BLOCK)
+        return [] if i is None else [pts[i]]
