@@ -32,10 +32,13 @@ BASINS = {
     # the search's start ends 3.3 % below; the previous decision's chain, solved because the
     # bound at the previous decision beats that value, reaches the optimum
     "model-error 20": lambda: random_problem(100_020, InstanceSpec(side_information=True)),
+    # the grid points nearest the optimum are ambiguous to the screen: the exact safety test
+    # proves them safe (skipping them, the search's start ended 7.7 % below)
+    "random 89": lambda: random_problem(89),
 }
 
 #: Cases whose previous decision's basin is the best one too.
-PREVIOUS_IS_BEST = ("squashed 36", "model-error 20")
+PREVIOUS_IS_BEST = ("squashed 36", "model-error 20", "random 89")
 
 
 @pytest.mark.parametrize("name", sorted(BASINS))
@@ -71,20 +74,20 @@ def test_a_safe_region_thinner_than_the_grid_is_found_about_the_previous_decisio
     assert make_formulation("cutting-set", {"starts": 0}).solve(problem).status != "optimal"
 
 
-@pytest.mark.parametrize("seed", [1, 2, 6, 7])  # target-only, some grid point certified safe
-def test_the_start_is_the_best_certified_candidate(seed):
+@pytest.mark.parametrize("seed", [1, 2, 6, 7])  # target-only, some grid point safe
+def test_the_start_is_the_best_safe_candidate(seed):
     # target-only goodness on a box set: the bound is the exact worst case (the vertices), so
-    # the search returns the exact argmax over the candidates the screen certifies safe —
-    # recomputed here point by point with the exact reference's evaluation
+    # the search returns the exact argmax over the safe candidates — recomputed here point by
+    # point with the exact reference's evaluation (-inf where its exact safety test fails)
     problem = random_problem(seed, BOX)
     assert not any(isinstance(t, ObstacleRepulsion) for t in problem.goodness.terms)
     grid = StartGrid.of(problem, 64)
     previous = problem.decision_set.clip(problem.reference_u)
     start = grid.best(problem, previous, 1)[0]
     candidates = np.vstack([grid.points, previous[None]])
-    safe = screen(problem, candidates).status == SAFE
-    values = np.array([EXACT.evaluate(problem, u)[0] for u in candidates[safe]])
+    values = np.array([EXACT.evaluate(problem, u)[0] for u in candidates])
     best = float(values.max())
+    assert np.isfinite(best)
     assert EXACT.evaluate(problem, start)[0] == pytest.approx(best, rel=1e-9, abs=1e-12)
 
 

@@ -10,10 +10,13 @@ the enumerated perturbations of the set and each term's own worst direction, eve
 consistent perturbation), screened lazily for certified safety, and evaluated exactly, the
 first exact value that no remaining bound can beat ending the search. The start is the best
 candidate the screen certifies safe, so the chain from it begins at a certified input whose
-exact worst case is the best of those candidates. Candidates the screen leaves ambiguous are
-skipped rather than given the exact safety test (an SOCP each) unless the screen certifies
-none, and a search stops after :data:`SEARCH_LIMIT` exact checks: a start needs to be good,
-not proved best.
+exact worst case is the best of those candidates. The best candidate the screen leaves
+ambiguous is a second start when the exact safety test proves it safe and its exact worst
+case beats the certified start's (``random_problem(89)``: the grid points nearest the optimum
+are ambiguous; the conic chain from an uncertifiable start alone can end in a poor basin, so
+it is an extra start, not the start). A search stops after :data:`SEARCH_LIMIT` exact checks
+(a start needs to be good, not proved best), and when no candidate is safe a finer grid about
+the previous decision is searched (:meth:`StartGrid.best`).
 """
 
 from __future__ import annotations
@@ -143,29 +146,32 @@ class StartGrid:
     def best(self, problem: Problem, previous: FloatArray, starts: int) -> list[FloatArray]:
         """The ``starts`` candidates of best exact worst case among the grid points and
         ``previous`` that the screen certifies safe (the best one, then the best of the
-        others, ...), each search stopped after :data:`SEARCH_LIMIT` exact checks;
-        ``[previous]`` when none is found (the chain from it then decides, or reports the
-        infeasibility)."""
+        others, ...), each search stopped after :data:`SEARCH_LIMIT` exact checks, then the
+        best ambiguous candidate the exact safety test proves safe if it beats the first;
+        when none is safe, the best safe point of a finer grid about ``previous``
+        (:meth:`_near`); ``[previous]`` when that finds none either (the chain from it then
+        decides, or reports the infeasibility)."""
         pts = np.vstack([self.points, previous[None]])
         up = np.concatenate([self.upper,
                              _upper(problem, self.perturbations, self.inner, previous[None])])
         out: list[FloatArray] = []
         free = np.ones(pts.shape[0], dtype=bool)
         stats = SearchStats()  # best_of counts into it; a decision reports nothing of it
-        certified_only = True
+        extra: list[FloatArray] = []
         while len(out) < starts and free.any():
             idx = np.flatnonzero(free)
             i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
-                              limit=SEARCH_LIMIT, upper=up[idx],
-                              certified_only=certified_only, block=SCREEN_BLOCK)
-            if i is None and certified_only and not out:
-                certified_only = False  # nothing the screen certifies: the exact safety test
-                continue
+                              limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
+                              block=SCREEN_BLOCK, track_ambiguous=not out)
+            if not out and stats.ambiguous_best is not None:
+                j = idx[stats.ambiguous_best[0]]
+                free[j] = False
+                extra.append(pts[j])
             if i is None:
                 break
             free[idx[i]] = False
             out.append(pts[idx[i]])
-        return out or self._near(problem, previous, stats) or [previous]
+        return out + extra or self._near(problem, previous, stats) or [previous]
 
     def _near(self, problem: Problem, previous: FloatArray, stats: SearchStats
               ) -> list[FloatArray]:

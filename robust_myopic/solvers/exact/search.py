@@ -41,12 +41,16 @@ class SearchStats:
     deadline: float | None = None
     #: A search stopped at the deadline.
     time_limited: bool = False
+    #: With ``best_of(..., certified_only=True, track_ambiguous=True)``: the row and exact
+    #: value of the best candidate the screen left ambiguous that the exact safety test proves
+    #: safe and that beats every certified one found (None: none).
+    ambiguous_best: tuple[int, float] | None = None
 
 
 def best_of(
     problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: SearchStats,
     incumbent: float, limit: int | None = None, upper: FloatArray | None = None,
-    certified_only: bool = False, block: int = SCREEN_BLOCK,
+    certified_only: bool = False, block: int = SCREEN_BLOCK, track_ambiguous: bool = False,
 ) -> tuple[int | None, float, float]:
     """Best exact candidate of ``U`` ``(N, m)`` beating ``incumbent`` (branch and bound).
 
@@ -58,8 +62,11 @@ def best_of(
     inner minimiser's bound (any upper bound of each candidate's worst case keeps the
     search exact). With ``certified_only``, candidates the screen leaves ambiguous are
     skipped instead of given the exact safety test (no SOCP is solved; the result is the
-    best of the candidates the screen certifies safe). ``block``: candidates of the first
-    screened block (doubling).
+    best of the candidates the screen certifies safe); with ``track_ambiguous`` too, an
+    ambiguous candidate whose bound beats both incumbents is still checked exactly (safety,
+    then its worst case) and the best such is reported in ``stats.ambiguous_best`` — the
+    result stays the best certified one. ``block``: candidates of the first screened block
+    (doubling).
 
     Returns
     -------
@@ -71,6 +78,7 @@ def best_of(
     """
     n = U.shape[0]
     stats.evaluated += n
+    stats.ambiguous_best = None
     upper = inner.upper(U) if upper is None else upper
     order = np.argsort(-upper, kind="stable")
     status = np.zeros(n, dtype=int)
@@ -79,7 +87,7 @@ def best_of(
     best_i: int | None = None
     best_val = incumbent
     best_low = -np.inf
-    checked = 0
+    checked = tracked_checks = 0
     for rank, i in enumerate(order):
         if rank == screened:  # screen the next block of the visit order
             chunk = order[screened: screened + block]
@@ -97,18 +105,34 @@ def best_of(
                 and time.perf_counter() > stats.deadline):
             stats.time_limited = True  # the incumbent is kept, the rest not visited
             break
-        if status[i] == AMBIGUOUS and certified_only:
+        tracked = status[i] == AMBIGUOUS and certified_only
+        if tracked and (not track_ambiguous or (stats.ambiguous_best is not None
+                                                and upper[i] <= stats.ambiguous_best[1])):
             continue
-        if limit is not None and checked >= limit:
+        if tracked:  # its own budget: tracking never shortens the certified search
+            if limit is not None and tracked_checks >= limit:
+                continue
+            tracked_checks += 1
+        elif limit is not None and checked >= limit:
             break
-        checked += 1
+        else:
+            checked += 1
         if status[i] == AMBIGUOUS:
             stats.socp_solves += int(pending[i].sum())
             if exact_clearance(problem, U[i], pending[i]) <= UNSAFE_TOL:
                 continue
-        res = inner.exact(U[i], cutoff=best_val)
+        cutoff = best_val if not tracked or stats.ambiguous_best is None else max(
+            best_val, stats.ambiguous_best[1])
+        res = inner.exact(U[i], cutoff=cutoff)
         stats.exact_evaluations += 1
+        if tracked:
+            if res.value > cutoff:
+                stats.ambiguous_best = (int(i), res.value)
+            continue
         if res.value > best_val:
             best_i, best_val, best_low = int(i), res.value, res.lower
             stats.inner_exhaustive = res.exhaustive
+    if (stats.ambiguous_best is not None and best_i is not None
+            and stats.ambiguous_best[1] <= best_val):
+        stats.ambiguous_best = None
     return best_i, best_val, best_low
