@@ -47,6 +47,40 @@ class SearchStats:
     ambiguous_best: tuple[int, float] | None = None
 
 
+def _screen_chunk(problem: Problem, U: FloatArray, chunk: np.ndarray, status: np.ndarray,
+                  pending: dict[int, np.ndarray]) -> int:
+    """Screen the rows ``chunk`` of ``U`` into ``status`` and ``pending``; their count."""
+    scr = screen(problem, U[chunk])
+    status[chunk] = scr.status
+    pending.update(zip(chunk[scr.status == AMBIGUOUS].tolist(),
+                       scr.pending[scr.status == AMBIGUOUS], strict=True))
+    return int(chunk.size)
+
+
+@dataclass
+class _Budget:
+    """The exact checks of one :func:`best_of` call: ``limit`` for the candidates it may
+    return and, apart, ``limit`` for the tracked ambiguous ones (tracking never shortens
+    the certified search)."""
+
+    limit: int | None
+    checked: int = 0
+    tracked: int = 0
+
+    def admit(self, tracked: bool) -> bool | None:
+        """Check this candidate (True), skip it (False: the tracked budget is spent) or stop
+        the search (None: the main budget is spent)."""
+        if tracked:
+            if self.limit is not None and self.tracked >= self.limit:
+                return False
+            self.tracked += 1
+            return True
+        if self.limit is not None and self.checked >= self.limit:
+            return None
+        self.checked += 1
+        return True
+
+
 def best_of(
     problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: SearchStats,
     incumbent: float, limit: int | None = None, upper: FloatArray | None = None,
@@ -63,10 +97,9 @@ def best_of(
     search exact). With ``certified_only``, candidates the screen leaves ambiguous are
     skipped instead of given the exact safety test (no SOCP is solved; the result is the
     best of the candidates the screen certifies safe); with ``track_ambiguous`` too, an
-    ambiguous candidate whose bound beats both incumbents is still checked exactly (safety,
-    then its worst case) and the best such is reported in ``stats.ambiguous_best`` — the
-    result stays the best certified one. ``block``: candidates of the first screened block
-    (doubling).
+    ambiguous candidate whose bound beats both incumbents is checked exactly all the same and
+    the best safe one reported in ``stats.ambiguous_best`` (the result stays the best
+    certified one). ``block``: candidates of the first screened block (doubling).
 
     Returns
     -------
@@ -87,15 +120,11 @@ def best_of(
     best_i: int | None = None
     best_val = incumbent
     best_low = -np.inf
-    checked = tracked_checks = 0
+    budget = _Budget(limit)
     for rank, i in enumerate(order):
         if rank == screened:  # screen the next block of the visit order
-            chunk = order[screened: screened + block]
-            scr = screen(problem, U[chunk])
-            status[chunk] = scr.status
-            pending.update(zip(chunk[scr.status == AMBIGUOUS].tolist(),
-                               scr.pending[scr.status == AMBIGUOUS], strict=True))
-            screened += chunk.size
+            screened += _screen_chunk(problem, U, order[screened: screened + block], status,
+                                      pending)
             block *= 2
         if status[i] == UNSAFE:
             continue
@@ -109,14 +138,11 @@ def best_of(
         if tracked and (not track_ambiguous or (stats.ambiguous_best is not None
                                                 and upper[i] <= stats.ambiguous_best[1])):
             continue
-        if tracked:  # its own budget: tracking never shortens the certified search
-            if limit is not None and tracked_checks >= limit:
-                continue
-            tracked_checks += 1
-        elif limit is not None and checked >= limit:
+        admit = budget.admit(tracked)
+        if admit is None:
             break
-        else:
-            checked += 1
+        if not admit:
+            continue
         if status[i] == AMBIGUOUS:
             stats.socp_solves += int(pending[i].sum())
             if exact_clearance(problem, U[i], pending[i]) <= UNSAFE_TOL:
@@ -132,7 +158,6 @@ def best_of(
         if res.value > best_val:
             best_i, best_val, best_low = int(i), res.value, res.lower
             stats.inner_exhaustive = res.exhaustive
-    if (stats.ambiguous_best is not None and best_i is not None
-            and stats.ambiguous_best[1] <= best_val):
-        stats.ambiguous_best = None
+    if stats.ambiguous_best is not None and stats.ambiguous_best[1] <= best_val:
+        stats.ambiguous_best = None  # a certified candidate found later beats it
     return best_i, best_val, best_low
