@@ -212,3 +212,31 @@ def test_solutions_that_fail_the_certificate_make_an_uncertified_decision():
         worst = [float(x) for x in
                  re.findall(r"worst robust slack (\S+) m", d.details["fallback_reason"])]
         assert worst and max(worst) < -SAFETY_TOL / 2
+
+
+def test_elastic_fallback_drops_the_repulsion_terms_when_they_make_it_infeasible():
+    # The unicycle scene with side probes of 0.5 m/s, e = 0.3 m (seed 2): on its third cycle
+    # the set reaches the disk's repulsion centre, so no input gives the repulsion term's
+    # robust distance its floor and the elastic program is infeasible. The fallback used to
+    # be the max-clearance input (1.11, 0.43) m/s, forward into the disk (the run collided);
+    # now the elastic program without the repulsion terms gives the least violation.
+    from robust_myopic.solvers.conic.compiled import Compiled
+    from robust_myopic.studies.scenarios.unicycle import UnicycleConfig, run_unicycle
+
+    captured = []
+    run_unicycle(replace(UnicycleConfig(cycles=3), side_probe_size=0.5), error=0.3, delta=0.3,
+                 seed=2, audit=False,
+                 on_cycle=lambda ev: captured.append(ev.controller.last_problem))
+    problem = captured[2]
+    formulation = make_formulation("box-socp")
+    decision = formulation.solve(problem)
+    assert decision.status == "infeasible" and decision.fallback == "elastic"
+    with_repulsion = Compiled(formulation, problem, formulation.compiled.pair_slots,
+                              elastic=True)
+    with_repulsion.copy_values_from(formulation.compiled)
+    with_repulsion.box.assign(problem.fallback_box.lower, problem.fallback_box.upper)
+    with_repulsion.cap.value = 1e6  # any violation allowed: still infeasible
+    assert formulation.run(with_repulsion.program)[0] not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+    best = min(_violation(formulation, u) for u in _grid(problem.decision_set))
+    assert _violation(formulation, decision.u) <= best + 1e-3 * (1.0 + best)
+    assert decision.u[0] < 0.1  # it stops instead of driving on

@@ -56,12 +56,13 @@ class Compiled:
     ``elastic``: the robust half-space rows become soft — ``slack + σ >= 0``,
     ``σ >= 0``, ``Σ σ <= cap`` (a parameter): the goal's optimum among the
     inputs whose total violation is at most ``cap``. The second stage of the
-    fallback of an infeasible decision (:mod:`.fallback`).
+    fallback of an infeasible decision (:mod:`.fallback`). ``repulsion=False`` leaves the
+    repulsion terms out (the elastic fallback's second try).
     """
 
     def __init__(
         self, formulation: CompiledFor, problem: Problem, pair_slots: int | None = None,
-        elastic: bool = False, cuts: int = 0,
+        elastic: bool = False, cuts: int = 0, repulsion: bool = True,
     ) -> None:
         self.structure = Structure.of(problem)
         st = self.structure
@@ -71,7 +72,7 @@ class Compiled:
         self.targets: dict[int, TargetBlock] = {}
         self.repulsions: dict[int, tuple[HalfspaceBlock, cp.Variable]] = {}
         self.target_vars: dict[int, dict[str, Any]] = {}
-        objective, constraints = self._goodness(formulation, problem, cuts)
+        objective, constraints = self._goodness(formulation, problem, cuts, repulsion)
         #: The cut slots (``cuts > 0`` only).
         self.cuts: CutBlock | None = None
         if cuts:
@@ -108,8 +109,8 @@ class Compiled:
         if not self.problem.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover
             raise AssertionError(f"{formulation.name} is not DPP")
 
-    def _goodness(self, formulation: CompiledFor, problem: Problem, cuts: int
-                  ) -> tuple[list[Any], list[Any]]:
+    def _goodness(self, formulation: CompiledFor, problem: Problem, cuts: int,
+                  repulsion: bool = True) -> tuple[list[Any], list[Any]]:
         """The goodness terms' objective parts and constraints (the decision box first): a
         target term's bound (the formulation's; its squared distance when nominal; none
         with cuts, whose epigraph replaces the objective), a repulsion term's distance
@@ -137,7 +138,7 @@ class Compiled:
                 if bound is not None:
                     objective.append(term.weight * bound)
                 constraints += cons
-            elif kind == "repulsion":
+            elif kind == "repulsion" and repulsion:
                 assert isinstance(term, ObstacleRepulsion)
                 hs = HalfspaceBlock(1, K, st.m, st.blocks, name=f"repulsion{t}")
                 h = cp.Variable(name=f"h{t}")

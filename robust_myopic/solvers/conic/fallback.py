@@ -13,6 +13,9 @@ have their own cap: their violation at the least-violation input plus
 excess up to :data:`ADVISORY_TOL` (:func:`advisory_cap`) — the goal is pursued among inputs
 that remove only part of the guard's violation the previous input would keep, while the
 other pieces' rows keep the least violation.
+When a repulsion term makes the second program infeasible (its robust distance floor
+cannot hold once the set reaches the term's centre), that program is solved again without the
+repulsion terms.
 ``"max_clearance"``: the input maximising the worst robust slack (also the elastic
 one's backup). Both see every row, not only the slots of the main problem
 (``formulations/conic-common.md``).
@@ -135,6 +138,7 @@ class Fallbacks:
         self.least: SlackProgram | None = None
         self.joint: SlackProgram | None = None
         self.elastic: Compiled | None = None
+        self.elastic_plain: Compiled | None = None
         #: From the last :meth:`input`: positive iff the robust half-space rows cannot all
         #: hold on the decision box — their least total violation (elastic), or minus the
         #: best worst slack (max clearance); None when neither program solved.
@@ -248,31 +252,47 @@ class Fallbacks:
         at = problem.fallback_box.clip(np.asarray(prog.u.value, dtype=float))
         violation = np.maximum(0.0, -comp.pair_slack(at))
         self.infeasibility = float(np.sum(violation))
-        if self.elastic is None:
-            self.elastic = Compiled(self.formulation, problem, comp.pair_slots, elastic=True)
-        elastic = self.elastic
-        elastic.copy_values_from(comp)
-        elastic.box.assign(problem.fallback_box.lower, problem.fallback_box.upper)
-        assert elastic.cap is not None
         st = comp.structure
-        if elastic.soft is not None and elastic.soft_cap is not None:
+        held = soft_cap = None
+        if st.advisory:
             # rows piece-major: row r belongs to piece r // n_checks
             soft = np.isin(np.arange(violation.size) // st.n_checks, st.advisory)
             held = np.zeros(comp.pair_slots)
             held[: comp.pair_index.size] = soft[comp.pair_index]
-            elastic.soft.value = held
             previous = problem.fallback_box.clip(problem.reference_u)
             before = float(np.sum(np.maximum(0.0, -comp.pair_slack(previous))[soft]))
-            least_soft = float(np.sum(violation[soft]))
-            allowed = advisory_cap(least_soft, before)
-            elastic.soft_cap.value = allowed * (1.0 + 1e-5) + 1e-7
+            soft_cap = advisory_cap(float(np.sum(violation[soft])), before) * (1.0 + 1e-5) + 1e-7
             violation = violation[~soft]
-        least = float(np.sum(violation))
         # the cap sits above the least violation by more than the solvers' tolerance: on the
         # edge (1e-6 relative) Clarabel reported borderline programs infeasible or failed
-        elastic.cap.value = least * (1.0 + 1e-5) + 1e-7
-        status, _, _ = self.formulation.run(elastic.program)
-        if status not in _SOLVED or elastic.u.value is None:
-            return None
-        found = problem.fallback_box.clip(np.asarray(elastic.u.value, dtype=float))
-        return found if np.all(np.isfinite(found)) else None
+        cap = float(np.sum(violation)) * (1.0 + 1e-5) + 1e-7
+        # with the repulsion terms, then without: once the set reaches a repulsion centre no
+        # input gives its robust distance the floor h_min, and the program is infeasible
+        for plain in (False, True) if "repulsion" in st.terms else (False,):
+            elastic = self._elastic_program(problem, plain)
+            assert elastic.cap is not None
+            elastic.cap.value = cap
+            if elastic.soft is not None and elastic.soft_cap is not None:
+                elastic.soft.value = held
+                elastic.soft_cap.value = soft_cap
+            status, _, _ = self.formulation.run(elastic.program)
+            if status in _SOLVED and elastic.u.value is not None:
+                found = problem.fallback_box.clip(np.asarray(elastic.u.value, dtype=float))
+                if np.all(np.isfinite(found)):
+                    return found
+        return None
+
+    def _elastic_program(self, problem: Problem, plain: bool) -> Compiled:
+        """The elastic program (``plain``: without the repulsion terms), built once, with the
+        main problem's values and the fallback box written."""
+        elastic = self.elastic_plain if plain else self.elastic
+        if elastic is None:
+            elastic = Compiled(self.formulation, problem, self.comp.pair_slots, elastic=True,
+                               repulsion=not plain)
+            if plain:
+                self.elastic_plain = elastic
+            else:
+                self.elastic = elastic
+        elastic.copy_values_from(self.comp)
+        elastic.box.assign(problem.fallback_box.lower, problem.fallback_box.upper)
+        return elastic
