@@ -23,6 +23,7 @@ __all__ = [
     "check_callable",
     "check_finite",
     "check_options",
+    "flag",
     "positive_float",
     "positive_int",
 ]
@@ -105,6 +106,14 @@ def positive_int(value: Any, name: str, *, minimum: int = 1) -> int:
     if int(value) < minimum:
         raise InvalidParameterError(f"{name} must be >= {minimum}, got {value}")
     return int(value)
+
+
+def flag(value: Any, name: str) -> bool:
+    """Return ``value`` if it is ``True`` or ``False`` (numpy's too), raising otherwise (a
+    string such as ``"false"`` would be truthy)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidParameterError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def check_options(options: Mapping[str, Any] | None, allowed: Iterable[str], owner: str) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robust_myopic.errors import InvalidParameterError
 from robust_myopic.goodness import ObstacleRepulsion
 from robust_myopic.solvers import make_formulation
 from robust_myopic.solvers.conic import base
@@ -55,6 +56,23 @@ def test_the_start_search_finds_the_better_basin(name):
     if name not in PREVIOUS_IS_BEST:
         assert previous_only.value < reference - 0.05 * abs(reference)
 
+
+def test_the_ambiguous_start_is_cutting_sets_alone_by_default():
+    # random_problem(89): the best ambiguous candidate is proved safe and beats the certified
+    # start, so it is a second start when asked for — and asked for by cutting-set only
+    problem = random_problem(89)
+    grid = StartGrid.of(problem, 1024)
+    previous = problem.decision_set.clip(problem.reference_u)
+    plain = grid.best(problem, previous, 1, ambiguous=False)
+    both = grid.best(problem, previous, 1, ambiguous=True)
+    assert len(plain) == 1 and len(both) == 2
+    np.testing.assert_array_equal(both[0], plain[0])
+    assert EXACT.evaluate(problem, both[1])[0] > EXACT.evaluate(problem, plain[0])[0]
+    assert make_formulation("cutting-set").ambiguous_start
+    assert not make_formulation("box-socp").ambiguous_start
+    assert make_formulation("box-socp", {"ambiguous_start": True}).ambiguous_start
+    with pytest.raises(InvalidParameterError, match="ambiguous_start must be True or False"):
+        make_formulation("box-socp", {"ambiguous_start": "false"})
 
 def test_a_safe_region_thinner_than_the_grid_is_found_about_the_previous_decision():
     # random_problem(174): the screen certifies no point of the coarse grid nor the previous

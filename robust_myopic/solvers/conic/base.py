@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 import cvxpy as cp
 import numpy as np
 
-from ..._validate import FloatArray, check_options, positive_float, positive_int
+from ..._validate import FloatArray, check_options, flag, positive_float, positive_int
 from ...decision import Decision, exhaustive_flags
 from ...errors import InvalidParameterError
 from ...problem import Problem
@@ -75,7 +75,8 @@ class ConicFormulation(Certification, ABC):
         solution, a further one only when it may pay (:mod:`.passes`); ``starts``
         (int, default 1): linearisation points, the best candidates of the exact
         start search over a grid of the decision set and the previous decision
-        (:mod:`.starts`; 0: the previous decision alone, no search);
+        (:mod:`.starts`; 0: the previous decision alone, no search); ``ambiguous_start`` (bool,
+        default off, on for ``cutting-set``): a second start at the best ambiguous candidate;
         ``start_budget`` (int, default 1024): points of that grid; ``h_min`` (float,
         default 1e-3): lower bound of the repulsion distance variable;
         ``solver_options`` (dict): passed to the solver over its defaults
@@ -103,7 +104,9 @@ class ConicFormulation(Certification, ABC):
     #: Registry name.
     name: str
     OPTIONS: tuple[str, ...] = ("passes", "h_min", "solver_options", "starts", "start_budget",
-                                "direct", "prune", "fallback", "codegen_dir")
+                                "direct", "prune", "fallback", "codegen_dir", "ambiguous_start")
+    #: The ``ambiguous_start`` default (on in ``cutting-set``, which reaches the robust optimum).
+    AMBIGUOUS_START = False
 
     def __init__(self, options: dict[str, Any] | None = None, solver: str | None = None) -> None:
         check_options(options, self.OPTIONS, f"the {self.name} formulation")
@@ -129,10 +132,10 @@ class ConicFormulation(Certification, ABC):
 
             self._generated = load_backend(self.name, name, opts.get("codegen_dir"),
                                            self.solver_options)
-        #: Use the direct Clarabel path (DPP update + clarabel call) instead of Problem.solve.
-        self.direct = bool(opts.get("direct", True))
-        #: Hold only the robust half-space rows that may be active on the decision set.
-        self.prune = bool(opts.get("prune", True))
+        #: The direct Clarabel path; only the rows that may be active; the ambiguous start.
+        self.direct, self.prune, self.ambiguous_start = (
+            flag(opts.get(k, d), k) for k, d in (("direct", True), ("prune", True),
+                                                  ("ambiguous_start", self.AMBIGUOUS_START)))
         fallback = opts.get("fallback", "elastic")
         if fallback not in FALLBACKS:
             raise InvalidParameterError(f"fallback must be one of {list(FALLBACKS)}, got "
@@ -147,8 +150,7 @@ class ConicFormulation(Certification, ABC):
         self._reuse = Reuse()
 
     def forget_reuse(self) -> None:
-        """Forget the passes kept for reuse (:mod:`.reuse`): the next decision solves every
-        start afresh (benchmarks call this so that every timed decision is a whole one)."""
+        """Forget the passes kept for reuse (:mod:`.reuse`; benchmarks: a whole decision)."""
         self._reuse.begin(None)
 
     # -- formulation-specific ----------------------------------------------------------------
@@ -190,8 +192,7 @@ class ConicFormulation(Certification, ABC):
         (default: those that may be active at the problem's reference input); returns the
         seconds spent. :meth:`solve` calls it when the structure changes."""
         start = time.perf_counter()
-        slots = None
-        rows = None
+        slots, rows = None, None
         st = Structure.of(problem)
         total = st.n_checks * st.pieces
         if self._generated is not None:  # the export's fixed slots
@@ -312,7 +313,8 @@ class ConicFormulation(Certification, ABC):
         reused = 0
         chains: list[Chain] = []  # every start's passes, reused ones too
         previous = problem.decision_set.clip(problem.reference_u)
-        starts = self._reuse.starts(problem, previous, self.starts, self.start_budget)
+        starts = self._reuse.starts(problem, previous, self.starts, self.start_budget,
+                                     self.ambiguous_start)
         for start_u in starts:  # (a list the loop may append to)
             chain = self._reuse.chains.get(start_u.tobytes())
             if chain is not None:  # the same problem from the same start: the same passes
@@ -346,8 +348,7 @@ class ConicFormulation(Certification, ABC):
                 u=u, value=value, lower_bound=value, status="optimal", formulation=self.name,
                 wall_time_s=time.perf_counter() - start, compile_time_s=compile_time,
                 solve_time_s=solver_time, iterations=iterations,
-                exhaustive=exhaustive_flags(outer=True),
-                details=details,
+                exhaustive=exhaustive_flags(outer=True), details=details,
             )
         assert self._fallbacks is not None
         u_fb, how = self._fallbacks.input(problem)

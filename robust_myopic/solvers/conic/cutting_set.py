@@ -77,6 +77,7 @@ class CuttingSet(BoxSOCP):
     """
 
     name = "cutting-set"
+    AMBIGUOUS_START = True
     OPTIONS = (*BoxSOCP.OPTIONS, "cuts", "max_iterations", "cut_tol", "time_budget",
                "vertex_cap")
 

@@ -76,14 +76,14 @@ class Reuse:
             self.key, self.chains, self.grid = key, {}, None
 
     def starts(self, problem: Problem, previous: FloatArray, starts: int,
-               budget: int) -> list[FloatArray]:
+               budget: int, ambiguous: bool = True) -> list[FloatArray]:
         """The linearisation points of a decision (:meth:`StartGrid.best`), the grid of
         ``budget`` built once per problem data; ``[previous]`` when ``starts`` is 0."""
         if starts == 0:
             return [previous]
         if self.grid is None:
             self.grid = StartGrid.of(problem, budget)
-        return self.grid.best(problem, previous, starts)
+        return self.grid.best(problem, previous, starts, ambiguous)
 
     def previous_too(self, problem: Problem, previous: FloatArray, starts: list[FloatArray],
                      best: tuple[float, Any, Any] | None) -> bool:

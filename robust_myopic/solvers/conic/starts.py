@@ -143,11 +143,13 @@ class StartGrid:
         """The search's upper bound of the worst case at ``u``."""
         return float(_upper(problem, self.perturbations, self.inner, u[None])[0])
 
-    def best(self, problem: Problem, previous: FloatArray, starts: int) -> list[FloatArray]:
+    def best(self, problem: Problem, previous: FloatArray, starts: int,
+             ambiguous: bool = True) -> list[FloatArray]:
         """The ``starts`` candidates of best exact worst case among the grid points and
         ``previous`` that the screen certifies safe (the best one, then the best of the
-        others, ...), each search stopped after :data:`SEARCH_LIMIT` exact checks, then the
-        best ambiguous candidate the exact safety test proves safe if it beats the first;
+        others, ...), each search stopped after :data:`SEARCH_LIMIT` exact checks, then (with
+        ``ambiguous``) the best ambiguous candidate the exact safety test proves safe if it
+        beats the first;
         when none is safe, the best safe point of a finer grid about ``previous``
         (:meth:`_near`); ``[previous]`` when that finds none either (the chain from it then
         decides, or reports the infeasibility)."""
@@ -162,7 +164,7 @@ class StartGrid:
             idx = np.flatnonzero(free)
             i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
                               limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
-                              block=SCREEN_BLOCK, track_ambiguous=not out)
+                              block=SCREEN_BLOCK, track_ambiguous=ambiguous and not out)
             if not out and stats.ambiguous_best is not None:
                 j = idx[stats.ambiguous_best[0]]
                 free[j] = False
