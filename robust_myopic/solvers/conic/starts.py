@@ -32,7 +32,7 @@ from ...problem import Problem
 from ...uncertainty import worst_direction
 from ..exact import UNSAFE, SafetyScreen, screen
 from ..exact.inner import InnerMinimizer
-from ..exact.search import SearchStats, best_of
+from ..exact.search import SearchStats, best_of, certified_best
 
 __all__ = ["BOUND_PERTURBATIONS", "NEAR_BUDGET", "NEAR_SPACINGS", "SCREEN_BLOCK", "SEARCH_LIMIT",
            "StartGrid", "start_grid"]
@@ -158,17 +158,20 @@ class StartGrid:
                              _upper(problem, self.perturbations, self.inner, previous[None])])
         out: list[FloatArray] = []
         free = np.ones(pts.shape[0], dtype=bool)
-        stats = SearchStats()  # best_of counts into it; a decision reports nothing of it
+        stats = SearchStats()  # the search counts into it; a decision reports nothing of it
         extra: list[FloatArray] = []
         while len(out) < starts and free.any():
             idx = np.flatnonzero(free)
-            i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
-                              limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
-                              block=SCREEN_BLOCK, track_ambiguous=ambiguous and not out)
-            if not out and stats.ambiguous_best is not None:
-                j = idx[stats.ambiguous_best[0]]
-                free[j] = False
-                extra.append(pts[j])
+            if ambiguous and not out:
+                i, amb = certified_best(problem, self.inner, pts[idx], stats,
+                                        limit=SEARCH_LIMIT, upper=up[idx], block=SCREEN_BLOCK)
+                if amb is not None:
+                    free[idx[amb[0]]] = False
+                    extra.append(pts[idx[amb[0]]])
+            else:
+                i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
+                                  limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
+                                  block=SCREEN_BLOCK)
             if i is None:
                 break
             free[idx[i]] = False

@@ -1,4 +1,4 @@
-"""The exact best-first search of a finite set of inputs (:func:`best_of`).
+"""The exact best-first search of a finite set of inputs (:func:`best_of`, :func:`certified_best`).
 
 Candidates are visited by decreasing upper bound of their worst case
 (:meth:`~.inner.InnerMinimizer.upper`: the least goodness over the enumerated
@@ -23,7 +23,7 @@ from .inner import InnerMinimizer
 from .screen import AMBIGUOUS, UNSAFE, UNSAFE_TOL, screen
 from .socp import exact_clearance
 
-__all__ = ["SCREEN_BLOCK", "SearchStats", "best_of"]
+__all__ = ["SCREEN_BLOCK", "SearchStats", "best_of", "certified_best"]
 
 #: Candidates of the first lazily screened block of :func:`best_of` (doubling).
 SCREEN_BLOCK = 64
@@ -41,10 +41,6 @@ class SearchStats:
     deadline: float | None = None
     #: A search stopped at the deadline.
     time_limited: bool = False
-    #: With ``best_of(..., certified_only=True, track_ambiguous=True)``: the row and exact
-    #: value of the best candidate the screen left ambiguous that the exact safety test proves
-    #: safe and that beats every certified one found (None: none).
-    ambiguous_best: tuple[int, float] | None = None
 
 
 def _screen_chunk(problem: Problem, U: FloatArray, chunk: np.ndarray, status: np.ndarray,
@@ -84,7 +80,7 @@ class _Budget:
 def best_of(
     problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: SearchStats,
     incumbent: float, limit: int | None = None, upper: FloatArray | None = None,
-    certified_only: bool = False, block: int = SCREEN_BLOCK, track_ambiguous: bool = False,
+    certified_only: bool = False, block: int = SCREEN_BLOCK,
 ) -> tuple[int | None, float, float]:
     """Best exact candidate of ``U`` ``(N, m)`` beating ``incumbent`` (branch and bound).
 
@@ -96,10 +92,8 @@ def best_of(
     inner minimiser's bound (any upper bound of each candidate's worst case keeps the
     search exact). With ``certified_only``, candidates the screen leaves ambiguous are
     skipped instead of given the exact safety test (no SOCP is solved; the result is the
-    best of the candidates the screen certifies safe); with ``track_ambiguous`` too, an
-    ambiguous candidate whose bound beats both incumbents is checked exactly all the same and
-    the best safe one reported in ``stats.ambiguous_best`` (the result stays the best
-    certified one). ``block``: candidates of the first screened block (doubling).
+    best of the candidates the screen certifies safe; :func:`certified_best` also reports the
+    best ambiguous one). ``block``: candidates of the first screened block (doubling).
 
     Returns
     -------
@@ -109,9 +103,40 @@ def best_of(
         Its exact worst case and certified lower bound (``incumbent`` and ``-inf`` when
         None).
     """
+    return _search(problem, inner, U, stats, incumbent, limit, upper, certified_only, block,
+                   False)[:3]
+
+
+def certified_best(
+    problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: SearchStats,
+    limit: int | None = None, upper: FloatArray | None = None, block: int = SCREEN_BLOCK,
+) -> tuple[int | None, tuple[int, float] | None]:
+    """:func:`best_of` with ``certified_only`` and no incumbent, also tracking the ambiguous
+    candidates: one whose bound beats both incumbents is given the exact safety test and
+    its exact worst case all the same (on a budget of ``limit`` of its own).
+
+    Returns
+    -------
+    index : int or None
+        Row of the best candidate the screen certifies safe (None: none).
+    ambiguous : (int, float) or None
+        Row and exact worst case of the best candidate the screen left ambiguous that the
+        exact safety test proves safe and that beats ``index``'s (None: none).
+    """
+    i, _, _, ambiguous = _search(problem, inner, U, stats, -np.inf, limit, upper, True, block,
+                                 True)
+    return i, ambiguous
+
+
+def _search(
+    problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: SearchStats,
+    incumbent: float, limit: int | None, upper: FloatArray | None, certified_only: bool,
+    block: int, track_ambiguous: bool,
+) -> tuple[int | None, float, float, tuple[int, float] | None]:
+    """The search of :func:`best_of` and :func:`certified_best`."""
     n = U.shape[0]
     stats.evaluated += n
-    stats.ambiguous_best = None
+    amb: tuple[int, float] | None = None
     upper = inner.upper(U) if upper is None else upper
     order = np.argsort(-upper, kind="stable")
     status = np.zeros(n, dtype=int)
@@ -135,8 +160,7 @@ def best_of(
             stats.time_limited = True  # the incumbent is kept, the rest not visited
             break
         tracked = status[i] == AMBIGUOUS and certified_only
-        if tracked and (not track_ambiguous or (stats.ambiguous_best is not None
-                                                and upper[i] <= stats.ambiguous_best[1])):
+        if tracked and (not track_ambiguous or (amb is not None and upper[i] <= amb[1])):
             continue
         admit = budget.admit(tracked)
         if admit is None:
@@ -147,17 +171,16 @@ def best_of(
             stats.socp_solves += int(pending[i].sum())
             if exact_clearance(problem, U[i], pending[i]) <= UNSAFE_TOL:
                 continue
-        cutoff = best_val if not tracked or stats.ambiguous_best is None else max(
-            best_val, stats.ambiguous_best[1])
+        cutoff = best_val if not tracked or amb is None else max(best_val, amb[1])
         res = inner.exact(U[i], cutoff=cutoff)
         stats.exact_evaluations += 1
         if tracked:
             if res.value > cutoff:
-                stats.ambiguous_best = (int(i), res.value)
+                amb = (int(i), res.value)
             continue
         if res.value > best_val:
             best_i, best_val, best_low = int(i), res.value, res.lower
             stats.inner_exhaustive = res.exhaustive
-    if stats.ambiguous_best is not None and stats.ambiguous_best[1] <= best_val:
-        stats.ambiguous_best = None  # a certified candidate found later beats it
-    return best_i, best_val, best_low
+    if amb is not None and amb[1] <= best_val:
+        amb = None  # a certified candidate found later beats it
+    return best_i, best_val, best_low, amb
