@@ -7,6 +7,7 @@ here (no package bound or search reused), and against the issue's three instance
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from robust_myopic.errors import InvalidParameterError, UnknownOptionError
 from robust_myopic.solvers import make_formulation
 from robust_myopic.solvers.exact.sampling import SamplingSolver
 from robust_myopic.studies.instances import InstanceSpec, random_problem
+from robust_myopic.studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 
 
 def _brute_worst(problem, u, points=801):
@@ -111,3 +113,39 @@ def test_repair_moves_an_infeasible_solution_back_onto_the_rows():
     # as far along the segment as the rows allow: a little further violates one
     beyond = ref + (fixed - ref) * 1.01
     assert comp.pair_slack(beyond).min() < 0
+
+
+def _landing_cycle(index: int, error: float = 2.0):
+    """The problem of cycle ``index`` of ``validate``'s constant-error landing (box-socp
+    drives, Δ = 2e), captured as :func:`robust_myopic.jobs.validate.asteroid_problems` does."""
+    cfg = replace(AsteroidConfig(), cycles=index + 1)
+    captured = []
+
+    def keep(event):
+        captured.append(event.controller.last_problem)
+
+    run_asteroid(cfg, scene=build_scene(cfg), controller="robust", error=error,
+                 delta=2.0 * error, formulation="box-socp", on_cycle=keep)
+    return captured[index]
+
+
+def test_the_decision_does_not_depend_on_the_compiled_size():
+    # landing cycle 37 (e = 2 m): the loop's stop was relative to 1 + |u| on inputs 1e-2 wide,
+    # and the compiled size chose the decision (worst case -67.73 with 224 slots, -70.00 with
+    # 256, -68.96 with 288: validate's cutting-set gap 0.018); its stop is now relative to the
+    # decision box, so every size gives the same input, no worse than the SDP's (an independent
+    # formulation) by the exact reference's evaluation
+    problem = _landing_cycle(37)
+    judge = SamplingSolver({"time_limit": None})
+    decisions = []
+    for slots in (None, 256, 288, 512):
+        f = make_formulation("cutting-set")
+        if slots is not None:
+            f.compile_exact(problem, slots)
+        decisions.append(f.solve(problem))
+    assert all(d.status == "optimal" for d in decisions)
+    for d in decisions[1:]:
+        np.testing.assert_allclose(d.u, decisions[0].u, atol=1e-6)
+    value = judge.evaluate(problem, decisions[0].u)[0]
+    sdp = judge.evaluate(problem, make_formulation("ellipsoid-sdp").solve(problem).u)[0]
+    assert value >= sdp - 1e-6 * abs(sdp)

@@ -46,8 +46,12 @@ __all__ = ["CuttingSet"]
 #: Perturbations at the start input taken into the first working set (the worst vertices).
 START_CUTS = 3
 #: The cut loop has converged when no cut is violated and the input moved less than this
-#: (relative) since the last linearisation: the repulsion directions and the robust
-#: half-spaces are re-linearised at each solution, as the other formulations' passes do.
+#: fraction of the decision box's width (per component) since the last linearisation: the
+#: repulsion directions and the robust half-spaces are re-linearised at each solution, as the
+#: other formulations' passes do. (Relative to ``1 + |u|`` before: on a landing, whose inputs
+#: are 1e-2 wide, that stopped loops 0.3 % of the box short, and which compiled size the
+#: decision had decided where: landing cycle 37 of ``validate`` went from -67.73 to -70.00
+#: with 224 or 256 slots.)
 MOVE_TOL = 1e-4
 #: Grid inputs proved safe that the second look of an infeasible decision starts from, at most.
 SECOND_LOOKS = 2
@@ -119,6 +123,7 @@ class CuttingSet(BoxSOCP):
         chain = Chain()
         comp_time = 0.0
         reference = start_u
+        width = np.maximum(problem.decision_set.upper - problem.decision_set.lower, 1e-12)
         vals = inner.values(start_u[None], inner.candidates)[0]
         order = np.argsort(vals, kind="stable")[:START_CUTS]
         work = [inner.candidates[i] for i in order] + [inner.exact(start_u).z]
@@ -143,8 +148,7 @@ class CuttingSet(BoxSOCP):
             violated = at_z < t - self.cut_tol * (1.0 + abs(t))
             if violated and not any(np.array_equal(z, w) for w in work[-self.cuts:]):
                 work.append(z)
-            elif float(np.max(np.abs(u - reference))) <= MOVE_TOL * (1.0 + float(np.max(
-                    np.abs(reference)))):
+            elif float(np.max(np.abs(u - reference) / width)) <= MOVE_TOL:
                 break  # no violated cut and the linearisation point settled: converged
             reference = u
             if self.time_budget is not None and time.perf_counter() - began > self.time_budget:
