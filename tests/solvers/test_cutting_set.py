@@ -129,13 +129,17 @@ def _landing_cycle(index: int, error: float = 2.0):
     return captured[index]
 
 
-def test_the_decision_does_not_depend_on_the_compiled_size():
+@pytest.mark.parametrize(("error", "index"), [(2.0, 37), (4.0, 23)])
+def test_the_decision_does_not_depend_on_the_compiled_size(error, index):
     # landing cycle 37 (e = 2 m): the loop's stop was relative to 1 + |u| on inputs 1e-2 wide,
     # and the compiled size chose the decision (worst case -67.73 with 224 slots, -70.00 with
-    # 256, -68.96 with 288: validate's cutting-set gap 0.018); its stop is now relative to the
-    # decision box, so every size gives the same input, no worse than the SDP's (an independent
-    # formulation) by the exact reference's evaluation
-    problem = _landing_cycle(37)
+    # 256, -68.96 with 288: validate's cutting-set gap 0.018); cycle 23 of the e = 4 m landing
+    # (validate's cycle 79): the loop stopped with the epigraph above the exact worst case when
+    # the violated perturbation was already a cut (-951.25 with 192 slots, -953.61 with 256).
+    # The stop is now relative to the decision box and needs no violated cut, so every size
+    # gives the same input, no worse than the SDP's (an independent formulation) by the exact
+    # reference's evaluation
+    problem = _landing_cycle(index, error)
     judge = SamplingSolver({"time_limit": None})
     decisions = []
     for slots in (None, 256, 288, 512):

@@ -51,7 +51,8 @@ START_CUTS = 3
 #: other formulations' passes do. (Relative to ``1 + |u|`` before: on a landing, whose inputs
 #: are 1e-2 wide, that stopped loops 0.3 % of the box short, and which compiled size the
 #: decision had decided where: landing cycle 37 of ``validate`` went from -67.73 to -70.00
-#: with 224 or 256 slots.)
+#: with 224 or 256 slots.) A violated perturbation already in the working set does not stop the
+#: loop: the linearised repulsion rows then overestimate the goodness at the input.
 MOVE_TOL = 1e-4
 #: Grid inputs proved safe that the second look of an infeasible decision starts from, at most.
 SECOND_LOOKS = 2
@@ -148,7 +149,7 @@ class CuttingSet(BoxSOCP):
             violated = at_z < t - self.cut_tol * (1.0 + abs(t))
             if violated and not any(np.array_equal(z, w) for w in work[-self.cuts:]):
                 work.append(z)
-            elif float(np.max(np.abs(u - reference) / width)) <= MOVE_TOL:
+            elif not violated and float(np.max(np.abs(u - reference) / width)) <= MOVE_TOL:
                 break  # no violated cut and the linearisation point settled: converged
             reference = u
             if self.time_budget is not None and time.perf_counter() - began > self.time_budget:
