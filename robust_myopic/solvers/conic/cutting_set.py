@@ -48,11 +48,11 @@ START_CUTS = 3
 #: The cut loop has converged when no cut is violated and the input moved less than this
 #: fraction of the decision box's width (per component) since the last linearisation: the
 #: repulsion directions and the robust half-spaces are re-linearised at each solution, as the
-#: other formulations' passes do. (Relative to ``1 + |u|`` before: on a landing, whose inputs
-#: are 1e-2 wide, that stopped loops 0.3 % of the box short, and which compiled size the
-#: decision had decided where: landing cycle 37 of ``validate`` went from -67.73 to -70.00
-#: with 224 or 256 slots.) A violated perturbation already in the working set does not stop the
-#: loop: the linearised repulsion rows then overestimate the goodness at the input.
+#: other formulations' passes do. (It was relative to ``1 + |u|``: a landing's inputs are
+#: 1e-2 wide, loops stopped 0.3 % of the box short, and the compiled size chose where —
+#: ``validate``'s landing cycle 37 ended at -67.73 with 224 slots, -70.00 with 256.) A violated
+#: perturbation already in the working set does not stop the loop: the linearised repulsion
+#: rows then overestimate the goodness at the input.
 MOVE_TOL = 1e-4
 #: Grid inputs proved safe that the second look of an infeasible decision starts from, at most.
 SECOND_LOOKS = 2
