@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, positive_int
+from ._validate import FloatArray, flag, positive_int
 from .errors import DimensionError, InvalidParameterError, SteerabilityWarning, UsableBoxWarning
 from .goodness import Goodness
 from .inputs import InputBox
@@ -87,8 +87,7 @@ def _check_types(goodness: Goodness, input_set: InputBox, probes: ProbeDesign,
         raise InvalidParameterError(
             f"side_information must be a SideInformation or None, got "
             f"{type(side_information).__name__}")
-    if not isinstance(memory, bool):
-        raise InvalidParameterError(f"memory must be True or False, got {memory!r}")
+    flag(memory, "memory")
     if memory and not isinstance(uncertainty, Box):
         raise InvalidParameterError(
             f"memory=True needs a Box uncertainty set (per-sample intervals to intersect), "

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection
 
-from .._validate import FloatArray
+from .._validate import FloatArray, flag
 from ..errors import InvalidParameterError
 from .convex import ConvexObstacle
 
@@ -65,9 +65,7 @@ class Polytope(ConvexObstacle):
     def __init__(self, halfspaces: Sequence[tuple[ArrayLike, float]],
                  advisory: bool = False) -> None:
         super().__init__(halfspaces=halfspaces)
-        if not isinstance(advisory, (bool, np.bool_)):
-            raise InvalidParameterError(f"advisory must be True or False, got {advisory!r}")
-        object.__setattr__(self, "advisory", bool(advisory))
+        object.__setattr__(self, "advisory", flag(advisory, "advisory"))
         N = np.array([n for n, _ in self.halfspaces])
         b = np.array([o for _, o in self.halfspaces])
         d = N.shape[1]
