@@ -8,8 +8,9 @@ A decision certifies its hard constraints for every point of
 * were the realised observation errors in the uncertainty set (``errors_in_set``, recorded
   by the simulator from the set and the errors);
 * is the true position at every check time inside ``S_k`` — the distance from the true
-  position to ``{c_k + E_k z : z in Z}`` (exact: a bounded least-squares problem for box
-  sets, a second-order cone program otherwise) against ``ρ_k``.
+  position to ``{c_k + E_k z : z in Z}`` (exact: 0 when a minimum-norm fit proves the point
+  inside, else a bounded least-squares problem for box sets, a second-order cone program
+  otherwise) against ``ρ_k``.
 
 The *flown* check points (the path the next cycle flies) are audited against the recorded
 true path (its states at the check times, or re-integrated with the plant from the last
@@ -35,7 +36,8 @@ from ..sim.plant.systems import Plant
 from ..sim.record import RunRecord
 from ..uncertainty import block_slices
 
-__all__ = ["AUDIT_TOLERANCE", "CycleAudit", "RunAudit", "audit_run", "set_distance"]
+__all__ = ["AUDIT_TOLERANCE", "CycleAudit", "RunAudit", "audit_run", "set_distance",
+           "set_distances"]
 
 #: Distance (m) by which a true point may exceed ``ρ_k`` and still count as inside (the
 #: integration and least-squares tolerances).
@@ -185,9 +187,35 @@ def _flown_truth(record: RunRecord, cert: CertifiedSet, t0: float, plant: Plant 
     return idx, pos
 
 
+def set_distances(points: FloatArray, centers: FloatArray, generators: FloatArray,
+                  blocks: tuple[int, ...]) -> FloatArray:
+    """:func:`set_distance` of many points, each to its own set (shapes ``(P, d)``,
+    ``(P, d)``, ``(P, d, K)``).
+
+    A point whose minimum-norm fit ``z = G⁺ (p - c)`` lies in the unit-ball product and
+    reaches it to 1e-12 is inside its set (distance 0: that ``z`` is the proof); every other
+    point goes to :func:`set_distance`. The truth is inside in almost every audited cycle, so
+    the batch replaces one bounded least-squares problem per point by one stacked
+    pseudo-inverse.
+    """
+    pts = np.asarray(points, dtype=float)
+    out = np.zeros(len(pts))
+    if not len(pts):
+        return out
+    if generators.shape[-1] == 0:
+        return np.linalg.norm(pts - centers, axis=1)
+    rhs = pts - centers
+    z = np.einsum("nkd,nd->nk", np.linalg.pinv(generators), rhs)
+    resid = np.linalg.norm(np.einsum("ndk,nk->nd", generators, z) - rhs, axis=1)
+    norms = np.stack([np.linalg.norm(z[:, s], axis=1) for s in block_slices(blocks)], axis=1)
+    inside = np.all(norms <= 1.0, axis=1) & (resid <= 1e-12)
+    for j in np.flatnonzero(~inside):
+        out[j] = set_distance(pts[j], centers[j], generators[j], blocks)
+    return out
+
+
 def _distances(cert: CertifiedSet, idx: np.ndarray, truth: FloatArray) -> FloatArray:
-    return np.array([set_distance(p, cert.centers[k], cert.generators[k], cert.blocks)
-                     for k, p in zip(idx, truth, strict=True)])
+    return set_distances(truth, cert.centers[idx], cert.generators[idx], cert.blocks)
 
 
 def _audit_cycle(record: RunRecord, index: int, plant: Plant | None, tol: float,

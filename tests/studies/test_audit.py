@@ -24,7 +24,7 @@ from robust_myopic.sim.plant import ControlAffineSystem
 from robust_myopic.sim.plant.systems import DoubleIntegrator
 from robust_myopic.sim.record import load_run
 from robust_myopic.sim.simulate import run_closed_loop
-from robust_myopic.studies.audit import audit_run, set_distance
+from robust_myopic.studies.audit import audit_run, set_distance, set_distances
 from robust_myopic.studies.scenarios.example1 import Example1Config, run_example1
 
 
@@ -35,6 +35,38 @@ def test_set_distance_matches_a_segment_and_a_disc():
     disc = np.eye(2) * 2.0  # a disc of radius 2 (one block of size 2)
     assert set_distance(np.array([3.0, 4.0]), c, disc, (2,)) == pytest.approx(3.0, abs=1e-6)
     assert set_distance(np.array([1.0, 1.0]), c, disc, (2,)) == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("blocks", [(1, 1, 1), (2, 1), (3,)])
+def test_the_batched_distances_equal_a_brute_force_and_the_exact_solver(blocks):
+    """Points inside, near and far outside random zonotopes / ball products in the plane:
+    the batch (a pseudo-inverse proof of inside, else the exact solver) against the exact
+    solver per point and against the best of 20 000 sampled ``z`` (brute force, an upper bound
+    within a few 1e-2 of the distance)."""
+    rng = np.random.default_rng(3)
+    P, K = 60, sum(blocks)
+    centers = rng.normal(size=(P, 2))
+    gens = rng.normal(size=(P, 2, K))
+    # z drawn in the product of balls, scaled by 0.3 (inside) ... 3 (outside)
+    z = rng.normal(size=(P, K))
+    for s in [slice(0, blocks[0]), *[slice(sum(blocks[:i]), sum(blocks[:i + 1]))
+                                      for i in range(1, len(blocks))]]:
+        z[:, s] /= np.linalg.norm(z[:, s], axis=1, keepdims=True)
+    scale = np.linspace(0.3, 3.0, P)[:, None]
+    points = centers + np.einsum("ndk,nk->nd", gens, z * scale) + 0.2 * rng.normal(size=(P, 2))
+    got = set_distances(points, centers, gens, blocks)
+    exact = np.array([set_distance(p, c, g, blocks)
+                      for p, c, g in zip(points, centers, gens, strict=True)])
+    np.testing.assert_allclose(got, exact, atol=1e-6)
+    samples = rng.uniform(-1.3, 1.3, size=(20000, K))  # mass on the faces and vertices
+    for i, size in enumerate(blocks):
+        s = slice(sum(blocks[:i]), sum(blocks[:i]) + size)
+        norm = np.linalg.norm(samples[:, s], axis=1, keepdims=True)
+        samples[:, s] /= np.maximum(norm, 1.0)
+    brute = np.array([np.min(np.linalg.norm(c + samples @ g.T - p, axis=1))
+                      for p, c, g in zip(points, centers, gens, strict=True)])
+    assert np.all(got <= brute + 1e-9) and np.all(brute - got <= 0.05)
+    assert 5 < np.sum(got == 0.0) < P - 5  # both branches were taken
 
 
 def test_example1_audit_is_inside_with_radius_exactly_zero(tmp_path):
