@@ -40,6 +40,7 @@ from scipy.optimize import linprog
 from ._validate import FloatArray, as_array
 from .errors import DimensionError
 from .model_error import LearningBound, interval_error_bound, sampled_error_bound
+from .model_rotation import rotating_ranges
 from .side_information import SideInformation
 from .uncertainty import Generator, UncertaintySet
 
@@ -244,8 +245,17 @@ def identify(cycles: Sequence[WindowCycle], eps: float, learned: np.ndarray,
     own = np.diff(centres, axis=0) / eps
     rate_lo, rate_hi = own.copy(), own.copy()
     latest_lo, latest_hi = last.lower[-1].copy(), last.upper[-1].copy()
+    learned = np.asarray(learned, dtype=bool).copy()
+    rotation = None if side is None else side.rotation
+    if rotation is not None and learned[list(rotation[:2])].all():
+        turned = rotating_ranges(inputs, lo, hi, eps, rotation, last.inputs)
+        if isinstance(turned, str):
+            return ModelSet(latest_lo, latest_hi, own, own, len(cycles), turned)
+        pair = list(rotation[:2])
+        rate_lo[:, pair], rate_hi[:, pair], latest_lo[pair], latest_hi[pair] = turned
+        learned[pair] = False
     eta = np.zeros((inputs.shape[0], n))
-    if side is not None:
+    if side is not None and learned.any():
         mid = 0.5 * (lo + hi)
         radius = 0.5 * (hi - lo)
         diff = (radius[1:] + radius[:-1]).max(axis=0)

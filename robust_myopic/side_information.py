@@ -81,6 +81,13 @@ class SideInformation:
         Which check points the radius inflates (:data:`COVERS`, default ``"flown"``).
     source : str, optional
         How the constants were obtained (recorded with every decision).
+    rotation : (int, int, int), optional
+        ``(i, j, k)``: the derivative of the position pair ``(x_i, x_j)`` is a body-frame
+        velocity turned by the heading ``x_k`` (radians, counter-clockwise),
+        ``(ẋ_i, ẋ_j) = R(x_k) h(u)`` with ``h`` affine in ``u`` and independent of the state,
+        and ``ẋ_k`` is independent of the state (its block's rows of ``drift`` and ``gain``
+        are zero). Model memory then identifies ``h`` in the body frame
+        (:mod:`robust_myopic.model_rotation`). Default None.
 
     Raises
     ------
@@ -109,6 +116,7 @@ class SideInformation:
         n_states: int | None = None,
         covers: Literal["flown", "all"] = "flown",
         source: str = "user",
+        rotation: Sequence[int] | None = None,
     ) -> None:
         scalar = np.ndim(drift) == 0
         if blocks is None:
@@ -127,6 +135,28 @@ class SideInformation:
             raise InvalidParameterError(f"covers must be one of {list(COVERS)}, got {covers!r}")
         self.covers = covers
         self.source = str(source)
+        self.rotation = None if rotation is None else self._rotation(rotation)
+
+    def _rotation(self, rotation: Sequence[int]) -> tuple[int, int, int]:
+        try:
+            out = tuple(int(v) for v in rotation)
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameterError(
+                f"rotation must be three state indices (i, j, heading), got {rotation!r}"
+            ) from exc
+        n = self.n_states
+        if len(out) != 3 or len(set(out)) != 3 or not all(0 <= v < n for v in out):
+            raise InvalidParameterError(
+                f"rotation must be three distinct state indices in 0 … {n - 1} (the position "
+                f"pair, then the heading), got {list(rotation)}")
+        b = int(self.block_of()[out[2]])
+        if np.any(self.drift[b]) or np.any(self.gain[b]):
+            raise InvalidParameterError(
+                f"rotation needs the heading x_{out[2]}'s derivative independent of the state, "
+                f"but its block {list(self.blocks[b])} has drift row {self.drift[b].tolist()} "
+                f"and gain row {self.gain[b].tolist()}; give the heading its own block with "
+                "zero rows")
+        return out[0], out[1], out[2]
 
     @staticmethod
     def _partition(blocks: Sequence[Sequence[int]], n_states: int | None
@@ -181,4 +211,5 @@ class SideInformation:
     def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
         return {"blocks": [list(b) for b in self.blocks], "drift": self.drift.tolist(),
-                "gain": self.gain.tolist(), "covers": self.covers, "source": self.source}
+                "gain": self.gain.tolist(), "covers": self.covers, "source": self.source,
+                "rotation": None if self.rotation is None else list(self.rotation)}

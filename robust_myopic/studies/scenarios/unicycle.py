@@ -74,7 +74,7 @@ ARRIVAL_MARGIN_M = 0.5
 #: are the rotation ``R(θ)`` (Lipschitz 1 in ``θ`` for the operator norm:
 #: ``‖R(θ) - R(θ')‖ = 2 |sin((θ - θ') / 2)| <= |θ - θ'|``); the heading row is constant.
 UNICYCLE = SideInformation(
-    0.0, [[0.0, 1.0], [0.0, 0.0]], blocks=[[0, 1], [2]],
+    0.0, [[0.0, 1.0], [0.0, 0.0]], blocks=[[0, 1], [2]], rotation=(0, 1, 2),
     source="unicycle look-ahead point: f = 0, G(θ) = [R(θ); (0, 1/L)] (Lipschitz 1 in θ)")
 
 
@@ -95,6 +95,8 @@ class UnicycleConfig:
     horizon: float = 6.0
     path_samples: int = 4
     margin: float = 0.1
+    constraint: str = "point"
+    continuation: float = 0.0
     tau: float = 5.0
     heading_error: float = 0.01
     cycles: int = 50
@@ -141,7 +143,8 @@ def unicycle_controller(
     box = Box([d, d, config.heading_error if d else 0.0]) if robust else None
     goodness = Goodness(
         [TargetDistance(config.goal), ObstacleRepulsion(config.obstacle_center, config.tau)],
-        horizon=config.horizon, obstacle=config.obstacle(), constraint="point",
+        horizon=config.horizon, obstacle=config.obstacle(), constraint=config.constraint,  # type: ignore[arg-type]
+        continuation=config.continuation,
         path_check=True, path_samples=config.path_samples, margin=config.margin)
     lo, hi = config.speed_range
     return MyopicController(
