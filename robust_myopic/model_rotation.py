@@ -24,7 +24,8 @@ body components ``c``, where ``δ_l`` bounds ``|m_l - m̂_l|``, ``γ_l`` bounds
 displacement the position intervals allow (``‖R(a) - R(b)‖ <= |a - b|``); with headings known
 exactly the constraint is the equality. One linear program over ``(h, p_0 … p_N)`` then
 gives the exact ranges of the world-frame rates ``[R(θ̂_N) h(w_j)]_i`` at this cycle's probes,
-padded by ``r_N ‖h(w_j)‖`` for the latest heading's radius ``r_N``, and of the latest position.
+padded by ``r_N ‖h(w_j)‖`` for the latest heading's radius ``r_N`` (``‖h‖`` bounded by the
+ranges themselves: a rotation keeps the norm), and of the latest position.
 Derivation and measurements: ``formulations/memory.md``, "A pair that rotates with a heading".
 """
 
@@ -119,7 +120,7 @@ def rotating_ranges(inputs: FloatArray, lower: FloatArray, upper: FloatArray, ep
         for c in range(2):
             h_of[c, c] = 1.0
             h_of[c, 2 + c * m: 2 + (c + 1) * m] = wj
-        for form in (*h_of, *(world @ h_of)):
+        for form in world @ h_of:
             objectives += [form, -form]
     for p in range(2):
         c = np.zeros(nv)
@@ -132,13 +133,14 @@ def rotating_ranges(inputs: FloatArray, lower: FloatArray, upper: FloatArray, ep
         return "empty"
     values = np.array([float(objectives[q] @ res.x[q * nv:(q + 1) * nv])
                        for q in range(n_obj)])
-    per_probe = values[:-4].reshape(len(probes), 4, 2)  # (probe, form, min / -max)
-    body_max = np.maximum(np.abs(per_probe[:, :2, 0]), np.abs(per_probe[:, :2, 1]))
-    turn_pad = rN * np.linalg.norm(body_max, axis=1)  # ‖R(θ_N) - R(θ̂_N)‖ <= r_N
-    scale = 1.0 + np.abs(per_probe[:, 2:, :]).max(axis=(1, 2))
-    pad = turn_pad + _PAD * scale * (1.0 + 1.0 / eps)
-    rate_lo = per_probe[:, 2:, 0] - pad[:, None]
-    rate_hi = -per_probe[:, 2:, 1] + pad[:, None]
+    per_probe = values[:-4].reshape(len(probes), 2, 2)  # (probe, component, min / -max)
+    # ‖h(w_j)‖ = ‖R(θ̂_N) h(w_j)‖ is at most the norm of the ranges' largest magnitudes, and
+    # ‖R(θ_N) - R(θ̂_N)‖ <= r_N
+    world_max = np.maximum(np.abs(per_probe[:, :, 0]), np.abs(per_probe[:, :, 1]))
+    scale = 1.0 + world_max.max(axis=1)
+    pad = rN * np.linalg.norm(world_max, axis=1) + _PAD * scale * (1.0 + 1.0 / eps)
+    rate_lo = per_probe[:, :, 0] - pad[:, None]
+    rate_hi = -per_probe[:, :, 1] + pad[:, None]
     last = values[-4:].reshape(2, 2)
     pscale = 1.0 + float(np.max(np.abs(np.concatenate([lo[:, pos], hi[:, pos]]))))
     latest_lo = np.maximum(last[:, 0] - _PAD * pscale, lo[-1, pos])

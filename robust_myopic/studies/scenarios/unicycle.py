@@ -22,12 +22,13 @@ The scene (:class:`UnicycleConfig`; every value is a documented choice):
 * observations: position with iid error of bound ``e`` per component, heading with
   ±0.01 rad (a compass); the robust controller's set is a ``Box`` of ``(Δ, Δ, 0.01)``.
 * the robust controller states the unicycle's side information (:data:`UNICYCLE`, derived:
-  Lipschitz 1 of ``G`` in ``θ``), carries its set across cycles (``memory=True``) and
+  Lipschitz 1 of ``G`` in ``θ``, and the point's velocity is a body-frame velocity turned by
+  the heading, ``rotation=(0, 1, 2)``), carries its set across cycles (``memory=True``) and
   identifies its model over the last 16 cycles (``model_window=16``): one cycle's quotient
   is uncertain by ``2e / ε`` (0.4–1.3 m/s, of the order of the robot's speed), the window's
-  model set narrows it because every sample constrains the same model, and the per-interval
-  learning error of the side information (:func:`~robust_myopic.model_error.
-  sampled_error_bound`) keeps it sound as the heading turns.
+  model set narrows it because every sample constrains the same body-frame model
+  (:mod:`robust_myopic.model_rotation`: the samples are turned back by their observed
+  headings, so the heading's change over the window costs only the compass's error).
 
 How it was chosen: a grid of 48 designs (``L`` 8 / 12 / 16, ``ε`` 1 / 1.5 s, probes 0.5 /
 0.8 m/s, windows 8 / 16, look-ahead 4 / 6 s) at seed 0, then 5 seeds of the best; anisotropic
@@ -72,7 +73,8 @@ ARRIVAL_MARGIN_M = 0.5
 
 #: The unicycle's side information, derived (not tuned): ``f = 0``; the position rows of ``G``
 #: are the rotation ``R(θ)`` (Lipschitz 1 in ``θ`` for the operator norm:
-#: ``‖R(θ) - R(θ')‖ = 2 |sin((θ - θ') / 2)| <= |θ - θ'|``); the heading row is constant.
+#: ``‖R(θ) - R(θ')‖ = 2 |sin((θ - θ') / 2)| <= |θ - θ'|``); the heading row is constant, and
+#: ``ṗ = R(θ) (v, s)`` turns a state-independent body-frame velocity (``rotation``).
 UNICYCLE = SideInformation(
     0.0, [[0.0, 1.0], [0.0, 0.0]], blocks=[[0, 1], [2]], rotation=(0, 1, 2),
     source="unicycle look-ahead point: f = 0, G(θ) = [R(θ); (0, 1/L)] (Lipschitz 1 in θ)")
@@ -95,8 +97,6 @@ class UnicycleConfig:
     horizon: float = 6.0
     path_samples: int = 4
     margin: float = 0.1
-    constraint: str = "point"
-    continuation: float = 0.0
     tau: float = 5.0
     heading_error: float = 0.01
     cycles: int = 50
@@ -143,8 +143,7 @@ def unicycle_controller(
     box = Box([d, d, config.heading_error if d else 0.0]) if robust else None
     goodness = Goodness(
         [TargetDistance(config.goal), ObstacleRepulsion(config.obstacle_center, config.tau)],
-        horizon=config.horizon, obstacle=config.obstacle(), constraint=config.constraint,  # type: ignore[arg-type]
-        continuation=config.continuation,
+        horizon=config.horizon, obstacle=config.obstacle(), constraint="point",
         path_check=True, path_samples=config.path_samples, margin=config.margin)
     lo, hi = config.speed_range
     return MyopicController(
