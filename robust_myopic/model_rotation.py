@@ -123,9 +123,9 @@ def rotating_ranges(inputs: FloatArray, lower: FloatArray, upper: FloatArray, ep
         for form in world @ h_of:
             objectives += [form, -form]
     for p in range(2):
-        c = np.zeros(nv)
-        c[nh + 2 * N + p] = 1.0
-        objectives += [c, -c]
+        latest = np.zeros(nv)
+        latest[nh + 2 * N + p] = 1.0
+        objectives += [latest, -latest]
     n_obj = len(objectives)
     res = linprog(np.concatenate(objectives), A_ub=sparse.block_diag([A_ub] * n_obj, "csr"),
                   b_ub=np.tile(b_ub, n_obj), bounds=bounds * n_obj, method="highs")

@@ -27,7 +27,7 @@ def _turning_window(rng, radii, cycles, base=(0.8, 0.0), lookahead=12.0):
     x = np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
     out, y_last = [], None
     for _ in range(cycles):
-        W = probes.inputs(np.asarray(base) + [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)])
+        W = probes.inputs(np.asarray(base) + rng.uniform(-0.3, 0.3, 2))
         X = [x.copy()]
         for w in W:
             x = plant.propagate(x, w, EPS, 4)[-1]
