@@ -87,7 +87,9 @@ class SideInformation:
         ``(ẋ_i, ẋ_j) = R(x_k) h(u)`` with ``h`` affine in ``u`` and independent of the state,
         and ``ẋ_k`` is independent of the state (its block's rows of ``drift`` and ``gain``
         are zero). Model memory then identifies ``h`` in the body frame
-        (:mod:`robust_myopic.model_rotation`). Default None.
+        (:mod:`robust_myopic.model_rotation`) when a predictor learns both derivatives (for a
+        :class:`~robust_myopic.prediction.MechanicalPredictor` name the velocity pair); the
+        model-error radius does not use it. Default None.
 
     Raises
     ------

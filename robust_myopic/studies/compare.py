@@ -90,7 +90,8 @@ MODEL_ADVANTAGE = (
     "robust-myopic knows no dynamics: each cycle it learns a local control-affine model from "
     "m + 1 probe inputs observed with error, looks ahead only with that model (8 s / 6 s), "
     "and is given the scenes' side information only (Lipschitz constants of the unknown drift "
-    "and gain, not the model).")
+    "and gain and, for the unicycle, that its point's velocity turns with its heading; not "
+    "the model).")
 
 
 def check_compare(
