@@ -97,6 +97,9 @@ class LeanMap:
         self.b_rows = np.asarray(indices[cut:], dtype=np.int64)
         self.R_q = sp.csr_matrix(pp.q)
         self.P: tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # the matrices handed out: built once, their values overwritten by every apply
+        self._A = _csc(np.zeros(cut), self.A_indices, self.A_indptr, (self.rows, self.n))
+        self._P: Any = None
         if getattr(pp, "P", None) is not None:
             rp = pp.reduced_P
             rp.cache(False)
@@ -107,6 +110,7 @@ class LeanMap:
             self.P = (sp.csr_matrix(rp.reduced_mat), upper,
                       np.asarray(p_idx)[upper].astype(np.int64),
                       np.concatenate([[0], np.cumsum(counts)]).astype(np.int64))
+            self._P = _csc(np.zeros(int(upper.sum())), self.P[2], self.P[3], (self.n, self.n))
 
     @classmethod
     def of(cls, data: dict[str, Any]) -> LeanMap | None:
@@ -125,22 +129,34 @@ class LeanMap:
             return None
 
     def apply(self) -> tuple[Any, FloatArray, Any, FloatArray]:
-        """``(P upper triangle or None, q, A, b)`` for the parameters' current values."""
+        """``(P upper triangle or None, q, A, b)`` for the parameters' current values.
+
+        ``P`` and ``A`` belong to the map: the next call overwrites their values (a solver is
+        built from them before that; Clarabel copies its data)."""
         vec = np.zeros(self.size)
         vec[self.const_col] = 1.0
         for param, col, size in self.slots:
             vec[col : col + size] = np.asarray(param.value, dtype=float).reshape(-1, order="F")
         vals = self.R_A @ vec
-        A = sp.csc_matrix((-vals[: self.cut], self.A_indices, self.A_indptr),
-                          shape=(self.rows, self.n))
+        np.negative(vals[: self.cut], out=self._A.data)
         b = np.zeros(self.rows)
         b[self.b_rows] = vals[self.cut :]
         q = np.asarray(self.R_q @ vec, dtype=float).reshape(-1)[: self.n]
         P = None
         if self.P is not None:
-            R_P, upper, p_idx, p_ptr = self.P
-            P = sp.csc_matrix(((R_P @ vec)[upper], p_idx, p_ptr), shape=(self.n, self.n))
-        return P, q, A, b
+            R_P, upper, _, _ = self.P
+            self._P.data[:] = (R_P @ vec)[upper]
+            P = self._P
+        return P, q, self._A, b
+
+
+def _csc(data: FloatArray, indices: np.ndarray, indptr: np.ndarray,
+         shape: tuple[int, int]) -> Any:
+    """A CSC matrix on exactly these arrays (its ``data`` is written in place later)."""
+    out = sp.csc_matrix((data, indices, indptr), shape=shape)
+    if not (np.array_equal(out.indices, indices) and np.array_equal(out.indptr, indptr)):
+        raise ValueError("scipy reordered the cached sparsity pattern")
+    return out
 
 
 class DirectCache:
@@ -210,8 +226,10 @@ class DirectCache:
             chunk = x[col : col + size]
             if var.shape:
                 set_value(var, chunk.reshape(var.shape, order="F"))
-            else:
+            elif var.num_attributes or np.isnan(chunk[0]):  # cvxpy's setter checks those
                 var.value = float(chunk[0])
+            else:  # what cvxpy's setter stores for a plain scalar, without its projection
+                var.save_value(float(chunk[0]))
 
     def clear_values(self) -> None:
         """Forget the variables' values (no solution)."""
