@@ -53,6 +53,66 @@ def _rot_inv_rows(m: FloatArray) -> FloatArray:
     return np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], axis=-2)
 
 
+def _interval_slack(mid: FloatArray, rad: FloatArray, pos: list[int], k: int
+                    ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """Per interval: the heading mid-points ``m̂``, ``1 / ŝ`` and the constraint's slack
+    ``(δ / ŝ + γ) D`` (None when a heading may turn by ``2π`` in one interval)."""
+    th, rth = mid[:, k], rad[:, k]
+    m_hat = 0.5 * (th[1:] + th[:-1])
+    delta = 0.5 * (rth[1:] + rth[:-1])
+    turn_hat = np.abs(np.diff(th))
+    turn = turn_hat + rth[1:] + rth[:-1]
+    if np.any(turn >= 2.0 * np.pi) or not np.all(np.isfinite(turn)):
+        return None
+    # sinc(Δ/2) (numpy's sinc(x) is sin(πx)/(πx)) at the estimate and over the turn's range
+    inv_hat = 1.0 / np.sinc(turn_hat / (2.0 * np.pi))
+    inv_lo = 1.0 / np.sinc(np.maximum(turn_hat - rth[1:] - rth[:-1], 0.0) / (2.0 * np.pi))
+    inv_hi = 1.0 / np.sinc(turn / (2.0 * np.pi))
+    disp = np.linalg.norm(np.abs(np.diff(mid[:, pos], axis=0)) + rad[1:, pos]
+                          + rad[:-1, pos], axis=1)
+    slack = (delta * inv_hat + np.maximum(inv_hi - inv_hat, inv_hat - inv_lo)) * disp
+    return m_hat, inv_hat, slack
+
+
+def _polytope(w: FloatArray, eps: float, m_hat: FloatArray, inv_hat: FloatArray,
+              slack: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``A_ub x <= b_ub`` over ``x = (a_0, a_1, B_0, B_1, p_0 … p_N)``: both body components
+    of every interval's constraint, both signs."""
+    N, m = w.shape
+    nh = 2 * (1 + m)
+    rows = _rot_inv_rows(m_hat) * inv_hat[:, None, None]  # R(-m̂) / sinc(Δ̂ / 2)
+    A = np.zeros((2 * N, nh + 2 * (N + 1)))
+    for c in range(2):
+        r = np.arange(N) * 2 + c
+        # -ε h_c(w_l): h_c = a_c + B_c · w, parameters [a_0, a_1, B_0 (m), B_1 (m)]
+        A[r, c] = -eps
+        A[r, 2 + c * m: 2 + (c + 1) * m] = -eps * w
+        for d in range(2):  # + [R(-m̂)]_{c d} (p_{l+1, d} - p_{l, d})
+            A[r, nh + 2 * (np.arange(N) + 1) + d] += rows[:, c, d]
+            A[r, nh + 2 * np.arange(N) + d] -= rows[:, c, d]
+    return np.vstack([A, -A]), np.concatenate([np.repeat(slack, 2), np.repeat(slack, 2)])
+
+
+def _objectives(probes: FloatArray, theta: float, m: int, N: int) -> list[FloatArray]:
+    """Both bounds of ``[R(θ̂_N) h(w_j)]_i`` at every probe and of the latest position."""
+    nh = 2 * (1 + m)
+    nv = nh + 2 * (N + 1)
+    world = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    objectives = []
+    for wj in np.asarray(probes, dtype=float):
+        h_of = np.zeros((2, nv))  # h_c(w_j) as linear forms
+        for c in range(2):
+            h_of[c, c] = 1.0
+            h_of[c, 2 + c * m: 2 + (c + 1) * m] = wj
+        for form in world @ h_of:
+            objectives += [form, -form]
+    for p in range(2):
+        latest = np.zeros(nv)
+        latest[nh + 2 * N + p] = 1.0
+        objectives += [latest, -latest]
+    return objectives
+
+
 def rotating_ranges(inputs: FloatArray, lower: FloatArray, upper: FloatArray, eps: float,
                     rotation: tuple[int, int, int], probes: FloatArray) -> RotatingRanges:
     """Ranges of the pair's world-frame rates at ``probes`` and of its latest position.
@@ -81,51 +141,15 @@ def rotating_ranges(inputs: FloatArray, lower: FloatArray, upper: FloatArray, ep
     N, m = w.shape
     lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    th, rth = mid[:, k], rad[:, k]
-    m_hat = 0.5 * (th[1:] + th[:-1])
-    delta = 0.5 * (rth[1:] + rth[:-1])
-    turn_hat = np.abs(np.diff(th))
-    turn = turn_hat + rth[1:] + rth[:-1]
-    if np.any(turn >= 2.0 * np.pi) or not np.all(np.isfinite(turn)):
-        return "unbounded"
-    # sinc(Δ/2) (numpy's sinc(x) is sin(πx)/(πx)) at the estimate and over the turn's range
-    inv_hat = 1.0 / np.sinc(turn_hat / (2.0 * np.pi))
-    inv_lo = 1.0 / np.sinc(np.maximum(turn_hat - rth[1:] - rth[:-1], 0.0) / (2.0 * np.pi))
-    inv_hi = 1.0 / np.sinc(turn / (2.0 * np.pi))
     pos = [i, j]
-    disp = np.linalg.norm(np.abs(np.diff(mid[:, pos], axis=0)) + rad[1:, pos]
-                          + rad[:-1, pos], axis=1)
-    slack = (delta * inv_hat + np.maximum(inv_hi - inv_hat, inv_hat - inv_lo)) * disp
-    nh = 2 * (1 + m)
-    nv = nh + 2 * (N + 1)
-    rows = _rot_inv_rows(m_hat) * inv_hat[:, None, None]  # R(-m̂) / sinc(Δ̂ / 2)
-    A = np.zeros((2 * N, nv))
-    for c in range(2):
-        r = np.arange(N) * 2 + c
-        # -ε h_c(w_l): h_c = a_c + B_c · w, parameters [a_0, a_1, B_0 (m), B_1 (m)]
-        A[r, c] = -eps
-        A[r, 2 + c * m: 2 + (c + 1) * m] = -eps * w
-        for d in range(2):  # + [R(-m̂)]_{c d} (p_{l+1, d} - p_{l, d})
-            A[r, nh + 2 * (np.arange(N) + 1) + d] += rows[:, c, d]
-            A[r, nh + 2 * np.arange(N) + d] -= rows[:, c, d]
-    A_ub = np.vstack([A, -A])
-    b_ub = np.concatenate([np.repeat(slack, 2), np.repeat(slack, 2)])
-    bounds = [(None, None)] * nh + [
+    per_interval = _interval_slack(mid, rad, pos, k)
+    if per_interval is None:
+        return "unbounded"
+    A_ub, b_ub = _polytope(w, eps, *per_interval)
+    nv = A_ub.shape[1]
+    bounds = [(None, None)] * (2 * (1 + m)) + [
         (float(lo[s, p]), float(hi[s, p])) for s in range(N + 1) for p in pos]
-    thN, rN = float(mid[-1, k]), float(rad[-1, k])
-    world = np.array([[np.cos(thN), -np.sin(thN)], [np.sin(thN), np.cos(thN)]])
-    objectives = []
-    for wj in np.asarray(probes, dtype=float):
-        h_of = np.zeros((2, nv))  # h_c(w_j) as linear forms
-        for c in range(2):
-            h_of[c, c] = 1.0
-            h_of[c, 2 + c * m: 2 + (c + 1) * m] = wj
-        for form in world @ h_of:
-            objectives += [form, -form]
-    for p in range(2):
-        latest = np.zeros(nv)
-        latest[nh + 2 * N + p] = 1.0
-        objectives += [latest, -latest]
+    objectives = _objectives(probes, float(mid[-1, k]), m, N)
     n_obj = len(objectives)
     res = linprog(np.concatenate(objectives), A_ub=sparse.block_diag([A_ub] * n_obj, "csr"),
                   b_ub=np.tile(b_ub, n_obj), bounds=bounds * n_obj, method="highs")
@@ -138,7 +162,7 @@ def rotating_ranges(inputs: FloatArray, lower: FloatArray, upper: FloatArray, ep
     # ‖R(θ_N) - R(θ̂_N)‖ <= r_N
     world_max = np.maximum(np.abs(per_probe[:, :, 0]), np.abs(per_probe[:, :, 1]))
     scale = 1.0 + world_max.max(axis=1)
-    pad = rN * np.linalg.norm(world_max, axis=1) + _PAD * scale * (1.0 + 1.0 / eps)
+    pad = float(rad[-1, k]) * np.linalg.norm(world_max, axis=1) + _PAD * scale * (1.0 + 1.0 / eps)
     rate_lo = per_probe[:, :, 0] - pad[:, None]
     rate_hi = -per_probe[:, :, 1] + pad[:, None]
     last = values[-4:].reshape(2, 2)
