@@ -138,11 +138,31 @@ def make_executor(kind: str, workers: int | None = None,
         )
 
 
+def _started() -> int:
+    """A worker's first task: it has started (its pid)."""
+    return os.getpid()
+
+
 def _process_pool(n: int, context: Any) -> Iterator[Executor]:
-    """A spawn-context process pool of ``n`` workers (ended at once if the body raises)."""
-    pool = ProcessPoolExecutor(max_workers=n,
-                               mp_context=context, initializer=_worker_init,
-                               initargs=(os.getpid(), PARENT_CHECK_INTERVAL))
+    """A spawn-context process pool of ``n`` workers (ended at once if the body raises).
+
+    The workers (and multiprocessing's resource tracker) are started while this process
+    ignores SIGINT, so each starts with it ignored: a Ctrl-C that reaches the process group
+    while a worker is still importing (before :func:`_worker_init` runs) cannot print a
+    ``KeyboardInterrupt`` traceback from it. A Ctrl-C in that second is ignored; the campaign
+    takes the next one.
+    """
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        pool = ProcessPoolExecutor(max_workers=n,
+                                   mp_context=context, initializer=_worker_init,
+                                   initargs=(os.getpid(), PARENT_CHECK_INTERVAL))
+        for started in [pool.submit(_started) for _ in range(n)]:  # n workers spawned now
+            started.result()
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
     try:
         yield pool
     except BaseException:

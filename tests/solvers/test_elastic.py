@@ -214,15 +214,21 @@ def test_solutions_that_fail_the_certificate_make_an_uncertified_decision():
         assert worst and max(worst) < -SAFETY_TOL / 2
 
 
-def test_elastic_fallback_drops_the_repulsion_terms_when_they_make_it_infeasible():
-    # The unicycle scene with side probes of 0.5 m/s, e = 0.3 m (seed 2): on its third cycle
-    # the set reaches the disk's repulsion centre, so no input gives the repulsion term's
-    # robust distance its floor and the elastic program is infeasible. The fallback used to
-    # be the max-clearance input (1.11, 0.43) m/s, forward into the disk (the run collided);
-    # now the elastic program without the repulsion terms gives the least violation.
+def test_elastic_fallback_drops_the_repulsion_terms_when_they_make_it_infeasible(monkeypatch):
+    # The unicycle scene with side probes of 0.5 m/s, e = 0.3 m (seed 2) and the plain model
+    # window (its side information without the body-frame rotation, which narrows the model
+    # so that this cycle is no longer infeasible): on its third cycle the set reaches the
+    # disk's repulsion centre, so no input gives the repulsion term's robust distance its
+    # floor and the elastic program is infeasible. The fallback used to be the max-clearance
+    # input (1.11, 0.43) m/s, forward into the disk (the run collided); now the elastic
+    # program without the repulsion terms gives the least violation.
+    from robust_myopic.side_information import SideInformation
     from robust_myopic.solvers.conic.compiled import Compiled
+    from robust_myopic.studies.scenarios import unicycle
     from robust_myopic.studies.scenarios.unicycle import UnicycleConfig, run_unicycle
 
+    monkeypatch.setattr(unicycle, "UNICYCLE", SideInformation(
+        0.0, [[0.0, 1.0], [0.0, 0.0]], blocks=[[0, 1], [2]], source="plain window"))
     captured = []
     run_unicycle(replace(UnicycleConfig(cycles=3), side_probe_size=0.5), error=0.3, delta=0.3,
                  seed=2, audit=False,
