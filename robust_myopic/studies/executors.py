@@ -158,8 +158,12 @@ def _process_pool(n: int, context: Any) -> Iterator[Executor]:
         pool = ProcessPoolExecutor(max_workers=n,
                                    mp_context=context, initializer=_worker_init,
                                    initargs=(os.getpid(), PARENT_CHECK_INTERVAL))
-        for started in [pool.submit(_started) for _ in range(n)]:  # n workers spawned now
-            started.result()
+        try:
+            for started in [pool.submit(_started) for _ in range(n)]:  # n workers spawned now
+                started.result()
+        except BaseException:
+            _end_pool(pool)
+            raise
     finally:
         if main:
             signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)

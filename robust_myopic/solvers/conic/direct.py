@@ -96,7 +96,7 @@ class LeanMap:
         self.A_indptr = np.asarray(indptr[: self.n + 1], dtype=np.int64)
         self.b_rows = np.asarray(indices[cut:], dtype=np.int64)
         self.R_q = sp.csr_matrix(pp.q)
-        self.P: tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.P: tuple[Any, np.ndarray] | None = None  # the reduced matrix, upper-triangle mask
         # the matrices handed out: built once, their values overwritten by every apply
         self._A = _csc(np.zeros(cut), self.A_indices, self.A_indptr, (self.rows, self.n))
         self._P: Any = None
@@ -107,10 +107,10 @@ class LeanMap:
             cols = np.repeat(np.arange(len(p_ptr) - 1), np.diff(p_ptr))
             upper = np.asarray(p_idx) <= cols  # the upper triangle Clarabel takes
             counts = np.bincount(cols[upper], minlength=self.n)
-            self.P = (sp.csr_matrix(rp.reduced_mat), upper,
-                      np.asarray(p_idx)[upper].astype(np.int64),
-                      np.concatenate([[0], np.cumsum(counts)]).astype(np.int64))
-            self._P = _csc(np.zeros(int(upper.sum())), self.P[2], self.P[3], (self.n, self.n))
+            self.P = (sp.csr_matrix(rp.reduced_mat), upper)
+            self._P = _csc(np.zeros(int(upper.sum())), np.asarray(p_idx)[upper].astype(np.int64),
+                           np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+                           (self.n, self.n))
 
     @classmethod
     def of(cls, data: dict[str, Any]) -> LeanMap | None:
@@ -144,7 +144,7 @@ class LeanMap:
         q = np.asarray(self.R_q @ vec, dtype=float).reshape(-1)[: self.n]
         P = None
         if self.P is not None:
-            R_P, upper, _, _ = self.P
+            R_P, upper = self.P
             self._P.data[:] = (R_P @ vec)[upper]
             P = self._P
         return P, q, self._A, b
