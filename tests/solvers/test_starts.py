@@ -14,7 +14,7 @@ from robust_myopic.errors import InvalidParameterError
 from robust_myopic.goodness import ObstacleRepulsion
 from robust_myopic.solvers import make_formulation
 from robust_myopic.solvers.conic import base
-from robust_myopic.solvers.conic.passes import PASS_GAIN_TOL, worth_another_pass
+from robust_myopic.solvers.conic.passes import ACTIVE_TOL, PASS_GAIN_TOL, worth_another_pass
 from robust_myopic.solvers.conic.starts import StartGrid, upper_bounds
 from robust_myopic.solvers.exact import SAFE, screen
 from robust_myopic.solvers.exact.sampling import SamplingSolver
@@ -157,3 +157,83 @@ def test_skipped_passes_lose_little(monkeypatch):
             skipped += 1
             assert decision.value >= full.value - 5e-3 * (1.0 + abs(full.value))
     assert skipped >= 3
+
+
+@pytest.fixture(scope="module")
+def guarded_landing_problems():
+    """The first decision problems of the robust guarded landing (``bench``'s family): the
+    glideslope guard's faces are the robust half-space rows that stop a pass."""
+    from dataclasses import replace
+
+    from robust_myopic.jobs.common import capture_problems
+    from robust_myopic.studies.scenarios.asteroid import (
+        AsteroidConfig,
+        build_scene,
+        run_asteroid,
+    )
+
+    config = replace(AsteroidConfig(), cycles=16, approach_guard=(2.0, 1.0, 4.0))
+    scene = build_scene(config)
+    return capture_problems(lambda keep: run_asteroid(
+        config, scene=scene, controller="robust", error=2.0, delta=4.0, formulation="box-socp",
+        on_cycle=keep))
+
+
+def test_a_pass_stopped_by_an_unmoved_face_is_not_solved_again(monkeypatch,
+                                                               guarded_landing_problems):
+    # a held row active at the pass's solution that re-linearising chooses again unchanged
+    # (a face of the guard) cannot let the next pass go further: skipping that pass decides
+    # exactly as solving it (measured: the same inputs bit for bit on 30 cycles, 2.37 -> 1.73
+    # solves per decision)
+    from robust_myopic.solvers.conic import passes
+
+    moved: list[bool] = []
+    real = passes.held_rows_moved
+
+    def spy(comp, active, A, b):
+        moved.append(real(comp, active, A, b))
+        if active.size and not moved[-1]:  # the rows really are the same, slot by slot
+            A_new, b_new = comp.pair_halfspaces
+            np.testing.assert_allclose(A_new[active], A, rtol=1e-10, atol=1e-10)
+            np.testing.assert_allclose(b_new[active], b, rtol=1e-10, atol=1e-10)
+        return moved[-1]
+
+    monkeypatch.setattr(base, "held_rows_moved", spy)
+    problems = guarded_landing_problems
+    skipping = make_formulation("box-socp")
+    decisions = [skipping.solve(problem) for problem in problems]
+    monkeypatch.setattr(base, "held_rows_moved", lambda comp, active, A, b: bool(active.size))
+    forced = make_formulation("box-socp")
+    full = [forced.solve(problem) for problem in problems]
+    assert skipping.solves < forced.solves
+    assert moved.count(False) >= 3
+    for d, f in zip(decisions, full, strict=True):
+        assert d.status == f.status
+        np.testing.assert_allclose(d.u, f.u, rtol=0.0, atol=1e-6)
+        assert d.value >= f.value - 1e-6 * (1.0 + abs(f.value))
+
+
+def test_held_rows_moved_semantics(guarded_landing_problems):
+    from robust_myopic.solvers.conic.passes import active_held_rows, held_rows_moved
+
+    formulation = make_formulation("box-socp")
+    problem = guarded_landing_problems[3]
+    decision = formulation.solve(problem)
+    comp = formulation._compiled
+    assert comp is not None and comp.pair_index.size
+    none = (np.zeros(0, dtype=int), np.zeros((0, 3)), np.zeros(0))
+    assert not held_rows_moved(comp, *none)  # nothing was active
+    row = int(comp.pair_index[0])
+    A, b = comp.pair_halfspaces
+    assert not held_rows_moved(comp, np.array([row]), A[[row]].copy(), b[[row]].copy())
+    assert held_rows_moved(comp, np.array([row]), A[[row]] + 1e-6, b[[row]].copy())
+    assert held_rows_moved(comp, np.array([row]), A[[row]].copy(), b[[row]] - 1e-6)
+    unheld = np.setdiff1d(np.arange(b.size), comp.pair_index)
+    if unheld.size:  # a slot no longer held moved
+        assert held_rows_moved(comp, unheld[:1], A[unheld[:1]].copy(), b[unheld[:1]].copy())
+    active, A_act, b_act = active_held_rows(comp, decision.u)
+    slack = comp.pair_slack(decision.u)
+    inactive = np.setdiff1d(comp.pair_index, active)
+    assert np.all(slack[active] <= ACTIVE_TOL) and np.all(slack[inactive] > ACTIVE_TOL)
+    np.testing.assert_array_equal(A_act, A[active])
+    np.testing.assert_array_equal(b_act, b[active])

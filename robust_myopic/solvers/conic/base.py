@@ -40,7 +40,7 @@ from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
 from .fallback import FALLBACKS, Fallbacks
 from .parameters import Structure, TargetBlock
-from .passes import held_row_active, same_point, worth_another_pass
+from .passes import active_held_rows, held_rows_moved, same_point, worth_another_pass
 from .reuse import Chain, Reuse, fingerprint
 from .rows import SAFETY_TOL, PairRows, pair_rows
 
@@ -145,8 +145,7 @@ class ConicFormulation(Certification, ABC):
         self.last_solver_time = 0.0
         self._compiled: Compiled | None = None
         self._fallbacks: Fallbacks | None = None
-        self.compilations = 0
-        self.solves = 0
+        self.compilations = self.solves = 0
         self._reuse = Reuse()
 
     def forget_reuse(self) -> None:
@@ -389,8 +388,9 @@ class ConicFormulation(Certification, ABC):
             self._consider(chain, before, u, terms, safe)
             if p + 1 == self.passes or same_point(reference, u):
                 break
-            held_active = held_row_active(comp, u)
+            active = active_held_rows(comp, u)
             comp_time += self.linearise(problem, u)
+            held_active = held_rows_moved(self._compiled, *active)
             terms, safe = self.certified_terms(problem, u)
             after = float(sum(terms.tolist(), 0.0))
             self._consider(chain, after, u, terms, safe)

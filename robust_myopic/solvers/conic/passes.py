@@ -14,15 +14,21 @@ is certified again under them, which costs no solve. The next pass is solved onl
 1. ``u1`` is not the linearisation point (else ``P(u1)`` is ``P(r)``, whose solution is
    ``u1``: it cannot change anything), and
 2. either a robust half-space row held in ``P(r)`` is active at ``u1`` (slack at most
-   :data:`ACTIVE_TOL`: the linearised obstacle, not the goodness, stopped the step, and new
-   half-spaces chosen at ``u1`` may let it go further), or re-linearising raised the
+   :data:`ACTIVE_TOL`: the linearised obstacle, not the goodness, stopped the step) and
+   re-linearising at ``u1`` moved it (a half-space of another direction or offset, or none,
+   in its slot: only then may the next pass go further), or re-linearising raised the
    certificate at ``u1`` by more than :data:`PASS_GAIN_TOL` relative (the linearisation of
    the repulsion terms is what limits the value there).
 
-Condition 1 is exact. Condition 2 is a test at ``u1``: when neither of its parts holds, the
-re-linearised program is tight at ``u1`` to the tolerance and the held rows do not bind
-there, so its solution is expected at ``u1`` — not proved (the repulsion directions do
-move); the decisions this changes are measured by ``validate`` and ``bench``.
+Condition 1 is exact. The first part of condition 2 is exact for the rows: ``P(r)`` is
+convex, so ``u1`` stays its optimum when its inactive rows are dropped; when every active row
+is held again unchanged in ``P(u1)`` (its other rows hold at ``u1``, which they are chosen
+at), ``u1`` is optimal over ``P(u1)``'s rows for ``P(r)``'s objective — typically a
+polytope's face, which does not move with the linearisation point. Only the objective then
+differs, the repulsion directions, which the second part tests at ``u1``: when it does not
+hold, the re-linearised program is tight at ``u1`` to the tolerance, so its solution is
+expected at ``u1`` — not proved (the repulsion directions do move); the decisions this
+changes are measured by ``validate`` and ``bench``.
 """
 
 from __future__ import annotations
@@ -33,8 +39,8 @@ from ..._validate import FloatArray
 from .compiled import Compiled
 from .rows import SAFETY_TOL
 
-__all__ = ["ACTIVE_TOL", "PASS_GAIN_TOL", "SAME_TOL", "held_row_active", "same_point",
-           "worth_another_pass"]
+__all__ = ["ACTIVE_TOL", "PASS_GAIN_TOL", "ROW_SAME_TOL", "SAME_TOL", "active_held_rows",
+           "held_row_active", "held_rows_moved", "same_point", "worth_another_pass"]
 
 #: ``u1`` equals the linearisation point when no input differs by more than this
 #: (relative to ``1 + |r|``).
@@ -48,6 +54,10 @@ ACTIVE_TOL = 10.0 * SAFETY_TOL
 #: than this, relative to ``1 + |value|``.
 PASS_GAIN_TOL = 1e-5
 
+#: A half-space row is re-chosen unchanged when its normal and offset differ by at most this
+#: (relative to ``1 + |value|``).
+ROW_SAME_TOL = 1e-10
+
 
 def held_row_active(comp: Compiled, u: FloatArray) -> bool:
     """Whether a robust half-space row held in ``comp`` (as linearised now) is active at
@@ -55,6 +65,38 @@ def held_row_active(comp: Compiled, u: FloatArray) -> bool:
     if comp.pairs is None or not comp.pair_index.size:
         return False
     return bool(float(np.min(comp.pair_slack(u)[comp.pair_index])) <= ACTIVE_TOL)
+
+
+def active_held_rows(comp: Compiled, u: FloatArray) -> tuple[np.ndarray, FloatArray,
+                                                                FloatArray]:
+    """The robust half-space rows held in ``comp`` (as linearised now) that are active at
+    ``u`` (slack at most :data:`ACTIVE_TOL`): their indices among every row of the
+    linearisation and copies of their half-spaces ``(A, b)``, for :func:`held_rows_moved`."""
+    if comp.pairs is None or not comp.pair_index.size or comp.pair_halfspaces is None:
+        empty = np.zeros(0, dtype=int)
+        return empty, np.zeros((0, 0)), np.zeros(0)
+    held = comp.pair_index
+    active = held[comp.pair_slack(u)[held] <= ACTIVE_TOL]
+    A, b = comp.pair_halfspaces
+    return active, np.array(A[active]), np.array(b[active])
+
+
+def held_rows_moved(comp: Compiled | None, active: np.ndarray, A: FloatArray,
+                    b: FloatArray) -> bool:
+    """Whether re-linearising ``comp`` moved one of the rows :func:`active_held_rows` found
+    active: the slot no longer held, or its half-space changed by more than
+    :data:`ROW_SAME_TOL`. False when none was active (True when ``comp`` is None)."""
+    if not active.size:
+        return False
+    if (comp is None or comp.pair_halfspaces is None
+            or not np.isin(active, comp.pair_index).all()):
+        return True
+    A_new, b_new = comp.pair_halfspaces
+    return not (_close(A_new[active], A) and _close(b_new[active], b))
+
+
+def _close(new: FloatArray, old: FloatArray) -> bool:
+    return bool(np.all(np.abs(new - old) <= ROW_SAME_TOL * (1.0 + np.abs(old))))
 
 
 def same_point(reference: FloatArray, u: FloatArray) -> bool:
@@ -75,7 +117,8 @@ def worth_another_pass(reference: FloatArray, u: FloatArray, before: float, afte
     before, after : float
         The certified value at ``u`` under the linearisation at ``reference`` and at ``u``.
     held_active : bool
-        :func:`held_row_active` at ``u`` under the linearisation at ``reference``.
+        Whether a held row active at ``u`` under the linearisation at ``reference`` moved
+        when re-linearised at ``u`` (:func:`held_rows_moved`).
     """
     if same_point(reference, u):
         return False
