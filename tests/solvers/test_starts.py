@@ -13,7 +13,7 @@ import pytest
 from robust_myopic.errors import InvalidParameterError
 from robust_myopic.goodness import ObstacleRepulsion
 from robust_myopic.solvers import make_formulation
-from robust_myopic.solvers.conic import base
+from robust_myopic.solvers.conic import passes
 from robust_myopic.solvers.conic.passes import ACTIVE_TOL, PASS_GAIN_TOL, worth_another_pass
 from robust_myopic.solvers.conic.starts import StartGrid, upper_bounds
 from robust_myopic.solvers.exact import SAFE, screen
@@ -146,7 +146,7 @@ def test_skipped_passes_lose_little(monkeypatch):
         before = skipping.solves
         decisions.append(skipping.solve(problem))
         counts.append(skipping.solves - before)
-    monkeypatch.setattr(base, "worth_another_pass", lambda *args: True)
+    monkeypatch.setattr(passes, "worth_another_pass", lambda *args: True)
     forced = make_formulation("box-socp", {"starts": 0})
     skipped = 0
     for problem, decision, count in zip(problems, decisions, counts, strict=True):
@@ -185,8 +185,6 @@ def test_a_pass_stopped_by_an_unmoved_face_is_not_solved_again(monkeypatch,
     # (a face of the guard) cannot let the next pass go further: skipping that pass decides
     # exactly as solving it (measured: the same inputs bit for bit on 30 cycles, 2.37 -> 1.73
     # solves per decision)
-    from robust_myopic.solvers.conic import passes
-
     moved: list[bool] = []
     real = passes.held_rows_moved
 
@@ -198,11 +196,11 @@ def test_a_pass_stopped_by_an_unmoved_face_is_not_solved_again(monkeypatch,
             np.testing.assert_allclose(b_new[active], b, rtol=1e-10, atol=1e-10)
         return moved[-1]
 
-    monkeypatch.setattr(base, "held_rows_moved", spy)
+    monkeypatch.setattr(passes, "held_rows_moved", spy)
     problems = guarded_landing_problems
     skipping = make_formulation("box-socp")
     decisions = [skipping.solve(problem) for problem in problems]
-    monkeypatch.setattr(base, "held_rows_moved", lambda comp, active, A, b: bool(active.size))
+    monkeypatch.setattr(passes, "held_rows_moved", lambda comp, active, A, b: bool(active.size))
     forced = make_formulation("box-socp")
     full = [forced.solve(problem) for problem in problems]
     assert skipping.solves < forced.solves

@@ -40,7 +40,7 @@ from .compiled import Compiled
 from .direct import Program, solve_cvxpy, solve_direct
 from .fallback import FALLBACKS, Fallbacks
 from .parameters import Structure, TargetBlock
-from .passes import active_held_rows, held_rows_moved, same_point, worth_another_pass
+from .passes import pass_chain
 from .reuse import Chain, Reuse, fingerprint
 from .rows import SAFETY_TOL, PairRows, pair_rows
 
@@ -368,33 +368,5 @@ class ConicFormulation(Certification, ABC):
 
     def _chain(self, problem: Problem, start_u: FloatArray) -> tuple[Chain, float]:
         """Up to ``passes`` solves from one linearisation point (and the compile time spent):
-        after each, re-linearised at its solution ``u`` (the next pass's parameters, written
-        once) and ``u`` certified again; the next solved when it may pay (:mod:`.passes`)."""
-        comp_time = self.linearise(problem, start_u)
-        chain = Chain()
-        reference = start_u
-        for p in range(self.passes):
-            comp = self._compiled
-            assert comp is not None
-            status, t_solve, iters = self.run(comp.program)
-            chain.solver_time += t_solve
-            chain.iterations += iters
-            chain.statuses.append(status)
-            if status not in _SOLVED or comp.u.value is None:
-                break
-            u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
-            terms, safe = self.certified_terms(problem, u)
-            before = float(sum(terms.tolist(), 0.0))
-            self._consider(chain, before, u, terms, safe)
-            if p + 1 == self.passes or same_point(reference, u):
-                break
-            active = active_held_rows(comp, u)
-            comp_time += self.linearise(problem, u)
-            held_active = held_rows_moved(self._compiled, *active)
-            terms, safe = self.certified_terms(problem, u)
-            after = float(sum(terms.tolist(), 0.0))
-            self._consider(chain, after, u, terms, safe)
-            if not worth_another_pass(reference, u, before, after, held_active):
-                break
-            reference = u
-        return chain, comp_time
+        :func:`.passes.pass_chain`."""
+        return pass_chain(self, problem, start_u)

@@ -184,19 +184,11 @@ class Compiled:
         if self.state is not None and problem.state_rows is not None:
             self.state.assign_rows(problem.state_rows)
         tp = problem.term_points
-        ref_terms = tp.center(reference[None])[0]
         for t, block in self.targets.items():
             term = problem.goodness.terms[t]
             assert isinstance(term, (TargetDistance, LandingTerm))
             block.assign(tp.c0[t] - term.target, tp.C[t], tp.E0[t], tp.E1[t])
-        for t, (hs, _) in self.repulsions.items():
-            term = problem.goodness.terms[t]
-            assert isinstance(term, ObstacleRepulsion)
-            rel = ref_terms[t] - term.center
-            norm = float(np.linalg.norm(rel))
-            a = rel / norm if norm > 1e-12 else np.eye(rel.size)[0]
-            hs.assign(a[None], np.array([float(a @ term.center)]), tp.c0[t : t + 1],
-                      tp.C[t : t + 1], tp.E0[t : t + 1], tp.E1[t : t + 1])
+        self.assign_repulsions(problem, reference)
         if self.pairs is not None:
             pairs = rows if rows is not None else pair_rows(problem, reference, prune)
             self.pair_halfspaces = (pairs.A, pairs.b)
@@ -206,6 +198,20 @@ class Compiled:
                 return int(pairs.index.size)
             self.pairs.assign_rows(held_rows(pairs, self.pair_slots))
         return 0
+
+    def assign_repulsions(self, problem: Problem, reference: FloatArray) -> None:
+        """Write the repulsion terms' directions ``a_t(reference)``: the only parameters
+        besides the robust half-space rows that depend on the linearisation point."""
+        tp = problem.term_points
+        ref_terms = tp.center(reference[None])[0]
+        for t, (hs, _) in self.repulsions.items():
+            term = problem.goodness.terms[t]
+            assert isinstance(term, ObstacleRepulsion)
+            rel = ref_terms[t] - term.center
+            norm = float(np.linalg.norm(rel))
+            a = rel / norm if norm > 1e-12 else np.eye(rel.size)[0]
+            hs.assign(a[None], np.array([float(a @ term.center)]), tp.c0[t : t + 1],
+                      tp.C[t : t + 1], tp.E0[t : t + 1], tp.E1[t : t + 1])
 
     def copy_values_from(self, other: Compiled) -> None:
         """Write ``other``'s parameter values (same structure and slots) into this problem."""

@@ -8,8 +8,12 @@ linearisation point ``r``, and only two things do — the robust half-space rows
 Every ``P(r)`` is a conservative (certified) restriction of the robust problem, so any pass
 only adds certified candidates; the next pass solves ``P(u1)`` at the solution ``u1``.
 
-Before it is solved its parameters are written (once: they are the next pass's) and ``u1``
-is certified again under them, which costs no solve. The next pass is solved only when
+After a pass, the repulsion directions are re-linearised at ``u1`` and ``u1`` is certified
+again under them, which costs no solve. The robust half-space rows (most of a linearisation's
+time) are re-linearised at ``u1`` then too when a held row is active at ``u1`` (the test
+below needs them) or ``u1`` is not certified safe; otherwise only once the next pass is to be
+solved. Either way they are written once, as that pass's parameters. The next pass is solved
+only when
 
 1. ``u1`` is not the linearisation point (else ``P(u1)`` is ``P(r)``, whose solution is
    ``u1``: it cannot change anything), and
@@ -33,14 +37,20 @@ changes are measured by ``validate`` and ``bench``.
 
 from __future__ import annotations
 
+from typing import Any
+
+import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray
+from ...problem import Problem
 from .compiled import Compiled
+from .reuse import Chain
 from .rows import SAFETY_TOL
 
 __all__ = ["ACTIVE_TOL", "PASS_GAIN_TOL", "ROW_SAME_TOL", "SAME_TOL", "active_held_rows",
-           "held_row_active", "held_rows_moved", "same_point", "worth_another_pass"]
+           "held_row_active", "held_rows_moved", "pass_chain", "same_point",
+           "worth_another_pass"]
 
 #: ``u1`` equals the linearisation point when no input differs by more than this
 #: (relative to ``1 + |r|``).
@@ -127,3 +137,57 @@ def worth_another_pass(reference: FloatArray, u: FloatArray, before: float, afte
     if not (np.isfinite(before) and np.isfinite(after)):
         return True
     return bool(after - before > PASS_GAIN_TOL * (1.0 + abs(before)))
+
+
+def pass_chain(formulation: Any, problem: Problem, start_u: FloatArray
+               ) -> tuple[Chain, float]:
+    """Up to ``formulation.passes`` solves of a conic formulation
+    (:class:`~robust_myopic.solvers.conic.base.ConicFormulation`) from one linearisation
+    point, and the compile time spent.
+
+    After each solve its solution ``u`` is certified, the repulsion directions are
+    re-linearised at ``u`` and ``u`` is certified again. The robust half-space rows are
+    re-linearised at ``u`` too when a held row is active there (to test whether it moved)
+    or ``u`` was not certified safe; otherwise only when a further pass is solved (its
+    parameters, written once). The next pass is solved when :func:`worth_another_pass`.
+    """
+    comp_time = formulation.linearise(problem, start_u)
+    chain = Chain()
+    reference = start_u
+    for p in range(formulation.passes):
+        comp = formulation._compiled
+        assert comp is not None
+        status, t_solve, iters = formulation.run(comp.program)
+        chain.solver_time += t_solve
+        chain.iterations += iters
+        chain.statuses.append(status)
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
+            break
+        u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
+        before, safe = _certify(formulation, chain, problem, u)
+        if p + 1 == formulation.passes or same_point(reference, u):
+            break
+        active = active_held_rows(comp, u)
+        rows_too = bool(active[0].size) or not safe  # else the rows wait for a pass
+        if rows_too:
+            comp_time += formulation.linearise(problem, u)
+        else:
+            comp.assign_repulsions(problem, u)
+        held_active = rows_too and held_rows_moved(formulation._compiled, *active)
+        after, _ = _certify(formulation, chain, problem, u)
+        if not worth_another_pass(reference, u, before, after, held_active):
+            break
+        if not rows_too:
+            comp_time += formulation.linearise(problem, u)
+        reference = u
+    return chain, comp_time
+
+
+def _certify(formulation: Any, chain: Chain, problem: Problem, u: FloatArray
+             ) -> tuple[float, bool]:
+    """``u`` certified under the current linearisation and offered to ``chain``: its
+    certified value and whether it is certified safe."""
+    terms, safe = formulation.certified_terms(problem, u)
+    value = float(sum(terms.tolist(), 0.0))
+    formulation._consider(chain, value, u, terms, safe)
+    return value, safe
