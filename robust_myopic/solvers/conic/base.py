@@ -61,8 +61,6 @@ SOLVERS = tuple(BACKENDS)
 MIN_SLOTS = 128
 SLOT_STEP = 32
 
-_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-
 
 class ConicFormulation(Certification, ABC):
     """A conic formulation of the robust step (abstract; see module docstring).

@@ -11,7 +11,7 @@ only adds certified candidates; the next pass solves ``P(u1)`` at the solution `
 After a pass, the repulsion directions are re-linearised at ``u1`` and ``u1`` is certified
 again under them, which costs no solve. The robust half-space rows (most of a linearisation's
 time) are re-linearised at ``u1`` then too when a held row is active at ``u1`` (the test
-below needs them) or ``u1`` is not certified safe; otherwise only once the next pass is to be
+below needs them) or ``u1`` is not certified; otherwise only once the next pass is to be
 solved. Either way they are written once, as that pass's parameters. The next pass is solved
 only when
 
@@ -49,8 +49,7 @@ from .reuse import Chain
 from .rows import SAFETY_TOL
 
 __all__ = ["ACTIVE_TOL", "PASS_GAIN_TOL", "ROW_SAME_TOL", "SAME_TOL", "active_held_rows",
-           "held_row_active", "held_rows_moved", "pass_chain", "same_point",
-           "worth_another_pass"]
+           "held_rows_moved", "pass_chain", "same_point", "worth_another_pass"]
 
 #: ``u1`` equals the linearisation point when no input differs by more than this
 #: (relative to ``1 + |r|``).
@@ -68,13 +67,7 @@ PASS_GAIN_TOL = 1e-5
 #: (relative to ``1 + |value|``).
 ROW_SAME_TOL = 1e-10
 
-
-def held_row_active(comp: Compiled, u: FloatArray) -> bool:
-    """Whether a robust half-space row held in ``comp`` (as linearised now) is active at
-    ``u``: slack at most :data:`ACTIVE_TOL`."""
-    if comp.pairs is None or not comp.pair_index.size:
-        return False
-    return bool(float(np.min(comp.pair_slack(u)[comp.pair_index])) <= ACTIVE_TOL)
+_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
 def active_held_rows(comp: Compiled, u: FloatArray) -> tuple[np.ndarray, FloatArray,
@@ -148,7 +141,7 @@ def pass_chain(formulation: Any, problem: Problem, start_u: FloatArray
     After each solve its solution ``u`` is certified, the repulsion directions are
     re-linearised at ``u`` and ``u`` is certified again. The robust half-space rows are
     re-linearised at ``u`` too when a held row is active there (to test whether it moved)
-    or ``u`` was not certified safe; otherwise only when a further pass is solved (its
+    or ``u`` was not certified; otherwise only when a further pass is solved (its
     parameters, written once). The next pass is solved when :func:`worth_another_pass`.
     """
     comp_time = formulation.linearise(problem, start_u)
@@ -161,14 +154,15 @@ def pass_chain(formulation: Any, problem: Problem, start_u: FloatArray
         chain.solver_time += t_solve
         chain.iterations += iters
         chain.statuses.append(status)
-        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
+        if status not in _SOLVED or comp.u.value is None:
             break
         u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
         before, safe = _certify(formulation, chain, problem, u)
         if p + 1 == formulation.passes or same_point(reference, u):
             break
         active = active_held_rows(comp, u)
-        rows_too = bool(active[0].size) or not safe  # else the rows wait for a pass
+        # else the rows wait for a pass (a rejected u re-linearises all, for the fallback)
+        rows_too = bool(active[0].size) or not (safe and np.isfinite(before))
         if rows_too:
             comp_time += formulation.linearise(problem, u)
         else:
