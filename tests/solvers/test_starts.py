@@ -235,3 +235,47 @@ def test_held_rows_moved_semantics(guarded_landing_problems):
     assert np.all(slack[active] <= ACTIVE_TOL) and np.all(slack[inactive] > ACTIVE_TOL)
     np.testing.assert_array_equal(A_act, A[active])
     np.testing.assert_array_equal(b_act, b[active])
+
+
+def test_rows_wait_for_a_pass_without_changing_a_decision(monkeypatch):
+    # after a pass whose solution no held row binds, only the repulsion directions are
+    # re-linearised to certify it again and test for another pass; the robust half-space
+    # rows wait until a pass is solved. Re-linearising them every time (as before) decides
+    # the same, with more row linearisations.
+    from robust_myopic.solvers.conic import compiled
+
+    calls = [0]
+    real_rows = compiled.pair_rows
+
+    def counted(*args, **kwargs):
+        calls[0] += 1
+        return real_rows(*args, **kwargs)
+
+    monkeypatch.setattr(compiled, "pair_rows", counted)
+    problems = [random_problem(i) for i in range(15)]
+    problems += [random_problem(i, BOX) for i in range(15)]
+    lazy = make_formulation("box-socp")
+    decisions = [lazy.solve(problem) for problem in problems]
+    lazy_calls = calls[0]
+
+    real_repulsions = compiled.Compiled.assign_repulsions
+    inside = [False]
+
+    def full(self, problem, reference):  # the whole linearisation where the rows would wait
+        if inside[0]:  # (assign itself writes the repulsions)
+            return real_repulsions(self, problem, reference)
+        inside[0] = True
+        try:
+            assert self.assign(problem, reference) == 0
+        finally:
+            inside[0] = False
+
+    monkeypatch.setattr(compiled.Compiled, "assign_repulsions", full, raising=True)
+    calls[0] = 0
+    eager = make_formulation("box-socp")
+    for problem, decision in zip(problems, decisions, strict=True):
+        again = eager.solve(problem)
+        assert again.status == decision.status
+        np.testing.assert_array_equal(again.u, decision.u)
+        assert again.value == decision.value
+    assert lazy_calls < calls[0]
