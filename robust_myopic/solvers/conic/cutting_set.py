@@ -26,7 +26,6 @@ import time
 from dataclasses import replace
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray, positive_float, positive_int
@@ -38,6 +37,7 @@ from ..exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
 from ..registry import register_formulation
 from .box_socp import BoxSOCP
 from .compiled import Compiled
+from .direct import SOLVED
 from .reuse import Chain
 from .starts import start_grid
 
@@ -139,7 +139,7 @@ class CuttingSet(BoxSOCP):
             chain.solver_time += t_solve
             chain.iterations += iters
             chain.statuses.append(status)
-            if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or comp.u.value is None:
+            if status not in SOLVED or comp.u.value is None:
                 break
             u = self._repair(problem.decision_set.clip(np.asarray(comp.u.value, dtype=float)),
                              reference)

@@ -27,8 +27,12 @@ from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 
 from ..._validate import FloatArray
 
-__all__ = ["CLARABEL_STATUS", "DirectCache", "LeanMap", "Program", "set_value", "solve_cvxpy",
-           "solve_direct"]
+__all__ = ["CLARABEL_STATUS", "SOLVED", "DirectCache", "LeanMap", "Program", "set_value",
+           "solve_cvxpy", "solve_direct"]
+
+#: The cvxpy statuses whose input a formulation reads (an inaccurate optimum too: the
+#: certificate judges every input read, :mod:`.certify`).
+SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
 #: Clarabel status name -> cvxpy status, exactly as cvxpy's own Clarabel interface maps it
@@ -290,7 +294,7 @@ def solve_direct(program: Program, options: dict[str, Any]) -> tuple[str, float,
             return None
         sol = cache.solve(data, options)
     status = CLARABEL_STATUS.get(str(sol.status), cp.SOLVER_ERROR)
-    if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+    if status in SOLVED:
         cache.write_values(np.asarray(sol.x, dtype=float))
     else:
         cache.clear_values()

@@ -35,7 +35,7 @@ from ...halfspace_rows import HalfspaceRows
 from ...problem import Problem
 from ...uncertainty import block_slices
 from .compiled import Compiled, CompiledFor
-from .direct import Program
+from .direct import SOLVED, Program
 from .parameters import BoxBlock, HalfspaceBlock, Structure
 from .reuse import Chain
 from .rows import SAFETY_TOL, STATE_TOL
@@ -57,8 +57,6 @@ __all__ = ["ADVISORY_HOLD", "ADVISORY_TOL", "FALLBACKS", "FallbackFor", "Fallbac
 
 #: Fallbacks of a decision with no certified optimum (option ``fallback``).
 FALLBACKS = ("elastic", "max_clearance")
-
-_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 #: How much of the previous input's excess violation of advisory rows the elastic input may
 #: keep: their cap is ``least + ADVISORY_HOLD × max(0, previous - least)``.
@@ -177,7 +175,7 @@ class Fallbacks:
         prog.hs.assign_rows(rows)
         prog.box.assign(problem.fallback_box.lower, problem.fallback_box.upper)
         status, _, _ = self.formulation.run(prog.program)
-        if status not in _SOLVED or prog.u.value is None:
+        if status not in SOLVED or prog.u.value is None:
             return None
         found = problem.fallback_box.clip(np.asarray(prog.u.value, dtype=float))
         if self.infeasibility is None:
@@ -197,7 +195,7 @@ class Fallbacks:
         """
         statuses = [s for c in chains for s in c.statuses]
         rejected = [r for c in chains for r in c.rejected]
-        failed = [s for s in statuses if s not in _SOLVED]
+        failed = [s for s in statuses if s not in SOLVED]
         if not statuses:
             return "solver_error", "no solve"
         if not failed:
@@ -226,7 +224,7 @@ class Fallbacks:
         if prog.state is not None and problem.state_rows is not None:
             prog.state.assign_rows(problem.state_rows)
         status, _, _ = self.formulation.run(prog.program)
-        return prog if status in _SOLVED and prog.u.value is not None else None
+        return prog if status in SOLVED and prog.u.value is not None else None
 
     def max_clearance(self, problem: Problem) -> FloatArray | None:
         """The input maximising the worst robust half-space slack (None without one)."""
@@ -276,7 +274,7 @@ class Fallbacks:
                 elastic.soft.value = held
                 elastic.soft_cap.value = soft_cap
             status, _, _ = self.formulation.run(elastic.program)
-            if status in _SOLVED and elastic.u.value is not None:
+            if status in SOLVED and elastic.u.value is not None:
                 found = problem.fallback_box.clip(np.asarray(elastic.u.value, dtype=float))
                 if np.all(np.isfinite(found)):
                     return found

@@ -39,12 +39,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
 from ..._validate import FloatArray
 from ...problem import Problem
 from .compiled import Compiled
+from .direct import SOLVED
 from .reuse import Chain
 from .rows import SAFETY_TOL
 
@@ -66,8 +66,6 @@ PASS_GAIN_TOL = 1e-5
 #: A half-space row is re-chosen unchanged when its normal and offset differ by at most this
 #: (relative to ``1 + |value|``).
 ROW_SAME_TOL = 1e-10
-
-_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
 def active_held_rows(comp: Compiled, u: FloatArray) -> tuple[np.ndarray, FloatArray,
@@ -154,7 +152,7 @@ def pass_chain(formulation: Any, problem: Problem, start_u: FloatArray
         chain.solver_time += t_solve
         chain.iterations += iters
         chain.statuses.append(status)
-        if status not in _SOLVED or comp.u.value is None:
+        if status not in SOLVED or comp.u.value is None:
             break
         u = problem.decision_set.clip(np.asarray(comp.u.value, dtype=float))
         before, safe = _certify(formulation, chain, problem, u)
