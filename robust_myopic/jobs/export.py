@@ -33,7 +33,7 @@ from ..solvers.codegen.harness import (
 )
 from ..solvers.conic import ConicFormulation
 from ..solvers.conic.compiled import Compiled
-from ..solvers.conic.direct import solve_cvxpy
+from ..solvers.conic.direct import SOLVED, solve_cvxpy
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
 from .common import capture_problems, format_table, write_summary
@@ -103,7 +103,7 @@ def _clarabel_u(comp: Compiled) -> FloatArray:
     """Clarabel's decision on the exported instance (the reference of the C example's)."""
     status, _, _ = solve_cvxpy(comp.problem, "CLARABEL", {})
     u_clarabel = None if comp.u.value is None else np.asarray(comp.u.value, dtype=float)
-    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or u_clarabel is None:
+    if status not in SOLVED or u_clarabel is None:
         raise CodegenError(f"Clarabel did not solve the exported instance ({status})")
     return u_clarabel
 

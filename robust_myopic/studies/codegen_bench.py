@@ -25,7 +25,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
 from ..problem import Problem
@@ -33,7 +32,7 @@ from ..solvers import make_formulation
 from ..solvers.codegen import MANIFEST, GeneratedSolver
 from ..solvers.codegen.harness import parameter_vector, run_harness
 from ..solvers.conic import ConicFormulation
-from ..solvers.conic.direct import solve_cvxpy, solve_direct
+from ..solvers.conic.direct import SOLVED, solve_cvxpy, solve_direct
 from .bench import clarabel_floor
 
 __all__ = ["CODEGEN_TARGET", "summarize_generated", "time_generated"]
@@ -77,7 +76,7 @@ def time_generated(problems: Sequence[Problem], export: Path, repeats: int = 5
         out["wrapper_c_s"].append(min(f[1] for f in found))
         out["iterations"].append(iters)
         out["status"].append(status)
-        solved = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and u_ref is not None
+        solved = status in SOLVED and u_ref is not None
         out["u_diff_wrapper"].append(
             float(np.max(np.abs(np.asarray(comp.u.value) - u_ref))) if solved else None)
         vectors.append(parameter_vector(comp.problem, manifest["parameters"]))
@@ -104,8 +103,7 @@ def summarize_generated(per_cycle: dict[str, list[Any]]) -> dict[str, Any]:
         **{f"{k}_median": med(k) for k in ("floor_s", "direct_s", "cvxpy_s", "wrapper_s",
                                            "wrapper_c_s", "c_s", "c_update_s")},
         "iterations_median": med("iterations"),
-        "solved_cycles": int(sum(s in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-                                 for s in per_cycle["status"])),
+        "solved_cycles": int(sum(s in SOLVED for s in per_cycle["status"])),
     }
     for key in ("c_s", "wrapper_s", "wrapper_c_s", "direct_s", "cvxpy_s"):
         value = summary[f"{key}_median"]

@@ -23,6 +23,7 @@ import cvxpy as cp
 import numpy as np
 
 from ...errors import CodegenError, InvalidParameterError, UnknownFormulationError
+from ..conic.direct import SOLVED
 
 __all__ = ["DEFAULT_SETTINGS", "EXPORTABLE", "MANIFEST", "NOT_EXPORTABLE", "QOCO_STATUS",
            "GeneratedSolver", "check_exportable", "codegen_unavailable", "leaf_table",
@@ -278,7 +279,7 @@ class GeneratedSolver:
         prim = result.cpg_prim
         self.solves += 1
         for var in problem.variables():
-            if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            if status in SOLVED:
                 value = np.asarray(getattr(prim, var.name()), dtype=float)
                 var.value = (float(value.reshape(-1)[0]) if not var.shape
                              else value.reshape(var.shape, order="F"))
