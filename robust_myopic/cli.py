@@ -299,71 +299,79 @@ def _names(chosen: list[str] | None) -> list[str] | None:
     return available_formulations() if chosen == ["all"] else chosen
 
 
+def _run(jobs: Any, args: argparse.Namespace, argv: list[str]) -> int:
+    """Dispatch the parsed command to its job."""
+    if args.command == "demo":
+        jobs.demo_job(args.out)
+    elif args.command == "example1":
+        jobs.example1_job(
+            args.out, errors=args.errors, delta_ratio=args.delta_ratio,
+            error_model=args.error_model, formulation=args.formulation,
+            solver=args.solver, seed=args.seed, codegen_dirs=args.codegen_dir,
+            memory=args.memory, model_window=args.model_window,
+        )
+    elif args.command == "asteroid":
+        jobs.asteroid_job(
+            args.out, errors=args.errors, delta_ratio=args.delta_ratio,
+            formulations=_names(args.formulation) or ["box-socp"],
+            shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
+            approach_ring=args.approach_ring,
+            approach_guard="off" if args.no_approach_guard else args.approach_guard,
+            aim_depth=args.aim_depth, aim_axis=args.aim_axis,
+            side_information=args.side_information, memory=args.memory,
+            model_window=args.model_window,
+        )
+    elif args.command == "scenario":
+        jobs.scenario_job(
+            args.out, args.name, errors=args.errors, error_models=args.error_model,
+            formulation=args.formulation, solver=args.solver, seed=args.seed,
+            seeds=args.seeds, cycles=args.cycles, memory_off=args.memory_off,
+            nominal=args.nominal,
+        )
+    elif args.command == "bench":
+        jobs.bench_job(args.out, quick=args.quick,
+                       formulations=_names(args.formulation) or jobs.BENCH_FORMULATIONS,
+                       codegen=args.codegen, only_codegen=args.only_codegen)
+    elif args.command == "campaign":
+        jobs.campaign_job(
+            args.out, scenario=args.scenario, runs=args.runs, seed=args.seed,
+            formulations=_names(args.formulation) or ["box-socp"], executor=args.executor,
+            scheduler=args.scheduler,
+            workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
+            sampling_options=args.sampling_options,
+            side_information=args.side_information, memory=args.memory,
+            model_window=args.model_window, controllers=args.controllers,
+        )
+    elif args.command == "validate":
+        jobs.validate_job(
+            args.out, instances=args.instances, seed=args.seed,
+            formulations=_names(args.formulation) or jobs.CONIC,
+            example1_errors=args.example1_errors, example1_cycles=args.example1_cycles,
+            landing_errors=args.landing_errors, landing_instances=args.landing_instances,
+            solver=args.solver, codegen_dir=args.codegen_dir,
+            model_error_instances=args.model_error_instances,
+            squashed_instances=args.squashed_instances,
+        )
+    elif args.command == "compare":
+        _compare(jobs, args, argv)
+    elif args.command == "export":
+        jobs.export_job(args.out, scenario=args.scenario, formulation=args.formulation,
+                        controller=args.controller, delta=args.delta, slots=args.slots,
+                        march=args.march)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point. Returns the process exit code."""
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     from . import jobs
+    from .jobs.provenance import command_line
 
     try:
-        if args.command == "demo":
-            jobs.demo_job(args.out)
-        elif args.command == "example1":
-            jobs.example1_job(
-                args.out, errors=args.errors, delta_ratio=args.delta_ratio,
-                error_model=args.error_model, formulation=args.formulation,
-                solver=args.solver, seed=args.seed, codegen_dirs=args.codegen_dir,
-                memory=args.memory, model_window=args.model_window,
-            )
-        elif args.command == "asteroid":
-            jobs.asteroid_job(
-                args.out, errors=args.errors, delta_ratio=args.delta_ratio,
-                formulations=_names(args.formulation) or ["box-socp"],
-                shape=args.shape, shape_units=args.shape_units, error_model=args.error_model,
-                approach_ring=args.approach_ring,
-                approach_guard="off" if args.no_approach_guard else args.approach_guard,
-                aim_depth=args.aim_depth, aim_axis=args.aim_axis,
-                side_information=args.side_information, memory=args.memory,
-                model_window=args.model_window,
-            )
-        elif args.command == "scenario":
-            jobs.scenario_job(
-                args.out, args.name, errors=args.errors, error_models=args.error_model,
-                formulation=args.formulation, solver=args.solver, seed=args.seed,
-                seeds=args.seeds, cycles=args.cycles, memory_off=args.memory_off,
-                nominal=args.nominal,
-            )
-        elif args.command == "bench":
-            jobs.bench_job(args.out, quick=args.quick,
-                           formulations=_names(args.formulation) or jobs.BENCH_FORMULATIONS,
-                           codegen=args.codegen, only_codegen=args.only_codegen)
-        elif args.command == "campaign":
-            jobs.campaign_job(
-                args.out, scenario=args.scenario, runs=args.runs, seed=args.seed,
-                formulations=_names(args.formulation) or ["box-socp"], executor=args.executor,
-                scheduler=args.scheduler,
-                workers=args.workers, cycles=args.cycles, theorem1_runs=args.theorem1_runs,
-                sampling_options=args.sampling_options,
-                side_information=args.side_information, memory=args.memory,
-                model_window=args.model_window, controllers=args.controllers,
-            )
-        elif args.command == "validate":
-            jobs.validate_job(
-                args.out, instances=args.instances, seed=args.seed,
-                formulations=_names(args.formulation) or jobs.CONIC,
-                example1_errors=args.example1_errors, example1_cycles=args.example1_cycles,
-                landing_errors=args.landing_errors, landing_instances=args.landing_instances,
-                solver=args.solver, codegen_dir=args.codegen_dir,
-                model_error_instances=args.model_error_instances,
-                squashed_instances=args.squashed_instances,
-            )
-        elif args.command == "compare":
-            _compare(jobs, args, argv)
-        elif args.command == "export":
-            jobs.export_job(args.out, scenario=args.scenario, formulation=args.formulation,
-                            controller=args.controller, delta=args.delta, slots=args.slots,
-                            march=args.march)
+        with command_line(argv):
+            return _run(jobs, args, argv)
     except RobustMyopicError as exc:
         print(f"robust-myopic {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -375,7 +383,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "command again to resume")
         print(f"robust-myopic {args.command}: interrupted{note}", file=sys.stderr)
         return 130
-    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

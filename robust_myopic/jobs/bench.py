@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .._io import atomic_write_bytes
 from ..errors import InvalidParameterError
 from ..plotting import plot_codegen, plot_growth
 from ..problem import Problem
@@ -34,7 +33,7 @@ from ..studies.bench import (
 from ..studies.instances import InstanceSpec, random_problem
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
-from .common import capture_problems, format_table, write_summary
+from .common import capture_problems, format_table, write_page, write_summary
 
 __all__ = ["FORMULATIONS", "NOLAN_MESH", "BenchConfig", "bench_job"]
 
@@ -219,7 +218,7 @@ def _write_bench(out: Path, parameters: dict[str, Any], body: dict[str, Any],
         ("family", "formulation", "exponent", "exp_rate"),
     )
     truth = format_table(list(body.get("truth", {}).values()), TRUTH_COLUMNS)
-    atomic_write_bytes(out / "bench.md", (table + "\n\n" + fits + "\n\n" + truth + "\n").encode())
+    write_page(out, "bench.md", table + "\n\n" + fits + "\n\n" + truth)
     plot_growth(scaling, out / "bench_growth.png")
     if echo:
         print(table)
@@ -269,9 +268,14 @@ def codegen_section(directory: Path, quick: bool = False,
     section["per_cycle"] = per_run
     section["exports"] = {name: str(Path(directory) / name) for name in per_run}
     if echo:
-        print(format_table([{"run": k, **section[k]} for k in ("example1", "asteroid", "pooled")],
-                           CODEGEN_COLUMNS))
+        print(codegen_table(section))
     return section
+
+
+def codegen_table(section: dict[str, Any]) -> str:
+    """The generated-solver table (one row per run and the pooled row) of ``codegen_section``."""
+    return format_table([{"run": k, **section[k]} for k in ("example1", "asteroid", "pooled")],
+                        CODEGEN_COLUMNS)
 
 
 def bench_job(
@@ -298,9 +302,10 @@ def bench_job(
         body = {"codegen": generated, "figures": ["bench_codegen.png"],
                 "machine": machine_info()}
         write_summary(out, "bench.json", "bench", parameters, body)
+        write_page(out, "bench.md", codegen_table(generated))
         plot_codegen(generated, out / "bench_codegen.png")
         if echo:
-            print(f"wrote {out / 'bench.json'} and bench_codegen.png")
+            print(f"wrote {out / 'bench.json'}, bench.md and bench_codegen.png")
         return {"command": "bench", "parameters": parameters, **body}
     families = _family_problems(cfg)
     specs = _scaling_specs(cfg)

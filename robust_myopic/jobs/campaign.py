@@ -11,7 +11,6 @@ from typing import Any
 
 from tqdm import tqdm
 
-from .._io import atomic_write_bytes
 from .._validate import positive_int
 from ..errors import InvalidParameterError
 from ..solvers import check_formulation
@@ -19,7 +18,7 @@ from ..solvers.exact.sampling import SamplingSolver
 from ..studies.campaign import SCENARIOS, aggregate, finished_runs, run_campaign, throughput
 from ..studies.executors import make_executor, thread_share
 from ..studies.theory import theorem1_check
-from .common import format_table, write_summary
+from .common import format_table, write_page, write_summary
 
 __all__ = ["TABLE_COLUMNS", "campaign_job"]
 
@@ -116,7 +115,9 @@ def campaign_job(
     _warn_lost(rows, body, echo)
     write_summary(out, "campaign.json", "campaign", parameters, body)
     table = format_table(rows, TABLE_COLUMNS)
-    atomic_write_bytes(out / "campaign.md", (table + "\n").encode())
+    note = (f"{resumed} of {n} runs were read from run files an earlier invocation of this "
+            "command wrote in the same folder" if resumed else None)
+    write_page(out, "campaign.md", table, note)
     if echo:
         print(table)
         rate = body["throughput"]["runs_per_minute_per_core"]

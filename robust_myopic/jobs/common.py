@@ -1,4 +1,4 @@
-"""Helpers shared by the CLI jobs: summary files and printed tables."""
+"""Helpers shared by the CLI jobs: summary files, results pages and printed tables."""
 
 from __future__ import annotations
 
@@ -11,13 +11,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_json
+from .._io import atomic_write_bytes, atomic_write_json
 from ..errors import CodegenError, GuaranteeWarning
 from ..problem import Problem
 from ..solvers.codegen import MANIFEST
+from .provenance import page_header, provenance
 
 __all__ = ["capture_problems", "codegen_configs", "finish_runs_job", "format_table",
-           "guarantee_warnings", "write_summary"]
+           "guarantee_warnings", "write_page", "write_summary"]
 
 
 @contextmanager
@@ -52,13 +53,23 @@ def guarantee_warnings(echo: bool = True) -> Iterator[list[str]]:
 def write_summary(
     out: Path, filename: str, command: str, parameters: dict[str, Any], body: dict[str, Any]
 ) -> Path:
-    """Write ``out/filename`` = ``{"command", "version", "parameters", **body}`` atomically."""
+    """Write ``out/filename`` = ``{"command", "version", "parameters", **body, "provenance"}``
+    atomically (``provenance``: the commit, machine and command line, :mod:`.provenance`)."""
     from .. import __version__
 
     return atomic_write_json(
         out / filename,
-        {"command": command, "version": __version__, "parameters": parameters, **body},
+        {"command": command, "version": __version__, "parameters": parameters, **body,
+         "provenance": provenance()},
     )
+
+
+def write_page(out: Path, filename: str, tables: str, note: str | None = None) -> Path:
+    """Write ``out/filename``: ``tables`` (Markdown) headed by the command line, the commit,
+    the machine and the time (:func:`.provenance.page_header`), atomically. These files are the
+    documentation's results pages (:mod:`robust_myopic.studies.refresh`)."""
+    text = page_header(provenance(), note) + "\n" + tables.strip() + "\n"
+    return atomic_write_bytes(Path(out) / filename, text.encode())
 
 
 def finish_runs_job(
@@ -66,12 +77,14 @@ def finish_runs_job(
     figures: Sequence[str], notes: list[str], columns: Sequence[str], echo: bool,
 ) -> dict[str, Any]:
     """The end of a scenario job: ``out/summary.json`` with ``runs``, ``figures`` and
-    ``warnings``, the printed table of ``columns``; returns the summary dictionary."""
+    ``warnings``, ``out/summary.md`` and the printed table of ``columns``; returns the summary
+    dictionary."""
     body = {"runs": rows, "figures": list(figures), "warnings": notes}
     write_summary(out, "summary.json", command, parameters, body)
+    write_page(out, "summary.md", format_table(rows, columns))
     if echo:
         print(format_table(rows, columns))
-        print(f"wrote {out / 'summary.json'} and {', '.join(figures) or 'no figure'}")
+        print(f"wrote {out / 'summary.json'}, summary.md and {', '.join(figures) or 'no figure'}")
     return {"command": command, "parameters": parameters, **body}
 
 

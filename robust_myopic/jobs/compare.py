@@ -15,7 +15,6 @@ from typing import Any
 
 from tqdm import tqdm
 
-from .._io import atomic_write_bytes
 from ..plotting import plot_panels
 from ..studies.bench import machine_info
 from ..studies.compare import (
@@ -32,7 +31,7 @@ from ..studies.compare import (
     compare_summary,
 )
 from ..studies.nmpc import nmpc_versions
-from .common import format_table, guarantee_warnings, write_summary
+from .common import format_table, guarantee_warnings, write_page, write_summary
 
 __all__ = ["RUN_COLUMNS", "SUMMARY_COLUMNS", "compare_job"]
 
@@ -150,7 +149,7 @@ def compare_job(
             "versions": versions, "model_advantage": MODEL_ADVANTAGE, "runs": rows,
             "summary": summary, "figures": [figure.name], "warnings": notes}
     write_summary(out, "compare.json", "compare", parameters, body)
-    atomic_write_bytes(out / "compare.md", _markdown(rows, summary).encode())
+    write_page(out, "compare.md", _markdown(rows, summary))
     if echo:
         print(format_table(summary, SUMMARY_COLUMNS))
         print(f"do-mpc's model advantage: {MODEL_ADVANTAGE}")

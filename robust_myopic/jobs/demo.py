@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from .asteroid import asteroid_job
-from .common import format_table, write_summary
+from .common import format_table, write_page, write_summary
 from .example1 import example1_job
 
 __all__ = ["DEMO_FORMULATION", "demo_job"]
@@ -38,8 +38,10 @@ def demo_job(out: Path, echo: bool = True) -> dict[str, Any]:
     notes = ex1["warnings"] + ast["warnings"]
     write_summary(out, "summary.json", "demo", parameters,
                   {"runs": runs, "figures": figures, "warnings": notes})
+    table = format_table(runs, _COLUMNS)
+    write_page(out, "summary.md", table)
     if echo:
-        print(format_table(runs, _COLUMNS))
-        print(f"wrote {out / 'summary.json'} and {len(figures)} figures")
+        print(table)
+        print(f"wrote {out / 'summary.json'}, summary.md and {len(figures)} figures")
     return {"command": "demo", "parameters": parameters, "runs": runs, "figures": figures,
             "warnings": notes}

@@ -36,7 +36,7 @@ from ..solvers.conic.compiled import Compiled
 from ..solvers.conic.direct import SOLVED, solve_cvxpy
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
-from .common import capture_problems, format_table, write_summary
+from .common import capture_problems, format_table, write_page, write_summary
 
 __all__ = ["NOT_EXPORTED", "export_job", "first_problem"]
 
@@ -108,10 +108,10 @@ def _clarabel_u(comp: Compiled) -> FloatArray:
     return u_clarabel
 
 
-def _print_export(out: Path, usage: Path, body: dict[str, Any]) -> None:
-    """Print the export's summary row (from ``export.json``'s ``body``) and where it wrote."""
+def _export_table(body: dict[str, Any]) -> str:
+    """The export's summary row (from ``export.json``'s ``body``) as a Markdown table."""
     example = body["example"]
-    print(format_table([{"scenario": body["scenario"], "formulation": body["formulation"],
+    return format_table([{"scenario": body["scenario"], "formulation": body["formulation"],
                          "controller": body["controller"], "slots": body["pair_slots"],
                          "parameters": body["parameter_values"],
                          "c_kB": body["code"]["c_bytes"] / 1e3,
@@ -119,8 +119,7 @@ def _print_export(out: Path, usage: Path, body: dict[str, Any]) -> None:
                          "c_solve_ms": example["solve_time_s"] * 1e3,
                          "u_diff": example["max_abs_diff_u"]}],
                        ["scenario", "formulation", "controller", "slots", "parameters", "c_kB",
-                        "build_s", "c_solve_ms", "u_diff"]))
-    print(f"wrote {out / MANIFEST}, the solver in {out / 'solver'}, the C example in {usage}")
+                        "build_s", "c_solve_ms", "u_diff"])
 
 
 def export_job(
@@ -190,5 +189,9 @@ def export_job(
     write_summary(out, MANIFEST, "export", {"scenario": scenario, "formulation": formulation,
                                            "controller": controller, "delta": delta,
                                            "slots": slots, "march": march}, body)
-    _print_export(out, usage, body)
+    table = _export_table(body)
+    write_page(out, "export.md", table)
+    print(table)
+    print(f"wrote {out / MANIFEST}, export.md, the solver in {out / 'solver'}, the C example in "
+          f"{usage}")
     return body

@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .._io import atomic_write_bytes
 from .._validate import positive_float, positive_int
 from ..errors import InvalidParameterError
 from ..plotting import plot_validation
@@ -21,7 +20,7 @@ from ..studies.instances import InstanceSpec, random_problem, squashed_problem
 from ..studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
 from ..studies.scenarios.example1 import Example1Config, run_example1
 from ..studies.validation import InstanceResult, summarize, validate_problems
-from .common import format_table, write_summary
+from .common import format_table, write_page, write_summary
 
 __all__ = ["CONIC", "LANDING_COLUMNS", "TABLE_COLUMNS", "asteroid_problems",
            "random_landing_problems", "validate_job"]
@@ -173,7 +172,7 @@ def _write_table(out: Path, rows: list[dict[str, Any]], figures: dict[str, Any],
         landing = [{"formulation": f, **figures["landing"][f]} for f in formulations]
         table += "\n\nlanding family (per-trajectory touchdown)\n" + format_table(
             landing, LANDING_COLUMNS)
-    atomic_write_bytes(out / "validation.md", (table + "\n").encode())
+    write_page(out, "validation.md", table)
     return table
 
 

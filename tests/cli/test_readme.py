@@ -1,4 +1,5 @@
-"""The README's Python example runs as written (keeps the documentation true)."""
+"""The README's Python examples run as written, and the documented module table matches the
+tree (keeps the documentation true)."""
 
 from __future__ import annotations
 
@@ -32,14 +33,17 @@ def test_readme_python_example_runs(capsys):
     assert collided == "False" and float(distance) == final
 
 
+ROOT = Path(__file__).resolve().parents[2]
+
+
 def _module_table() -> dict[str, str]:
-    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    text = (ROOT / "docs" / "architecture.md").read_text()
     section = text.split("## What is in the package", 1)[1].split("\n## ", 1)[0]
     rows = [line for line in section.splitlines() if line.startswith("| `")]
     return {cell: row for row in rows for cell in re.findall(r"`([^`]+)`", row.split("|")[1])}
 
 
-def test_the_readme_module_table_matches_the_tree():
+def test_the_documented_module_table_matches_the_tree():
     package = Path(__file__).resolve().parents[2] / "robust_myopic"
     table = _module_table()
     entries = {p.name + ("/" if p.is_dir() else "") for p in package.iterdir()
@@ -58,7 +62,7 @@ def test_the_readme_module_table_matches_the_tree():
             if folder == "solvers/conic/" and stem in ("box_socp", "ellipsoid_socp",
                                                         "ellipsoid_sdp", "cutting_set"):
                 continue  # "one module per formulation"
-            assert stem in row, f"{folder}{path.name} is not described in the README table"
+            assert stem in row, f"{folder}{path.name} is not described in docs/architecture.md"
 
 
 def test_readme_own_system_snippet_runs(capsys):
@@ -81,8 +85,8 @@ def test_readme_own_system_snippet_runs(capsys):
     assert float(clearance) == round(run.min_clearance, 2)
 
 
-def _block_after(marker: str) -> str:
-    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+def _block_after(marker: str, page: str = "README.md") -> str:
+    text = (ROOT / page).read_text()
     block = re.search(r"```python\n(.*?)```", text.split(marker, 1)[1], re.S)
     assert block is not None
     return block.group(1)
@@ -90,12 +94,13 @@ def _block_after(marker: str) -> str:
 
 @pytest.mark.extras
 def test_readme_python_control_snippet_runs(capsys):
-    """The python-control snippet (at most 10 lines) runs after the own-system one as written:
+    """The guide's python-control snippet (at most 10 lines) runs after the README's own-system
+    one as written:
     its plant is the own-system truth (the derivatives agree), its run safe on the true path,
     its errors inside the set, and it ends near the target."""
     pytest.importorskip("control", minversion="0.10",
                         reason="needs python-control, the optional [control] extra")
-    snippet = _block_after("**A python-control system**")
+    snippet = _block_after("**A python-control system**", "docs/guide/own-system.md")
     assert len(snippet.splitlines()) <= 10
     namespace: dict = {}
     exec(compile(_block_after("**Your own system**"), "README.md", "exec"), namespace)
@@ -112,3 +117,9 @@ def test_readme_python_control_snippet_runs(capsys):
     assert gap.min() > 0.0 and run.delta_covers_error is True
     assert float(np.linalg.norm(run.positions[-1])) < 5.0
     capsys.readouterr()
+
+
+def test_the_guide_shows_the_readme_own_system_snippet_unchanged():
+    """The own-system page repeats the README's snippet; the two cannot drift apart."""
+    assert _block_after("**Your own system**", "docs/guide/own-system.md") == _block_after(
+        "**Your own system**")

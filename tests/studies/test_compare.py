@@ -34,7 +34,7 @@ from robust_myopic.studies.nmpc import import_do_mpc
 from robust_myopic.studies.scenarios.example1 import Example1Config, run_example1
 from robust_myopic.studies.scenarios.unicycle import UnicycleConfig, run_unicycle
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+OUTPUTS = Path(__file__).resolve().parents[2] / "docs" / "outputs.md"
 
 
 def needs_do_mpc():
@@ -245,8 +245,8 @@ def test_a_non_finite_observation_holds_the_input():
 
 
 def _documented(section_marker):
-    """Field names of the README table that follows ``section_marker``."""
-    text = README.read_text().split(section_marker, 1)[1]
+    """Field names of the output-file table (docs/outputs.md) that follows ``section_marker``."""
+    text = OUTPUTS.read_text().split(section_marker, 1)[1]
     table = text.split("\n\n", 2)[1]
     return {name for line in table.splitlines() if line.startswith("| `")
             for name in re.findall(r"`(\w+)`", line.split("|")[1])}
