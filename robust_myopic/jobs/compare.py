@@ -2,7 +2,7 @@
 multi-stage NMPC given the true model, on Example 1 and the unicycle scene
 (:mod:`robust_myopic.studies.compare`; the NMPC needs the ``[compare]`` extra).
 
-Writes ``compare.json`` (fields in the README's output section), ``compare.md`` (the tables
+Writes ``compare.json`` (fields in ``docs/outputs.md``), ``compare.md`` (the tables
 and the model advantage in words), ``compare_paths.png`` (the true paths of both controllers
 per scene) and the run records in ``runs/``; prints the summary table.
 """

@@ -29,7 +29,7 @@ TABLE_COLUMNS = UNICYCLE_COLUMNS
 
 def _row(rec: RunRecord, case: Case, cfg: Any, reference: RunRecord | None,
          seed: int | None) -> dict[str, Any]:
-    """The summary row of one run with the case's fields (documented in the README)."""
+    """The summary row of one run with the case's fields (documented in ``docs/outputs.md``)."""
     radius = float(rec.error or 0.0) + ARRIVAL_MARGIN_M
     arrived = arrival_cycles(rec, radius, cfg.cycle_duration)
     ref = (arrival_cycles(reference, radius, cfg.cycle_duration) if reference is not None

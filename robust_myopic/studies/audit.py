@@ -101,7 +101,7 @@ class RunAudit:
     cycles: list[CycleAudit] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
-        """The run's audit fields (documented in the README, "Audit")."""
+        """The run's audit fields (documented in ``docs/outputs.md``)."""
         flown = [c for c in self.cycles if c.flown_inside is not None]
         other = [c for c in self.cycles if c.other_inside is not None]
         out_flown = [c for c in flown if not c.flown_inside]

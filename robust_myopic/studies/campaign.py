@@ -279,7 +279,7 @@ def _memory_group(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows per scenario × error model × controller × formulation (fields in the README)."""
+    """Rows per scenario, error model, controller and formulation (``docs/outputs.md``)."""
     groups: dict[tuple[str, str, str, str], list[dict[str, Any]]] = {}
     for result in results:
         for row in result["results"]:

@@ -246,7 +246,7 @@ FAILURE_STATUSES = ("solver_error", "decision_error")
 
 
 def compare_row(run: CompareRun) -> dict[str, Any]:
-    """The row of one run (fields documented in the README's ``compare.json`` section)."""
+    """The row of one run (fields documented in ``docs/outputs.md``, ``compare``)."""
     rec = run.record
     ms = rec.decision_times() * 1e3
     radius = run.error + ARRIVAL_MARGIN_M

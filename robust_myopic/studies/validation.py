@@ -296,7 +296,7 @@ def _quantile(values: list[float], q: float) -> float | None:
 
 
 def summarize(results: Sequence[InstanceResult], formulations: Sequence[str]) -> dict[str, Any]:
-    """Per-formulation figures of ``validation.json`` (fields documented in the README)."""
+    """Per-formulation figures of ``validation.json`` (fields documented in ``docs/outputs.md``)."""
     out: dict[str, Any] = {}
     for name in formulations:
         outcomes = [r.outcomes[name] for r in results]

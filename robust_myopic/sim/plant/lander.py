@@ -63,7 +63,7 @@ class AsteroidLander:
         interval: its error control rejects and shrinks a step the tolerances do not
         allow, so this only spares the start-up steps of :func:`solve_ivp`'s own guess
         (16 instead of 47 gravity evaluations per 2 s probe, positions within 6e-14 m of
-        an ``rtol = 1e-13`` solution; README "Benchmarks", truth simulator).
+        an ``rtol = 1e-13`` solution; ``docs/guide/benchmarks.md``, the truth simulator).
     """
 
     def __init__(

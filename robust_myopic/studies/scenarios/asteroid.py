@@ -18,7 +18,7 @@ the surface — as the paper's centre lies 4.7 m below the real surface.
 
 The paper omits the input bound, probe size, ``t_max`` and initial velocity;
 the choices here (:class:`AsteroidConfig`) and why are documented there and
-in the README. The controller computes ``t_go`` from a local plane of the map
+in ``docs/guide/bennu.md``. The controller computes ``t_go`` from a local plane of the map
 at the landing site (the area-weighted mesh normal within 10 m): the predicted
 constant-input path's first crossing of that plane.
 """

@@ -34,7 +34,8 @@ The scene (:class:`UnicycleConfig`; every value is a documented choice):
 How it was chosen: a grid of 48 designs (``L`` 8 / 12 / 16, ``ε`` 1 / 1.5 s, probes 0.5 /
 0.8 m/s, windows 8 / 16, look-ahead 4 / 6 s) at seed 0, then 5 seeds of the best; anisotropic
 probes (smaller in ``s``) widen the usable ``s`` range but arrive later relative to perfect
-observations. The outcomes per seed are in the README's unicycle section.
+observations. The outcomes are on the scenarios results page (``docs/results/scenarios.md``)
+and, for the scans, in ``CHANGELOG.md``.
 
 Arrival (:func:`arrival_cycles`) is the first time the true point comes within a radius of
 the goal, in cycles; the reference is the same robust controller with perfect observations.
