@@ -8,6 +8,7 @@ concatenated under the page's title. Nothing on a page is typed by hand::
     python -m robust_myopic.studies.refresh                 # every page, full size
     python -m robust_myopic.studies.refresh --only bennu    # one page
     python -m robust_myopic.studies.refresh --quick         # CI: small runs, structure only
+    python -m robust_myopic.studies.refresh --resume        # go on after an interruption
 
 ``--quick`` runs small versions of the same commands, writes the pages into a temporary folder
 (never over ``docs/results``) and checks their structure (:func:`check_page`), not their
@@ -18,7 +19,9 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import os
+import shlex
 import sys
 import tempfile
 import time
@@ -151,8 +154,22 @@ def _argv(command: Command, work: Path, out: Path) -> list[str]:
     return args if "--out" in args else [*args, "--out", str(out)]
 
 
-def _run(page: Page, commands: Sequence[Command], work: Path) -> tuple[str, float]:
-    """Run ``commands`` (each into its own folder); the page's text and the seconds taken."""
+def _finished(out: Path, command: Command, args: Sequence[str]) -> bool:
+    """Whether ``out`` already holds what ``args`` writes, from a clean checkout: its JSON's
+    provenance names the same command line and no uncommitted change."""
+    try:
+        written = json.loads((out / command.writes).with_suffix(".json").read_text())
+    except (OSError, ValueError):
+        return False
+    block = written.get("provenance") or {}
+    return (block.get("command_line") == "robust-myopic " + shlex.join(args)
+            and block.get("dirty") is False and (out / command.writes).is_file())
+
+
+def _run(page: Page, commands: Sequence[Command], work: Path,
+         resume: bool = False) -> tuple[str, float]:
+    """Run ``commands`` (each into its own folder; with ``resume`` a command whose output is
+    already there is not run again); the page's text and the seconds taken."""
     from ..cli import main as cli_main
 
     sections = []
@@ -164,7 +181,9 @@ def _run(page: Page, commands: Sequence[Command], work: Path) -> tuple[str, floa
             continue
         args = _argv(command, work, work / page.name / str(i))
         out = Path(args[args.index("--out") + 1])
-        if cli_main(args) != 0:
+        if resume and _finished(out, command, args):
+            print(f"refresh: kept {out / command.writes} (written by the same command)")
+        elif cli_main(args) != 0:
             raise RuntimeError(f"refresh {page.name}: `robust-myopic {' '.join(args)}` failed")
         sections.append((out / command.writes).read_text())
     took = time.perf_counter() - started
@@ -203,7 +222,8 @@ def check_page(text: str, page: Page, quick: bool = False) -> list[str]:
 
 
 def refresh(names: Sequence[str] | None = None, *, quick: bool = False,
-            pages: Path | None = None, work: Path | None = None) -> dict[str, float]:
+            pages: Path | None = None, work: Path | None = None,
+            resume: bool = False) -> dict[str, float]:
     """Regenerate results pages; returns the seconds each took.
 
     Parameters
@@ -217,6 +237,10 @@ def refresh(names: Sequence[str] | None = None, *, quick: bool = False,
         folder).
     work : Path, optional
         The commands' output folders (default ``./results/refresh``; campaigns resume there).
+    resume : bool
+        Keep a command's output already in its folder when its provenance names the same
+        command line and a clean checkout (an interrupted refresh goes on where it stopped;
+        the page's section still names the commit that wrote it).
 
     Raises
     ------
@@ -240,7 +264,7 @@ def refresh(names: Sequence[str] | None = None, *, quick: bool = False,
         commands = page.quick if quick else page.full
         if not commands:
             continue
-        text, times[name] = _run(page, commands, work / ("quick" if quick else "full"))
+        text, times[name] = _run(page, commands, work / ("quick" if quick else "full"), resume)
         problems = check_page(text, page, quick)
         if problems:
             raise RuntimeError("; ".join(problems))
@@ -261,9 +285,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--pages", type=Path, help="where the pages go (default docs/results)")
     parser.add_argument("--work", type=Path, help="the commands' output folders "
                         "(default ./results/refresh)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the outputs a previous refresh wrote with the same command "
+                        "lines on a clean checkout")
     args = parser.parse_args(argv)
     try:
-        refresh(args.only, quick=args.quick, pages=args.pages, work=args.work)
+        refresh(args.only, quick=args.quick, pages=args.pages, work=args.work,
+                resume=args.resume)
     except (InvalidParameterError, RuntimeError) as exc:
         print(f"refresh: error: {exc}", file=sys.stderr)
         return 2

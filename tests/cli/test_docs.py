@@ -196,3 +196,24 @@ def test_a_quick_refresh_writes_well_formed_pages_and_the_check_can_fail(tmp_pat
                                                          quick=True))
     with pytest.raises(InvalidParameterError, match="unknown results page"):
         refresh(["no-such-page"], quick=True, pages=tmp_path)
+
+
+def test_a_resumed_refresh_keeps_what_the_same_command_wrote(tmp_path, monkeypatch, capsys):
+    """``resume`` keeps an output whose provenance names the same command on a clean checkout,
+    and runs the command again when the checkout was dirty."""
+    import robust_myopic.jobs.provenance as prov
+
+    monkeypatch.setattr(prov, "git_commit", lambda path=None: {"commit": "abc", "dirty": False})
+    kwargs = {"quick": True, "pages": tmp_path / "pages", "work": tmp_path / "work"}
+    refresh(["example1"], **kwargs)
+    first = (tmp_path / "pages" / "example1.md").read_text()
+    capsys.readouterr()
+    refresh(["example1"], resume=True, **kwargs)
+    assert "refresh: kept" in capsys.readouterr().out
+    again = (tmp_path / "pages" / "example1.md").read_text()
+    assert again.split("\n## ", 1)[1] == first.split("\n## ", 1)[1]  # the same section
+    monkeypatch.setattr(prov, "git_commit", lambda path=None: {"commit": "abc", "dirty": True})
+    refresh(["example1"], **kwargs)  # written from a dirty checkout ...
+    capsys.readouterr()
+    refresh(["example1"], resume=True, **kwargs)  # ... is run again
+    assert "refresh: kept" not in capsys.readouterr().out
