@@ -129,12 +129,16 @@ PAGES: tuple[Page, ...] = (
          "`robust-myopic export` (cvxpygen + qocogen) for Example 1 and a landing, then the "
          "generated solver against Clarabel on every cycle of a robust run "
          "(`bench --only-codegen`). Needs the `[codegen]` extra, a C compiler and cmake.",
-         (Command(("export", "--scenario", "example1", "--out", "{work}/exports/example1"),
+         (Command(("export", "--scenario", "example1", "--formulation", "box-socp",
+                   "--out", "{work}/exports/example1"),
                   "export.md", _CODEGEN),
-          Command(("export", "--scenario", "asteroid", "--out", "{work}/exports/asteroid"),
+          Command(("export", "--scenario", "asteroid", "--formulation", "box-socp",
+                   "--out", "{work}/exports/asteroid"),
                   "export.md", _CODEGEN),
           Command(("bench", "--only-codegen", "--codegen", "{work}/exports"), "bench.md",
-                  _CODEGEN))),
+                  _CODEGEN)),
+         (Command(("export", "--scenario", "example1", "--formulation", "box-socp",
+                   "--out", "{work}/exports/example1"), "export.md", _CODEGEN),)),
 )
 
 
@@ -183,8 +187,14 @@ def _run(page: Page, commands: Sequence[Command], work: Path,
         out = Path(args[args.index("--out") + 1])
         if resume and _finished(out, command, args):
             print(f"refresh: kept {out / command.writes} (written by the same command)")
-        elif cli_main(args) != 0:
-            raise RuntimeError(f"refresh {page.name}: `robust-myopic {' '.join(args)}` failed")
+        else:
+            try:
+                code = cli_main(args)
+            except SystemExit as exc:  # argparse refused the arguments
+                code = exc.code if isinstance(exc.code, int) else 2
+            if code != 0:
+                raise RuntimeError(f"refresh {page.name}: `robust-myopic {' '.join(args)}` "
+                                   f"failed (exit code {code})")
         sections.append((out / command.writes).read_text())
     took = time.perf_counter() - started
     text = (f"# {page.title}\n\n{page.intro}\n\nRegenerate this page with "

@@ -217,3 +217,16 @@ def test_a_resumed_refresh_keeps_what_the_same_command_wrote(tmp_path, monkeypat
     capsys.readouterr()
     refresh(["example1"], resume=True, **kwargs)  # ... is run again
     assert "refresh: kept" not in capsys.readouterr().out
+
+
+def test_every_refresh_command_is_one_the_cli_accepts(tmp_path):
+    """Each page's full and quick commands parse as the CLI would take them (a refused
+    argument would stop a two-hour refresh at its last page)."""
+    from robust_myopic.cli import build_parser
+    from robust_myopic.studies.refresh import _argv
+
+    for page in PAGES:
+        for command in (*page.full, *page.quick):
+            args = _argv(command, tmp_path, tmp_path / "out")
+            parsed = build_parser().parse_args(args)
+            assert parsed.command == command.argv[0]
