@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from ..studies.campaign import SCENARIOS, aggregate, finished_runs, run_campaign
 from ..studies.executors import make_executor, thread_share
 from ..studies.theory import theorem1_check
 from .common import format_table, write_page, write_summary
+from .provenance import git_commit
 
 __all__ = ["TABLE_COLUMNS", "campaign_job"]
 
@@ -38,6 +40,17 @@ def _warn_lost(rows: list[dict[str, Any]], body: dict[str, Any], echo: bool) -> 
                             "uncertainty set: the paper's guarantee does not apply to them"]
         if echo:
             print(f"warning: {body['warnings'][0]}", file=sys.stderr)
+
+
+def _resumed_note(results: list[dict[str, Any]], resumed: int, n: int) -> str | None:
+    """Say how many runs were read from disk and which commits wrote them (None: none was)."""
+    if not resumed:
+        return None
+    counts = Counter(str((r.get("written_by") or {}).get("commit") or "not recorded")[:12]
+                     for r in results)
+    by = ", ".join(f"{count} by {commit}" for commit, count in counts.most_common())
+    return (f"{resumed} of {n} runs were read from the run files already in the folder "
+            f"(written by earlier invocations); the run files' commits: {by}")
 
 
 def _checked_controllers(controllers: Sequence[str]) -> tuple[str, ...]:
@@ -91,7 +104,8 @@ def campaign_job(
                                executor=pool, out=out, cycles=cycles, progress=bar.update,
                                sampling_options=sampling_options,
                                side_information=side_information, memory=memory,
-                               model_window=window, controllers=chosen)
+                               model_window=window, controllers=chosen,
+                               written_by=git_commit())
     wall = time.perf_counter() - started
     rows = aggregate(results)
     n_workers = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
@@ -115,8 +129,7 @@ def campaign_job(
     _warn_lost(rows, body, echo)
     write_summary(out, "campaign.json", "campaign", parameters, body)
     table = format_table(rows, TABLE_COLUMNS)
-    note = (f"{resumed} of {n} runs were read from run files an earlier invocation of this "
-            "command wrote in the same folder" if resumed else None)
+    note = _resumed_note(results, resumed, n)
     write_page(out, "campaign.md", table, note)
     if echo:
         print(table)

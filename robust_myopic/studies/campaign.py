@@ -197,10 +197,11 @@ def run_campaign(
     executor: Executor, out: Path, cycles: int | None = None, progress: Any = None,
     sampling_options: dict[str, Any] | None = None, side_information: bool = True,
     memory: bool | None = None, controllers: Sequence[str] = ("nominal", "robust"),
-    model_window: int = 1,
+    model_window: int = 1, written_by: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a campaign; returns the ``runs`` results in index order (a resumed
-    draw keeps the rows it was written with)."""
+    draw keeps the rows it was written with). ``written_by`` (e.g. the commit) is stored in
+    each run file this invocation writes, so that a resumed campaign can say what wrote it."""
     folder = Path(out) / "runs"
     done = _finished(folder, scenario)
     todo = [i for i in range(runs) if i not in done]
@@ -223,7 +224,10 @@ def run_campaign(
         finished, _ = wait(pending, return_when=FIRST_COMPLETED)
         for future in finished:
             index = pending.pop(future)
-            atomic_write_json(folder / f"{scenario}-{index:06d}.json", future.result())
+            result = future.result()
+            if written_by is not None:
+                result = {**result, "written_by": written_by}
+            atomic_write_json(folder / f"{scenario}-{index:06d}.json", result)
             if progress is not None:
                 progress(1)
     import json

@@ -277,3 +277,26 @@ def test_process_workers_get_their_share_of_blas_threads(monkeypatch):
     assert thread_share(2) == max(1, (os.cpu_count() or 1) // 2)
     assert seen["MKL_NUM_THREADS"] == "7"
     assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["MKL_NUM_THREADS"] == "7"
+
+
+def test_a_resumed_campaign_says_which_commits_wrote_its_runs(tmp_path, monkeypatch):
+    """Each run file names the checkout that ran it; resuming counts them on the page."""
+    import robust_myopic.jobs.campaign as job
+    from robust_myopic.jobs.campaign import campaign_job
+
+    monkeypatch.setattr(job, "git_commit", lambda: {"commit": "a1b2c3d4e5f6a7b8", "dirty": False})
+    args = {"scenario": "example1", "runs": 2, "cycles": 2, "executor": "serial",
+            "controllers": ("robust",), "echo": False}
+    campaign_job(tmp_path, **args)
+    files = sorted((tmp_path / "runs").glob("example1-*.json"))
+    assert [json.loads(f.read_text())["written_by"] for f in files] == [
+        {"commit": "a1b2c3d4e5f6a7b8", "dirty": False}] * 2
+    assert "| note |" not in (tmp_path / "campaign.md").read_text()  # nothing was resumed
+    data = json.loads(files[0].read_text())
+    del data["written_by"]  # a run file from before the field existed
+    files[0].write_text(json.dumps(data))
+    campaign_job(tmp_path, **{**args, "runs": 3})
+    page = (tmp_path / "campaign.md").read_text()
+    assert ("| note | 2 of 3 runs were read from the run files already in the folder (written "
+            "by earlier invocations); the run files' commits: 2 by a1b2c3d4e5f6, 1 by not "
+            "recorded |") in page
