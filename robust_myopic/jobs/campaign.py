@@ -27,7 +27,18 @@ __all__ = ["TABLE_COLUMNS", "campaign_job"]
 TABLE_COLUMNS = ("scenario", "error_model", "controller", "formulation", "runs", "collisions",
                  "collision_rate", "landed_runs", "not_landed_runs", "fallback_cycles",
                  "infeasible_cycles", "audit_runs_outside", "audit_cycles_outside",
-                 "wall_time_s")
+                 "wall_time_s", "final_distance_p50_m", "final_distance_p90_m",
+                 "final_distance_max_m", "landing_error_p90_m", "landing_error_max_m")
+
+
+def _table_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The groups with their distance quantiles flattened for the table (m)."""
+    flat = []
+    for row in rows:
+        extra = {f"{key}_{q}_m": (row.get(key) or {}).get(q)
+                 for key in ("final_distance", "landing_error") for q in ("p50", "p90", "max")}
+        flat.append({**row, **extra})
+    return flat
 
 
 
@@ -128,7 +139,7 @@ def campaign_job(
                                               thread_share(n_workers))}
     _warn_lost(rows, body, echo)
     write_summary(out, "campaign.json", "campaign", parameters, body)
-    table = format_table(rows, TABLE_COLUMNS)
+    table = format_table(_table_rows(rows), TABLE_COLUMNS)
     note = _resumed_note(results, resumed, n)
     write_page(out, "campaign.md", table, note)
     if echo:

@@ -300,3 +300,12 @@ def test_a_resumed_campaign_says_which_commits_wrote_its_runs(tmp_path, monkeypa
     assert ("| note | 2 of 3 runs were read from the run files already in the folder (written "
             "by earlier invocations); the run files' commits: 2 by a1b2c3d4e5f6, 1 by not "
             "recorded |") in page
+    # the table's distance quantiles are the groups' own (campaign.json)
+    group = json.loads((tmp_path / "campaign.json").read_text())["groups"][0]
+    header, _, row = [line for line in page.splitlines() if line.startswith("| scenario")
+                      or line.startswith("|-") or line.startswith("| example1")][:3]
+    cells = dict(zip([c.strip() for c in header.split("|")[1:-1]],
+                     [c.strip() for c in row.split("|")[1:-1]], strict=True))
+    assert float(cells["final_distance_p90_m"]) == pytest.approx(
+        group["final_distance"]["p90"], abs=5e-4)
+    assert cells["landing_error_p90_m"] == "-"  # Example 1 is not a landing
