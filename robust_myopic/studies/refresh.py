@@ -170,6 +170,15 @@ def _finished(out: Path, command: Command, args: Sequence[str]) -> bool:
             and block.get("dirty") is False and (out / command.writes).is_file())
 
 
+def _elapsed(out: Path, command: Command, measured: float) -> float:
+    """The seconds the command took by its own provenance (``measured`` when it has none)."""
+    try:
+        written = json.loads((out / command.writes).with_suffix(".json").read_text())
+        return float(written["provenance"]["elapsed_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return measured
+
+
 def _run(page: Page, commands: Sequence[Command], work: Path,
          resume: bool = False) -> tuple[str, float]:
     """Run ``commands`` (each into its own folder; with ``resume`` a command whose output is
@@ -177,7 +186,7 @@ def _run(page: Page, commands: Sequence[Command], work: Path,
     from ..cli import main as cli_main
 
     sections = []
-    started = time.perf_counter()
+    took = 0.0
     for i, command in enumerate(commands, 1):
         why = _missing(command)
         if why is not None:
@@ -185,6 +194,7 @@ def _run(page: Page, commands: Sequence[Command], work: Path,
             continue
         args = _argv(command, work, work / page.name / str(i))
         out = Path(args[args.index("--out") + 1])
+        started = time.perf_counter()
         if resume and _finished(out, command, args):
             print(f"refresh: kept {out / command.writes} (written by the same command)")
         else:
@@ -196,10 +206,10 @@ def _run(page: Page, commands: Sequence[Command], work: Path,
                 raise RuntimeError(f"refresh {page.name}: `robust-myopic {' '.join(args)}` "
                                    f"failed (exit code {code})")
         sections.append((out / command.writes).read_text())
-    took = time.perf_counter() - started
+        took += _elapsed(out, command, time.perf_counter() - started)
     text = (f"# {page.title}\n\n{page.intro}\n\nRegenerate this page with "
-            f"`python -m robust_myopic.studies.refresh --only {page.name}`; it took "
-            f"{took:.0f} s when it was written.\n\n" + "\n".join(sections))
+            f"`python -m robust_myopic.studies.refresh --only {page.name}`; its commands took "
+            f"{took:.0f} s when they were run.\n\n" + "\n".join(sections))
     return text, took
 
 
