@@ -289,7 +289,7 @@ def refresh(names: Sequence[str] | None = None, *, quick: bool = False,
         if problems:
             raise RuntimeError("; ".join(problems))
         atomic_write_bytes(target / f"{name}.md", text.encode())
-        print(f"refresh: wrote {target / (name + '.md')} in {times[name]:.0f} s")
+        print(f"refresh: wrote {target / (name + '.md')} (its commands: {times[name]:.0f} s)")
     print(f"refresh: {len(times)} pages in {sum(times.values()):.0f} s")
     return times
 
