@@ -28,6 +28,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from .._io import atomic_write_bytes
 from ..errors import InvalidParameterError
@@ -158,25 +159,29 @@ def _argv(command: Command, work: Path, out: Path) -> list[str]:
     return args if "--out" in args else [*args, "--out", str(out)]
 
 
-def _finished(out: Path, command: Command, args: Sequence[str]) -> bool:
-    """Whether ``out`` already holds what ``args`` writes, from a clean checkout: its JSON's
-    provenance names the same command line and no uncommitted change."""
+def _provenance(out: Path, command: Command) -> dict[str, Any]:
+    """The ``provenance`` block of the JSON file beside what ``command`` wrote in ``out``
+    (empty when there is none)."""
     try:
         written = json.loads((out / command.writes).with_suffix(".json").read_text())
     except (OSError, ValueError):
-        return False
-    block = written.get("provenance") or {}
+        return {}
+    block = written.get("provenance") if isinstance(written, dict) else None
+    return block if isinstance(block, dict) else {}
+
+
+def _finished(out: Path, command: Command, args: Sequence[str]) -> bool:
+    """Whether ``out`` already holds what ``args`` writes, from a clean checkout: its JSON's
+    provenance names the same command line and no uncommitted change."""
+    block = _provenance(out, command)
     return (block.get("command_line") == "robust-myopic " + shlex.join(args)
             and block.get("dirty") is False and (out / command.writes).is_file())
 
 
 def _elapsed(out: Path, command: Command, measured: float) -> float:
     """The seconds the command took by its own provenance (``measured`` when it has none)."""
-    try:
-        written = json.loads((out / command.writes).with_suffix(".json").read_text())
-        return float(written["provenance"]["elapsed_s"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return measured
+    elapsed = _provenance(out, command).get("elapsed_s")
+    return float(elapsed) if isinstance(elapsed, (int, float)) else measured
 
 
 def _run(page: Page, commands: Sequence[Command], work: Path,
