@@ -153,7 +153,8 @@ def _case_command(sub: Any) -> None:
     case.add_argument("--seeds", type=int, default=1,
                       help="seeds per error and error model (default 1)")
     case.add_argument("--cycles", type=int, default=None,
-                      help="cycles per run (default: the case's; unicycle 50, others 40)")
+                      help="cycles per run (default: the case's; unicycle 50, quadrotor 200, "
+                      "others 40)")
     case.add_argument("--no-memory-off", dest="memory_off", action="store_false", default=None,
                       help="skip the robust runs with memory off (made by default for the "
                       "unicycle only)")
@@ -168,7 +169,8 @@ def _study_commands(sub: Any) -> None:
     bench = _command(sub, "bench", help="solver-timing benchmarks")
     bench.add_argument("--quick", action="store_true",
                        help="small configuration (under a minute on 2 cores)")
-    _formulation_option(bench, None, default_text="the four conic formulations")
+    _formulation_option(bench, None,
+                        default_text="the exact reference and every conic formulation")
     bench.add_argument("--codegen", type=Path, default=None, metavar="DIR",
                        help="also time the generated C solver (needs the [codegen] extra) on "
                        "every cycle of a robust Example 1 run and a robust landing; the "

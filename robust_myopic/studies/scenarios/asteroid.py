@@ -12,9 +12,8 @@ the Nolan 2013 radar model), obstacle ball centre ``[14, -23, 250]`` m with
 collision check at ``t' = t + 2(m+1)ε``. On the default body (a generated
 triaxial ellipsoid with Bennu's size, see
 :func:`~robust_myopic.sim.plant.shape.ellipsoid_mesh`) the landing site is the
-surface point in the direction of the paper's ``r_f`` and the obstacle centre
-the surface point in the direction of the paper's centre, moved 4.7 m below
-the surface — as the paper's centre lies 4.7 m below the real surface.
+surface point in the direction of the paper's ``r_f``, and the paper's start and obstacle
+centre keep their offsets from the paper's site, carried to this site (``build_scene``).
 
 The paper omits the input bound, probe size, ``t_max`` and initial velocity;
 the choices here (:class:`AsteroidConfig`) and why are documented there and
