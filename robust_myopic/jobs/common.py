@@ -81,9 +81,10 @@ def finish_runs_job(
     dictionary."""
     body = {"runs": rows, "figures": list(figures), "warnings": notes}
     write_summary(out, "summary.json", command, parameters, body)
-    write_page(out, "summary.md", format_table(rows, columns))
+    table = format_table(rows, columns)
+    write_page(out, "summary.md", table)
     if echo:
-        print(format_table(rows, columns))
+        print(table)
         print(f"wrote {out / 'summary.json'}, summary.md and {', '.join(figures) or 'no figure'}")
     return {"command": command, "parameters": parameters, **body}
 

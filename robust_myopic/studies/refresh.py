@@ -26,7 +26,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -65,7 +65,7 @@ class Page:
     title: str
     intro: str
     full: tuple[Command, ...]
-    quick: tuple[Command, ...] = field(default=())
+    quick: tuple[Command, ...]
 
 
 _CODEGEN = ("cvxpygen", "qocogen")
@@ -272,7 +272,7 @@ def refresh(names: Sequence[str] | None = None, *, quick: bool = False,
     InvalidParameterError
         An unknown page name.
     RuntimeError
-        A command failed, or (quick) a page is not well formed.
+        A command failed, or a page is not well formed (:func:`check_page`).
     """
     known = {p.name: p for p in PAGES}
     chosen = list(names or known)
@@ -287,8 +287,6 @@ def refresh(names: Sequence[str] | None = None, *, quick: bool = False,
     for name in chosen:
         page = known[name]
         commands = page.quick if quick else page.full
-        if not commands:
-            continue
         text, times[name] = _run(page, commands, work / ("quick" if quick else "full"), resume)
         problems = check_page(text, page, quick)
         if problems:
