@@ -14,6 +14,7 @@ import pytest
 
 from robust_myopic.errors import InvalidParameterError, UnknownOptionError
 from robust_myopic.solvers import make_formulation
+from robust_myopic.solvers.conic import cutting_set
 from robust_myopic.solvers.exact.sampling import SamplingSolver
 from robust_myopic.studies.instances import InstanceSpec, random_problem
 from robust_myopic.studies.scenarios.asteroid import AsteroidConfig, build_scene, run_asteroid
@@ -78,7 +79,9 @@ def test_cutting_set_finds_a_safe_input_where_box_socp_reports_infeasible():
 def test_reports_cuts_and_iterations():
     d = make_formulation("cutting-set", {"cuts": 4, "max_iterations": 3}).solve(random_problem(1))
     assert 1 <= d.details["cuts"] <= 4
-    assert 1 <= d.details["cut_iterations"] <= 3 * 2  # two starts
+    # two starts, and one more where the decision ends next to the hard constraint
+    assert d.details["boundary_starts"] <= cutting_set.BOUNDARY_STARTS
+    assert 1 <= d.details["cut_iterations"] <= 3 * (2 + d.details["boundary_starts"])
 
 
 def test_bad_options_name_the_parameter():
@@ -148,8 +151,30 @@ def test_the_decision_does_not_depend_on_the_compiled_size(error, index):
             f.compile_exact(problem, slots)
         decisions.append(f.solve(problem))
     assert all(d.status == "optimal" for d in decisions)
+    # the same input to the loop's own settle tolerance (MOVE_TOL of the box), the same value
+    width = problem.decision_set.upper - problem.decision_set.lower
     for d in decisions[1:]:
-        np.testing.assert_allclose(d.u, decisions[0].u, atol=1e-6)
+        assert np.all(np.abs(d.u - decisions[0].u) <= cutting_set.MOVE_TOL * width)
+        assert d.value == pytest.approx(decisions[0].value, rel=1e-7)
     value = judge.evaluate(problem, decisions[0].u)[0]
     sdp = judge.evaluate(problem, make_formulation("ellipsoid-sdp").solve(problem).u)[0]
     assert value >= sdp - 1e-6 * abs(sdp)
+
+
+def test_a_decision_next_to_the_hard_constraint_tries_the_basin_across_it(monkeypatch):
+    # cycle 45 of the e = 4 m landing (validate's landing source, index 101): the chain from the
+    # previous decision ends on the safety boundary at -699.04 and the segment to the other
+    # basin is unsafe; the exact reference finds -698.12 (gap 1.3e-3). The screen cannot
+    # certify an input on the boundary, so the next searched start runs too and ends at -697.81
+    problem = _landing_cycle(45, 4.0)
+    judge = SamplingSolver({"time_limit": None})
+    best = judge.solve(problem).value
+    d = make_formulation("cutting-set").solve(problem)
+    assert d.status == "optimal" and d.details["boundary_starts"] == 1
+    exact = judge.evaluate(problem, d.u)[0]
+    assert exact == pytest.approx(d.value, rel=1e-9)  # the value reported is the exact one
+    assert exact >= best - 1e-3 * abs(best)
+    # without the extra start the decision stays in the first basin, more than 1e-3 below
+    monkeypatch.setattr(cutting_set, "BOUNDARY_STARTS", 0)
+    alone = make_formulation("cutting-set").solve(problem)
+    assert judge.evaluate(problem, alone.u)[0] < best - 1e-3 * abs(best)

@@ -32,7 +32,7 @@ from ..._validate import FloatArray, positive_float, positive_int
 from ...decision import Decision, exhaustive_flags
 from ...errors import InvalidParameterError
 from ...problem import Problem
-from ..exact import AMBIGUOUS, UNSAFE_TOL, exact_clearance
+from ..exact import AMBIGUOUS, SAFE, UNSAFE_TOL, exact_clearance, screen
 from ..exact.inner import DEFAULT_VERTEX_CAP, InnerMinimizer
 from ..registry import register_formulation
 from .box_socp import BoxSOCP
@@ -58,6 +58,10 @@ MOVE_TOL = 1e-4
 SECOND_LOOKS = 2
 #: Points of the grid the second look ranks (screened whole, only for an infeasible decision).
 SECOND_LOOK_BUDGET = 64
+#: Searched starts tried beyond the first when the decision ends where the certified screen
+#: cannot decide its safety (next to a hard constraint: the free space's other side may hold
+#: another basin).
+BOUNDARY_STARTS = 1
 
 
 class CuttingSet(BoxSOCP):
@@ -187,6 +191,8 @@ class CuttingSet(BoxSOCP):
         self._cut_log = []
         began = time.perf_counter()
         decision = super().solve(problem)
+        if decision.status == "optimal":
+            decision = self._across_boundary(problem, decision, began)
         if decision.status != "optimal":
             second = self._second_look(problem)
             if second is not None:
@@ -198,6 +204,39 @@ class CuttingSet(BoxSOCP):
         decision.details["cuts"] = max((c for c, _ in log), default=0)
         decision.details["cut_iterations"] = int(sum(i for _, i in log))
         return decision
+
+    def _across_boundary(self, problem: Problem, decision: Decision, began: float) -> Decision:
+        """``decision`` or a better one from the next searched start (:data:`BOUNDARY_STARTS`)
+        when the certified screen leaves ``decision.u`` undecided: the input lies next to a hard
+        constraint, and the free space is not convex, so the chains from the starts already run
+        may all end on one side of it (``formulations/cutting-set.md``, "Basins across a hard
+        constraint"). ``details["boundary_starts"]``: the chains this added."""
+        decision.details["boundary_starts"] = 0
+        grid = self._reuse.grid
+        if grid is None or screen(problem, np.asarray(decision.u)[None]).status[0] == SAFE:
+            return decision
+        previous = problem.decision_set.clip(problem.reference_u)
+        starts = grid.best(problem, previous, 1 + BOUNDARY_STARTS, self.ambiguous_start)
+        fresh = [u for u in starts if u.tobytes() not in self._reuse.chains][:BOUNDARY_STARTS]
+        best = (decision.value, decision.u, decision.details.get("certified_terms"))
+        solve_time, iterations = decision.solve_time_s, decision.iterations
+        compile_time = decision.compile_time_s
+        for start_u in fresh:
+            chain, spent = self._chain(problem, start_u)
+            compile_time += spent
+            self._reuse.chains[start_u.tobytes()] = chain
+            decision.details["boundary_starts"] += 1
+            decision.details["statuses"] = [*decision.details["statuses"], *chain.statuses]
+            solve_time += chain.solver_time
+            iterations += chain.iterations
+            for value, u, terms in chain.candidates:
+                if value > best[0]:
+                    best = (value, u, [float(v) for v in terms])
+        value, u, terms = best
+        decision.details["certified_terms"] = terms
+        return replace(decision, u=u, value=value, lower_bound=value, solve_time_s=solve_time,
+                       compile_time_s=compile_time, iterations=iterations,
+                       wall_time_s=time.perf_counter() - began)
 
     def _second_look(self, problem: Problem) -> Decision | None:
         """Where every start reported infeasible: the cut loop linearised at a grid input the
