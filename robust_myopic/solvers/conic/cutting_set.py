@@ -229,12 +229,12 @@ class CuttingSet(BoxSOCP):
             decision.details["statuses"] = [*decision.details["statuses"], *chain.statuses]
             solve_time += chain.solver_time
             iterations += chain.iterations
-            for value, u, terms in chain.candidates:
+            for value, u_c, terms in chain.candidates:
                 if value > best[0]:
-                    best = (value, u, [float(v) for v in terms])
-        value, u, terms = best
-        decision.details["certified_terms"] = terms
-        return replace(decision, u=u, value=value, lower_bound=value, solve_time_s=solve_time,
+                    best = (value, u_c, [float(v) for v in terms])
+        decision.details["certified_terms"] = best[2]
+        return replace(decision, u=best[1], value=best[0], lower_bound=best[0],
+                       solve_time_s=solve_time,
                        compile_time_s=compile_time, iterations=iterations,
                        wall_time_s=time.perf_counter() - began)
 
