@@ -162,21 +162,19 @@ def test_the_decision_does_not_depend_on_the_compiled_size(error, index):
 
 
 def test_a_decision_next_to_the_hard_constraint_tries_the_basin_across_it(monkeypatch):
-    # cycle 48 of validate's e = 2 m landing (box-socp's flight: a change of its decisions moves
-    # the cycles): the chain from the previous decision ends on the safety boundary at -219.57;
-    # the screen cannot certify an input on the boundary, so the next searched start runs too
-    # and ends in the basin across it at -219.22, above the exact reference's own -219.53
-    problem = _landing_cycle(48, 2.0)
+    # cycle 45 of the e = 4 m landing (validate's landing source, index 101): the chain from the
+    # previous decision ends on the safety boundary at -699.04 and the segment to the other
+    # basin is unsafe; the exact reference finds -698.12 (gap 1.3e-3). The screen cannot
+    # certify an input on the boundary, so the next searched start runs too and ends at -697.81
+    problem = _landing_cycle(45, 4.0)
     judge = SamplingSolver({"time_limit": None})
-    reference = judge.solve(problem).value
+    best = judge.solve(problem).value
     d = make_formulation("cutting-set").solve(problem)
     assert d.status == "optimal" and d.details["boundary_starts"] == 1
     exact = judge.evaluate(problem, d.u)[0]
     assert exact == pytest.approx(d.value, rel=1e-9)  # the value reported is the exact one
-    assert exact >= reference - 1e-3 * abs(reference)
-    # without the extra start the decision stays in the first basin, more than 1e-3 below the
-    # best known input (validate's gap)
-    best = max(reference, exact)
+    assert exact >= best - 1e-3 * abs(best)
+    # without the extra start the decision stays in the first basin, more than 1e-3 below
     monkeypatch.setattr(cutting_set, "BOUNDARY_STARTS", 0)
     alone = make_formulation("cutting-set").solve(problem)
     assert judge.evaluate(problem, alone.u)[0] < best - 1e-3 * abs(best)

@@ -115,26 +115,21 @@ def test_slots_grow_with_one_recompilation(landing_problems, monkeypatch):
     assert slack.size == comp.pair_rows.n > comp.pair_slots and np.all(slack >= -1e-6)
 
 
-def test_the_same_problem_data_reuses_its_chains_and_grid(landing_problems):
-    # the same problem data again (what a second landing pass with an unchanged landing time
-    # solved; the controller now skips that pass, a caller may still do it): every start's
-    # passes are reused, nothing is solved again; at a new reference the start grid's bounds
-    # are reused and the decision is the one a fresh formulation makes
+def test_second_landing_pass_reuses_the_grid_start(landing_problems):
+    # the same problem data at a new reference (what a second landing pass with an unchanged
+    # landing time solved; the controller now skips that pass, a caller may still do it):
+    # when the start search picks the same grid start, its passes are reused, not solved again
     from dataclasses import replace
 
     formulation = make_formulation("box-socp")
     first = landing_problems[0]
     before = formulation.solve(first)
-    grid = formulation._reuse.grid
-    assert grid is not None
+    assert before.details["grid_starts"] == 1
+    second = replace(first, reference_u=first.decision_set.lower)  # a corner: not the start
     solves = formulation.solves
-    again = formulation.solve(first)
-    assert again.details["reused_starts"] == 1 + before.details["grid_starts"]
-    assert formulation.solves == solves  # nothing solved again
-    np.testing.assert_array_equal(again.u, before.u)
-    second = replace(first, reference_u=first.decision_set.lower)  # a corner: a new chain
     decision = formulation.solve(second)
-    assert formulation.solves > solves and formulation._reuse.grid is grid
+    assert decision.details["reused_starts"] == 1 and decision.details["grid_starts"] == 1
+    assert formulation.solves == solves  # nothing solved again
     fresh = make_formulation("box-socp").solve(second)
     np.testing.assert_allclose(decision.u, fresh.u, atol=1e-6)
     assert decision.value == pytest.approx(fresh.value, rel=1e-6)

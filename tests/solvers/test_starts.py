@@ -131,41 +131,6 @@ def test_the_pass_test():
     assert worth_another_pass(r, u, -1.0, -1.0 + gain, False)
     assert not worth_another_pass(r, u, -1.0, -1.0 + 0.4 * gain, False)
     assert worth_another_pass(r, u, -np.inf, -1.0, False)  # nothing certified before
-    # at the start grid's ceiling no grid point does better: not even a moved row asks for more
-    assert not worth_another_pass(r, u, -1.0, -1.0, True, ceiling=-1.0)
-    assert not worth_another_pass(r, u, -2.0, -1.0 - 0.4 * gain, False, ceiling=-1.0)
-    assert worth_another_pass(r, u, -1.0, -1.0, True, ceiling=-0.5)
-
-
-def test_passes_skipped_at_the_ceiling_lose_nothing(monkeypatch):
-    # Example 1's robust run (bench's family): where the robot has reached the target up to the
-    # set's width, the worst case is a plateau at the grid's largest bound, and a second pass
-    # moved the input, not the value. With the ceiling those passes are skipped; the exact
-    # reference's evaluation of every decision is the same as with every such pass solved
-    from dataclasses import replace
-
-    from robust_myopic.jobs.common import capture_problems
-    from robust_myopic.studies.scenarios.example1 import Example1Config, run_example1
-
-    problems = capture_problems(lambda keep: run_example1(
-        replace(Example1Config(), cycles=40), controller="robust", error=1.5, delta=2.25,
-        formulation="box-socp", on_cycle=keep))
-    with_ceiling = make_formulation("box-socp")
-    counts, values = [], []
-    for problem in problems:
-        before = with_ceiling.solves
-        values.append(EXACT.evaluate(problem, with_ceiling.solve(problem).u)[0])
-        counts.append(with_ceiling.solves - before)
-    monkeypatch.setattr(StartGrid, "ceiling", property(lambda self: np.inf))
-    without = make_formulation("box-socp")
-    skipped = 0
-    for problem, value, count in zip(problems, values, counts, strict=True):
-        before = without.solves
-        full = EXACT.evaluate(problem, without.solve(problem).u)[0]
-        if without.solves - before > count:
-            skipped += 1
-            assert value >= full - 1e-9 * (1.0 + abs(full))
-    assert skipped >= 5
 
 
 def test_skipped_passes_lose_little(monkeypatch):

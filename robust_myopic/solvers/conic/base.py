@@ -71,10 +71,9 @@ class ConicFormulation(Certification, ABC):
         ``passes`` (int, default 2): solves per start at most, each re-linearising
         the obstacle half-spaces and repulsion directions at the previous pass's
         solution, a further one only when it may pay (:mod:`.passes`); ``starts``
-        (int, default 1): linearisation points besides the previous decision, whose chain
-        runs first: the best grid points of the exact start search whose exact worst case
-        beats the value it certified (the whole search when it certified nothing;
-        :mod:`.starts`; 0: the previous decision alone, no search); ``ambiguous_start`` (bool,
+        (int, default 1): linearisation points, the best candidates of the exact
+        start search over a grid of the decision set and the previous decision
+        (:mod:`.starts`; 0: the previous decision alone, no search); ``ambiguous_start`` (bool,
         default off, on for ``cutting-set``): a second start at the best ambiguous candidate;
         ``start_budget`` (int, default 1024): points of that grid; ``h_min`` (float,
         default 1e-3): lower bound of the repulsion distance variable;
@@ -311,9 +310,8 @@ class ConicFormulation(Certification, ABC):
         reused = 0
         chains: list[Chain] = []  # every start's passes, reused ones too
         previous = problem.decision_set.clip(problem.reference_u)
-        if self.starts > 0:  # the grid's bounds: the passes' ceiling and the start search's
-            self._reuse.grid_for(problem, self.start_budget)
-        starts = [previous]  # the previous decision's chain, then what may beat it
+        starts = self._reuse.starts(problem, previous, self.starts, self.start_budget,
+                                     self.ambiguous_start)
         for start_u in starts:  # (a list the loop may append to)
             chain = self._reuse.chains.get(start_u.tobytes())
             if chain is not None:  # the same problem from the same start: the same passes
@@ -330,9 +328,9 @@ class ConicFormulation(Certification, ABC):
             for value, u, terms in chain.candidates:
                 if best is None or value > best[0]:
                     best = (value, u, terms)
-            if start_u is previous:
-                starts.extend(self._reuse.more_starts(problem, previous, best, self.starts,
-                                                      self.start_budget, self.ambiguous_start))
+            if start_u is starts[-1] and self._reuse.previous_too(problem, previous, starts,
+                                                                  best):
+                starts.append(previous)  # the previous decision's basin too
         details: dict[str, Any] = {
             "solver": self.solver, "statuses": statuses, "recompiled": recompiled,
             "compilations": self.compilations, "reused_starts": reused,

@@ -16,19 +16,15 @@ solved. Either way they are written once, as that pass's parameters. The next pa
 only when
 
 1. ``u1`` is not the linearisation point (else ``P(u1)`` is ``P(r)``, whose solution is
-   ``u1``: it cannot change anything),
-2. the certificate at ``u1`` is below the start grid's largest upper bound of the worst case
-   by more than :data:`PASS_GAIN_TOL` relative (else no grid point could do better: a target
-   reached up to the set's width is a plateau of the worst case, where a further pass moves
-   the input and not the value; at the grid's resolution, not a proof), and
-3. either a robust half-space row held in ``P(r)`` is active at ``u1`` (slack at most
+   ``u1``: it cannot change anything), and
+2. either a robust half-space row held in ``P(r)`` is active at ``u1`` (slack at most
    :data:`ACTIVE_TOL`: the linearised obstacle, not the goodness, stopped the step) and
    re-linearising at ``u1`` moved it (a half-space of another direction or offset, or none,
    in its slot: only then may the next pass go further), or re-linearising raised the
    certificate at ``u1`` by more than :data:`PASS_GAIN_TOL` relative (the linearisation of
    the repulsion terms is what limits the value there).
 
-Condition 1 is exact. The first part of condition 3 is exact for the rows: ``P(r)`` is
+Condition 1 is exact. The first part of condition 2 is exact for the rows: ``P(r)`` is
 convex, so ``u1`` stays its optimum when its inactive rows are dropped; when every active row
 is held again unchanged in ``P(u1)`` (its other rows hold at ``u1``, which they are chosen
 at), ``u1`` is optimal over ``P(u1)``'s rows for ``P(r)``'s objective — typically a
@@ -112,7 +108,7 @@ def same_point(reference: FloatArray, u: FloatArray) -> bool:
 
 
 def worth_another_pass(reference: FloatArray, u: FloatArray, before: float, after: float,
-                       held_active: bool, ceiling: float = np.inf) -> bool:
+                       held_active: bool) -> bool:
     """The module docstring's test: solve ``P(u)`` after ``P(reference)`` returned ``u``?
 
     Parameters
@@ -124,15 +120,8 @@ def worth_another_pass(reference: FloatArray, u: FloatArray, before: float, afte
     held_active : bool
         Whether a held row active at ``u`` under the linearisation at ``reference`` moved
         when re-linearised at ``u`` (:func:`held_rows_moved`).
-    ceiling : float, optional
-        The largest upper bound of the worst case over the start grid
-        (:attr:`~robust_myopic.solvers.conic.starts.StartGrid.ceiling`): when ``after`` is
-        within :data:`PASS_GAIN_TOL` of it, no grid point could do better and the pass is not
-        solved (default: no ceiling).
     """
     if same_point(reference, u):
-        return False
-    if np.isfinite(after) and after >= ceiling - PASS_GAIN_TOL * (1.0 + abs(after)):
         return False
     if held_active:
         return True
@@ -153,8 +142,6 @@ def pass_chain(formulation: Any, problem: Problem, start_u: FloatArray
     or ``u`` was not certified; otherwise only when a further pass is solved (its
     parameters, written once). The next pass is solved when :func:`worth_another_pass`.
     """
-    grid = formulation._reuse.grid
-    ceiling = np.inf if grid is None else grid.ceiling
     comp_time = formulation.linearise(problem, start_u)
     chain = Chain()
     reference = start_u
@@ -180,7 +167,7 @@ def pass_chain(formulation: Any, problem: Problem, start_u: FloatArray
             comp.assign_repulsions(problem, u)
         held_active = rows_too and held_rows_moved(formulation._compiled, *active)
         after, _ = _certify(formulation, chain, problem, u)
-        if not worth_another_pass(reference, u, before, after, held_active, ceiling):
+        if not worth_another_pass(reference, u, before, after, held_active):
             break
         if not rows_too:
             comp_time += formulation.linearise(problem, u)

@@ -2,8 +2,8 @@
 
 The controller's second landing-time pass builds the same problem data (the landing
 time did not change) at a new reference input: the passes from a start it shares
-with the last decision (a grid point the start search picks again) are the same solves,
-and the start grid's bounds are the same. :class:`Reuse` keeps them,
+with the last decision (the start search's pick, when it picks the same grid point) are
+the same solves, and the start grid's bounds are the same. :class:`Reuse` keeps them,
 keyed by :func:`fingerprint`.
 """
 
@@ -75,26 +75,24 @@ class Reuse:
         if key is None or key != self.key:
             self.key, self.chains, self.grid = key, {}, None
 
-    def grid_for(self, problem: Problem, budget: int) -> StartGrid:
-        """The start grid of ``budget`` points of this problem data (built once)."""
+    def starts(self, problem: Problem, previous: FloatArray, starts: int,
+               budget: int, ambiguous: bool = True) -> list[FloatArray]:
+        """The linearisation points of a decision (:meth:`StartGrid.best`), the grid of
+        ``budget`` built once per problem data; ``[previous]`` when ``starts`` is 0."""
+        if starts == 0:
+            return [previous]
         if self.grid is None:
             self.grid = StartGrid.of(problem, budget)
-        return self.grid
+        return self.grid.best(problem, previous, starts, ambiguous)
 
-    def more_starts(self, problem: Problem, previous: FloatArray,
-                    best: tuple[float, Any, Any] | None, starts: int, budget: int,
-                    ambiguous: bool = True) -> list[FloatArray]:
-        """The starts to run after the previous decision's chain, none already run: with
-        ``best`` (the best certified candidate so far), the grid points whose exact worst case
-        beats its value (:meth:`StartGrid.beating`); without one, the whole start search
-        (:meth:`StartGrid.best`). None when ``starts`` is 0. The grid of ``budget`` points is
-        built once per problem data."""
-        if starts == 0:
-            return []
-        grid = self.grid_for(problem, budget)
-        ran = set(self.chains)
-        if best is None:
-            found = grid.best(problem, previous, starts, ambiguous)
-        else:
-            found = grid.beating(problem, best[0], starts, ambiguous, ran)
-        return [u for u in found if u.tobytes() not in ran]
+    def previous_too(self, problem: Problem, previous: FloatArray, starts: list[FloatArray],
+                     best: tuple[float, Any, Any] | None) -> bool:
+        """After the searched starts' chains: solve the previous decision's chain as well?
+        Yes when it was not a start and either nothing was certified or the search's bound
+        of the worst case at the previous decision exceeds the best certified value (the
+        previous decision's basin may then hold a better input)."""
+        if any(np.array_equal(u, previous) for u in starts):
+            return False
+        if best is None or self.grid is None:
+            return True
+        return self.grid.bound(problem, previous) > best[0]

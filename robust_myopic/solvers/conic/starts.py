@@ -2,24 +2,21 @@
 "Nonconvex free space: passes and starts").
 
 The convex program is a local model around its linearisation point, so the point chooses
-the basin the decision ends in. The previous decision's chain runs first (the caller's); its best
-certified value is the incumbent of the exact reference's own best-first search
+the basin the decision ends in. It is chosen by the exact reference's own best-first search
 (:func:`~robust_myopic.solvers.exact.search.best_of`) over a tensor grid of the decision set
-(``start_budget`` points, default 1024; :meth:`StartGrid.beating`): candidates are visited by
+(``start_budget`` points, default 1024) and the previous decision: candidates are visited by
 decreasing upper bound of their worst-case goodness (:func:`_upper`: the least goodness over
 the enumerated perturbations of the set and each term's own worst direction, every one a
 consistent perturbation), screened lazily for certified safety, and evaluated exactly, the
-first candidate whose bound cannot beat the best exact value (the incumbent included) ending
-the search. A start is a grid point the screen certifies safe whose exact worst case beats the
-incumbent, so most cycles of a closed loop screen and evaluate nothing. The best candidate the
-screen leaves ambiguous is a start as well when the exact safety test proves it safe and its
-exact worst case beats the others (``random_problem(89)``: the grid points nearest the optimum
+first exact value that no remaining bound can beat ending the search. The start is the best
+candidate the screen certifies safe, so the chain from it begins at a certified input whose
+exact worst case is the best of those candidates. The best candidate the screen leaves
+ambiguous is a second start when the exact safety test proves it safe and its exact worst
+case beats the certified start's (``random_problem(89)``: the grid points nearest the optimum
 are ambiguous; the conic chain from an uncertifiable start alone can end in a poor basin, so
 it is an extra start, not the start). A search stops after :data:`SEARCH_LIMIT` exact checks
-(a start needs to be good, not proved best). When the previous decision's chain certifies
-nothing the whole search runs without an incumbent over the grid and the previous decision,
-and when no candidate is safe a finer grid about the previous decision is searched
-(:meth:`StartGrid.best`).
+(a start needs to be good, not proved best), and when no candidate is safe a finer grid about
+the previous decision is searched (:meth:`StartGrid.best`).
 """
 
 from __future__ import annotations
@@ -142,13 +139,6 @@ class StartGrid:
         Z = bound_perturbations(problem, inner)
         return cls(points, inner, Z, _upper(problem, Z, inner, points))
 
-    @property
-    def ceiling(self) -> float:
-        """The largest upper bound of the worst case over the grid's points (unsafe ones too):
-        no grid point does better (the pass test's ceiling,
-        :func:`~robust_myopic.solvers.conic.passes.worth_another_pass`)."""
-        return float(np.max(self.upper, initial=-np.inf))
-
     def bound(self, problem: Problem, u: FloatArray) -> float:
         """The search's upper bound of the worst case at ``u``."""
         return float(_upper(problem, self.perturbations, self.inner, u[None])[0])
@@ -166,27 +156,27 @@ class StartGrid:
         pts = np.vstack([self.points, previous[None]])
         up = np.concatenate([self.upper,
                              _upper(problem, self.perturbations, self.inner, previous[None])])
+        out: list[FloatArray] = []
+        free = np.ones(pts.shape[0], dtype=bool)
         stats = SearchStats()  # the search counts into it; a decision reports nothing of it
-        found = _ranked(problem, self.inner, pts, up, starts, ambiguous, -np.inf, stats)
-        return found or self._near(problem, previous, stats) or [previous]
-
-    def beating(self, problem: Problem, incumbent: float, starts: int, ambiguous: bool,
-                ran: set[bytes]) -> list[FloatArray]:
-        """The ``starts`` grid points of best exact worst case that the screen certifies safe
-        and that beat ``incumbent`` (the best certified value of the chains so far), each
-        search stopped after :data:`SEARCH_LIMIT` exact checks, then (with ``ambiguous``) the
-        best ambiguous point the exact safety test proves safe if it beats them; points whose
-        bytes are in ``ran`` (starts already run) are left out. Empty when no point's bound
-        beats ``incumbent``: then nothing is screened or evaluated."""
-        if not np.any(self.upper > incumbent):
-            return []
-        keep = np.ones(self.points.shape[0], dtype=bool)
-        for key in ran:  # (a few starts: compared as arrays, not the grid as bytes)
-            start = np.frombuffer(key, dtype=self.points.dtype)
-            if start.size == self.points.shape[1]:
-                keep &= ~np.all(self.points == start, axis=1)
-        pts, up = self.points[keep], self.upper[keep]
-        return _ranked(problem, self.inner, pts, up, starts, ambiguous, incumbent, SearchStats())
+        extra: list[FloatArray] = []
+        while len(out) < starts and free.any():
+            idx = np.flatnonzero(free)
+            if ambiguous and not out:
+                i, amb = certified_best(problem, self.inner, pts[idx], stats,
+                                        limit=SEARCH_LIMIT, upper=up[idx], block=SCREEN_BLOCK)
+                if amb is not None:
+                    free[idx[amb[0]]] = False
+                    extra.append(pts[idx[amb[0]]])
+            else:
+                i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
+                                  limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
+                                  block=SCREEN_BLOCK)
+            if i is None:
+                break
+            free[idx[i]] = False
+            out.append(pts[idx[i]])
+        return out + extra or self._near(problem, previous, stats) or [previous]
 
     def _near(self, problem: Problem, previous: FloatArray, stats: SearchStats
               ) -> list[FloatArray]:
@@ -203,32 +193,3 @@ class StartGrid:
         i, _, _ = best_of(problem, self.inner, pts, stats, -np.inf, limit=SEARCH_LIMIT,
                           upper=up, block=SCREEN_BLOCK)
         return [] if i is None else [pts[i]]
-
-
-def _ranked(problem: Problem, inner: InnerMinimizer, pts: FloatArray, up: FloatArray,
-            starts: int, ambiguous: bool, incumbent: float, stats: SearchStats
-            ) -> list[FloatArray]:
-    """The ``starts`` candidates of ``pts`` of best exact worst case beating ``incumbent`` that
-    the screen certifies safe (the best one, then the best of the others, ...; ``up``: their
-    bounds), each search stopped after :data:`SEARCH_LIMIT` exact checks, then (with
-    ``ambiguous``) the best ambiguous candidate the exact safety test proves safe if it beats
-    the first."""
-    out: list[FloatArray] = []
-    free = np.ones(pts.shape[0], dtype=bool)
-    extra: list[FloatArray] = []
-    while len(out) < starts and free.any():
-        idx = np.flatnonzero(free)
-        if ambiguous and not out:
-            i, amb = certified_best(problem, inner, pts[idx], stats, limit=SEARCH_LIMIT,
-                                    upper=up[idx], block=SCREEN_BLOCK, incumbent=incumbent)
-            if amb is not None:
-                free[idx[amb[0]]] = False
-                extra.append(pts[idx[amb[0]]])
-        else:
-            i, _, _ = best_of(problem, inner, pts[idx], stats, incumbent, limit=SEARCH_LIMIT,
-                              upper=up[idx], certified_only=True, block=SCREEN_BLOCK)
-        if i is None:
-            break
-        free[idx[i]] = False
-        out.append(pts[idx[i]])
-    return out + extra

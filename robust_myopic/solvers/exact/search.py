@@ -110,24 +110,21 @@ def best_of(
 def certified_best(
     problem: Problem, inner: InnerMinimizer, U: FloatArray, stats: SearchStats,
     limit: int | None = None, upper: FloatArray | None = None, block: int = SCREEN_BLOCK,
-    incumbent: float = -np.inf,
 ) -> tuple[int | None, tuple[int, float] | None]:
-    """:func:`best_of` with ``certified_only``, also tracking the ambiguous candidates: one
-    whose bound beats both incumbents is given the exact safety test and its exact worst case
-    all the same (on a budget of ``limit`` of its own).
+    """:func:`best_of` with ``certified_only`` and no incumbent, also tracking the ambiguous
+    candidates: one whose bound beats both incumbents is given the exact safety test and
+    its exact worst case all the same (on a budget of ``limit`` of its own).
 
     Returns
     -------
     index : int or None
-        Row of the best candidate the screen certifies safe whose exact worst case beats
-        ``incumbent`` (None: none).
+        Row of the best candidate the screen certifies safe (None: none).
     ambiguous : (int, float) or None
         Row and exact worst case of the best candidate the screen left ambiguous that the
-        exact safety test proves safe and that beats ``index``'s and ``incumbent`` (None:
-        none).
+        exact safety test proves safe and that beats ``index``'s (None: none).
     """
-    i, _, _, ambiguous = _search(problem, inner, U, stats, incumbent, limit, upper, True,
-                                 block, True)
+    i, _, _, ambiguous = _search(problem, inner, U, stats, -np.inf, limit, upper, True, block,
+                                 True)
     return i, ambiguous
 
 
