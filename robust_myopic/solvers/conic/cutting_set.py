@@ -187,7 +187,8 @@ class CuttingSet(BoxSOCP):
 
     def solve(self, problem: Problem) -> Decision:
         """One decision (see the module docstring); ``details`` adds ``cuts`` (largest working
-        set over the starts) and ``cut_iterations`` (solves of the cut loops)."""
+        set over the starts), ``cut_iterations`` (solves of the cut loops) and
+        ``boundary_starts`` (:meth:`_across_boundary`)."""
         self._cut_log = []
         began = time.perf_counter()
         decision = super().solve(problem)
@@ -201,6 +202,7 @@ class CuttingSet(BoxSOCP):
                     compile_time_s=second.compile_time_s + decision.compile_time_s,
                     solve_time_s=second.solve_time_s + decision.solve_time_s)
         log = self._cut_log
+        decision.details.setdefault("boundary_starts", 0)
         decision.details["cuts"] = max((c for c, _ in log), default=0)
         decision.details["cut_iterations"] = int(sum(i for _, i in log))
         return decision
