@@ -109,6 +109,27 @@ def test_the_start_is_the_best_safe_candidate(seed):
     assert EXACT.evaluate(problem, start)[0] == pytest.approx(best, rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.parametrize("seed", [1, 2, 6, 7])
+def test_a_search_for_more_starts_goes_on_where_the_last_stopped(seed):
+    # cutting-set asks for the next start after a decision that ended next to a hard
+    # constraint: the grid's second call returns what one call for two starts returns, with the
+    # first search's exact checks not done again (the same count as that one call)
+    problem = random_problem(seed, BOX)
+    previous = problem.decision_set.clip(problem.reference_u)
+    grid = StartGrid.of(problem, 64)
+    first = grid.best(problem, previous, 1)
+    second = grid.best(problem, previous, 2)
+    fresh = StartGrid.of(problem, 64)
+    alone = fresh.best(problem, previous, 2)
+    assert len(second) == len(alone) and len(second) >= len(first)
+    for a, b in zip(second, alone, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(second[0], first[0])
+    key = (previous.tobytes(), True)
+    assert (grid.rankings[key].stats.exact_evaluations
+            == fresh.rankings[key].stats.exact_evaluations)
+
+
 def test_upper_bounds_bound_the_exact_worst_case():
     # the least goodness over a few consistent perturbations is at least the worst case
     for seed in range(6):

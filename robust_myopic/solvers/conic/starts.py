@@ -21,7 +21,7 @@ the previous decision is searched (:meth:`StartGrid.best`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -130,6 +130,9 @@ class StartGrid:
     inner: InnerMinimizer
     perturbations: FloatArray
     upper: FloatArray
+    #: The searches :meth:`best` ran, by previous decision and ``ambiguous``: a call for more
+    #: starts goes on where the last one stopped.
+    rankings: dict[tuple[bytes, bool], _Ranking] = field(default_factory=dict)
 
     @classmethod
     def of(cls, problem: Problem, budget: int) -> StartGrid:
@@ -153,30 +156,15 @@ class StartGrid:
         when none is safe, the best safe point of a finer grid about ``previous``
         (:meth:`_near`); ``[previous]`` when that finds none either (the chain from it then
         decides, or reports the infeasibility)."""
-        pts = np.vstack([self.points, previous[None]])
-        up = np.concatenate([self.upper,
-                             _upper(problem, self.perturbations, self.inner, previous[None])])
-        out: list[FloatArray] = []
-        free = np.ones(pts.shape[0], dtype=bool)
-        stats = SearchStats()  # the search counts into it; a decision reports nothing of it
-        extra: list[FloatArray] = []
-        while len(out) < starts and free.any():
-            idx = np.flatnonzero(free)
-            if ambiguous and not out:
-                i, amb = certified_best(problem, self.inner, pts[idx], stats,
-                                        limit=SEARCH_LIMIT, upper=up[idx], block=SCREEN_BLOCK)
-                if amb is not None:
-                    free[idx[amb[0]]] = False
-                    extra.append(pts[idx[amb[0]]])
-            else:
-                i, _, _ = best_of(problem, self.inner, pts[idx], stats, -np.inf,
-                                  limit=SEARCH_LIMIT, upper=up[idx], certified_only=True,
-                                  block=SCREEN_BLOCK)
-            if i is None:
-                break
-            free[idx[i]] = False
-            out.append(pts[idx[i]])
-        return out + extra or self._near(problem, previous, stats) or [previous]
+        key = (previous.tobytes(), ambiguous)
+        ranking = self.rankings.get(key)
+        if ranking is None:
+            pts = np.vstack([self.points, previous[None]])
+            up = np.concatenate([self.upper, _upper(problem, self.perturbations, self.inner,
+                                                    previous[None])])
+            ranking = self.rankings[key] = _Ranking(pts, up, np.ones(pts.shape[0], dtype=bool))
+        found = ranking.extend(problem, self.inner, starts, ambiguous)
+        return found or self._near(problem, previous, ranking.stats) or [previous]
 
     def _near(self, problem: Problem, previous: FloatArray, stats: SearchStats
               ) -> list[FloatArray]:
@@ -193,3 +181,44 @@ class StartGrid:
         i, _, _ = best_of(problem, self.inner, pts, stats, -np.inf, limit=SEARCH_LIMIT,
                           upper=up, block=SCREEN_BLOCK)
         return [] if i is None else [pts[i]]
+
+
+@dataclass
+class _Ranking:
+    """One start search of :meth:`StartGrid.best`, kept so that a call for more starts goes on
+    where the last one stopped (the same candidates as one call asking for them all):
+    candidates ``pts`` with bounds ``up``, those not yet taken (``free``), the certified starts
+    found in order (``out``), the ambiguous one (``extra``) and whether the search ran dry."""
+
+    pts: FloatArray
+    up: FloatArray
+    free: np.ndarray
+    out: list[FloatArray] = field(default_factory=list)
+    extra: list[FloatArray] = field(default_factory=list)
+    dry: bool = False
+    stats: SearchStats = field(default_factory=SearchStats)  # a decision reports none of it
+
+    def extend(self, problem: Problem, inner: InnerMinimizer, starts: int, ambiguous: bool
+               ) -> list[FloatArray]:
+        """The ``starts`` best certified candidates (each search stopped after
+        :data:`SEARCH_LIMIT` exact checks), then (with ``ambiguous``) the best ambiguous one the
+        exact safety test proves safe if it beats the first."""
+        while len(self.out) < starts and not self.dry and self.free.any():
+            idx = np.flatnonzero(self.free)
+            if ambiguous and not self.out:
+                i, amb = certified_best(problem, inner, self.pts[idx], self.stats,
+                                        limit=SEARCH_LIMIT, upper=self.up[idx],
+                                        block=SCREEN_BLOCK)
+                if amb is not None:
+                    self.free[idx[amb[0]]] = False
+                    self.extra.append(self.pts[idx[amb[0]]])
+            else:
+                i, _, _ = best_of(problem, inner, self.pts[idx], self.stats, -np.inf,
+                                  limit=SEARCH_LIMIT, upper=self.up[idx], certified_only=True,
+                                  block=SCREEN_BLOCK)
+            if i is None:
+                self.dry = True
+                break
+            self.free[idx[i]] = False
+            self.out.append(self.pts[idx[i]])
+        return self.out[:starts] + self.extra
