@@ -213,13 +213,13 @@ class CuttingSet(BoxSOCP):
         constraint, and the free space is not convex, so the chains from the starts already run
         may all end on one side of it (``formulations/cutting-set.md``, "Basins across a hard
         constraint"). ``details["boundary_starts"]``: the chains this added."""
-        decision.details["boundary_starts"] = 0
         grid = self._reuse.grid
         if grid is None or screen(problem, np.asarray(decision.u)[None]).status[0] == SAFE:
             return decision
         previous = problem.decision_set.clip(problem.reference_u)
         starts = grid.best(problem, previous, 1 + BOUNDARY_STARTS, self.ambiguous_start)
         fresh = [u for u in starts if u.tobytes() not in self._reuse.chains][:BOUNDARY_STARTS]
+        decision.details["boundary_starts"] = len(fresh)
         best = (decision.value, decision.u, decision.details.get("certified_terms"))
         solve_time, iterations = decision.solve_time_s, decision.iterations
         compile_time = decision.compile_time_s
@@ -227,7 +227,6 @@ class CuttingSet(BoxSOCP):
             chain, spent = self._chain(problem, start_u)
             compile_time += spent
             self._reuse.chains[start_u.tobytes()] = chain
-            decision.details["boundary_starts"] += 1
             decision.details["statuses"] = [*decision.details["statuses"], *chain.statuses]
             solve_time += chain.solver_time
             iterations += chain.iterations

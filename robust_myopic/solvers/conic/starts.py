@@ -162,7 +162,7 @@ class StartGrid:
             pts = np.vstack([self.points, previous[None]])
             up = np.concatenate([self.upper, _upper(problem, self.perturbations, self.inner,
                                                     previous[None])])
-            ranking = self.rankings[key] = _Ranking(pts, up, np.ones(pts.shape[0], dtype=bool))
+            ranking = self.rankings[key] = _Ranking(pts, up)
         found = ranking.extend(problem, self.inner, starts, ambiguous)
         return found or self._near(problem, previous, ranking.stats) or [previous]
 
@@ -192,11 +192,14 @@ class _Ranking:
 
     pts: FloatArray
     up: FloatArray
-    free: np.ndarray
+    free: np.ndarray = field(init=False)
     out: list[FloatArray] = field(default_factory=list)
     extra: list[FloatArray] = field(default_factory=list)
     dry: bool = False
     stats: SearchStats = field(default_factory=SearchStats)  # a decision reports none of it
+
+    def __post_init__(self) -> None:
+        self.free = np.ones(self.pts.shape[0], dtype=bool)
 
     def extend(self, problem: Problem, inner: InnerMinimizer, starts: int, ambiguous: bool
                ) -> list[FloatArray]:
